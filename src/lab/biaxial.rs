@@ -1,0 +1,60 @@
+//! Biaxial compression: confining pressure σ3 on the sides, then platen loading; and the
+//! strength envelope through the peaks of several such tests.
+
+use super::loading::{run as load, Record};
+use super::{LabSetup, Outcome, TestKind, MPA};
+use crate::analysis::{compression_properties, envelope as fit_envelope};
+use rayon::prelude::*;
+
+/// σ3 when none is given (Pa): the paper's permeability-test confinement.
+pub const DEFAULT_SIGMA3: f64 = 10e6;
+/// σ3 series of `envelope` when none is given (Pa).
+pub const DEFAULT_SERIES: [f64; 4] = [0.0, 5e6, 10e6, 20e6];
+
+fn record(setup: &LabSetup, sigma3: f64) -> Record {
+    load(
+        setup.model(setup.rectangle()),
+        &setup.loading,
+        setup.rect_width,
+        setup.rect_height,
+        sigma3,
+    )
+}
+
+pub fn run(setup: &LabSetup, sigma3: f64) -> Outcome {
+    let r = record(setup, sigma3);
+    let p = compression_properties(&r);
+    let mut out = Outcome::new(TestKind::Biaxial, vec![r]);
+    out.set("sigma3_MPa", sigma3 / MPA);
+    out.set("peak_MPa", p.peak / MPA);
+    out.set("CI_MPa", p.ci / MPA);
+    out.set("CD_MPa", p.cd / MPA);
+    out
+}
+
+/// Biaxial tests at each σ3 (in parallel; each is sequential, so results do not depend on
+/// the thread count) and the linear envelope through their peaks.
+pub fn envelope(setup: &LabSetup, sigma3: &[f64]) -> Outcome {
+    let series: Vec<f64> = if sigma3.len() >= 2 {
+        sigma3.to_vec()
+    } else {
+        DEFAULT_SERIES.to_vec()
+    };
+    let records: Vec<Record> = series.par_iter().map(|&s| record(setup, s)).collect();
+    let points: Vec<(f64, f64)> = series
+        .iter()
+        .zip(&records)
+        .map(|(&s3, r)| (s3, compression_properties(r).peak))
+        .collect();
+    let mut out = Outcome::new(TestKind::Envelope, records);
+    for &(s3, s1) in &points {
+        out.set(&format!("peak_MPa_at_sigma3_{}", s3 / MPA), s1 / MPA);
+    }
+    if let Some(e) = fit_envelope(&points) {
+        out.set("sigma_c_MPa", e.sigma_c / MPA);
+        out.set("q", e.q);
+        out.set("c_MPa", e.cohesion / MPA);
+        out.set("phi_deg", e.friction_deg);
+    }
+    out
+}

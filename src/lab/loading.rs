@@ -1,0 +1,201 @@
+//! The shared loading machine: two platens closing at a constant rate on a specimen, optional
+//! confining pressure on its sides, recording until a post-peak drop or a strain limit.
+
+use crate::model::contact_law::CrackMode;
+use crate::model::Model;
+use crate::solver::boundary::{gauge, outline_points, End, OutlinePoint, Platen, Pressure};
+use crate::solver::Solver;
+use crate::specimen::geometry::Vec2;
+use serde::{Deserialize, Serialize};
+
+/// Platen stiffness relative to the stiffest contact type (steel against rock).
+const PLATEN_STIFFNESS_FACTOR: f64 = 2.0;
+/// Unbalanced-force ratio taken as equilibrium while applying the confinement.
+const EQUILIBRIUM_TOL: f64 = 1e-3;
+
+/// Loading-machine settings shared by all platen tests.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Loading {
+    /// Platen closing rate: axial strain per step (both platens together).
+    pub strain_per_step: f64,
+    /// Stop once the load falls below this fraction of the peak.
+    pub stop_fraction: f64,
+    /// Stop at this axial strain whatever happens.
+    pub max_strain: f64,
+    /// Record a sample every this many steps.
+    pub sample_every: u64,
+}
+
+impl Default for Loading {
+    fn default() -> Self {
+        Self {
+            strain_per_step: 5e-7,
+            stop_fraction: 0.6,
+            max_strain: 0.012,
+            sample_every: 10,
+        }
+    }
+}
+
+/// One recorded state of a platen test. Compression positive for stresses and strains.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Sample {
+    pub step: u64,
+    pub axial_strain: f64,
+    pub lateral_strain: f64,
+    pub volumetric_strain: f64,
+    /// Platen force per unit thickness (N/m).
+    pub force: f64,
+    /// Axial stress: force over the loaded width (Pa).
+    pub axial_stress: f64,
+    pub tensile_cracks: usize,
+    pub shear_cracks: usize,
+    pub mixed_cracks: usize,
+    pub unbalanced: f64,
+}
+
+/// A crack with the axial stress at which it formed.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct CrackRecord {
+    pub contact: usize,
+    pub mode: CrackMode,
+    pub step: u64,
+    pub axial_stress: f64,
+}
+
+/// What a platen test produced.
+pub struct Record {
+    pub samples: Vec<Sample>,
+    pub cracks: Vec<CrackRecord>,
+    /// Final state, for pictures and files.
+    pub solver: Solver,
+    /// Index of the peak sample.
+    pub peak: usize,
+}
+
+impl Record {
+    pub fn peak_sample(&self) -> &Sample {
+        &self.samples[self.peak]
+    }
+}
+
+/// Runs the machine on `model`. `width` is the loaded width that turns force into stress,
+/// `height` the gauge length; `confinement` (Pa) acts on the sides (rectangles only).
+pub fn run(model: Model, loading: &Loading, width: f64, height: f64, confinement: f64) -> Record {
+    let k_platen = PLATEN_STIFFNESS_FACTOR
+        * model.laws.iter().map(|l| l.kn).fold(0.0, f64::max);
+    let platens = vec![
+        Platen::new(&model, End::Top, k_platen),
+        Platen::new(&model, End::Bottom, k_platen),
+    ];
+    let left = outline_points(&model, |_, n| n.x < -0.9);
+    let right = outline_points(&model, |_, n| n.x > 0.9);
+    let sides: Vec<OutlinePoint> = left.iter().chain(right.iter()).copied().collect();
+    let pressures = vec![Pressure {
+        points: sides,
+        magnitude: confinement,
+    }];
+    let mut solver = Solver::new(model, platens, pressures);
+    let rate = loading.strain_per_step * height;
+
+    if confinement > 0.0 {
+        apply_confinement(&mut solver, confinement, width, rate);
+    }
+
+    let axial_gauges = |s: &Solver| {
+        gauge(&s.platens[0].points, &s.q, End::Top.outward())
+            + gauge(&s.platens[1].points, &s.q, End::Bottom.outward())
+    };
+    let lateral_gauges = |s: &Solver| {
+        if left.is_empty() {
+            0.0
+        } else {
+            gauge(&left, &s.q, Vec2::new(-1.0, 0.0)) + gauge(&right, &s.q, Vec2::new(1.0, 0.0))
+        }
+    };
+    let (axial0, lateral0) = (axial_gauges(&solver), lateral_gauges(&solver));
+    let mut samples: Vec<Sample> = Vec::new();
+    let mut cracks = Vec::new();
+    let mut counts = [0usize; 3];
+    let mut seen = solver.cracks.len();
+    let mut peak = (0usize, 0.0f64);
+    let step_limit = (loading.max_strain / loading.strain_per_step).ceil() as u64 * 2;
+    for k in 1..=step_limit {
+        for p in &mut solver.platens {
+            p.advance += 0.5 * rate;
+        }
+        solver.step();
+        let force = 0.5 * (solver.platens[0].force + solver.platens[1].force);
+        let stress = force / width;
+        for c in &solver.cracks[seen..] {
+            counts[match c.mode {
+                CrackMode::Tensile => 0,
+                CrackMode::Shear => 1,
+                _ => 2,
+            }] += 1;
+            cracks.push(CrackRecord {
+                contact: c.contact,
+                mode: c.mode,
+                step: solver.steps,
+                axial_stress: stress,
+            });
+        }
+        seen = solver.cracks.len();
+        if k % loading.sample_every != 0 {
+            continue;
+        }
+        let axial = -(axial_gauges(&solver) - axial0) / height;
+        let lateral = if width > 0.0 {
+            -(lateral_gauges(&solver) - lateral0) / width
+        } else {
+            0.0
+        };
+        samples.push(Sample {
+            step: solver.steps,
+            axial_strain: axial,
+            lateral_strain: lateral,
+            volumetric_strain: axial + lateral,
+            force,
+            axial_stress: stress,
+            tensile_cracks: counts[0],
+            shear_cracks: counts[1],
+            mixed_cracks: counts[2],
+            unbalanced: solver.unbalanced_ratio(),
+        });
+        if stress > peak.1 {
+            peak = (samples.len() - 1, stress);
+        }
+        let past_peak = stress < loading.stop_fraction * peak.1 && peak.1 > confinement;
+        if past_peak || axial > loading.max_strain {
+            break;
+        }
+    }
+    Record {
+        samples,
+        cracks,
+        solver,
+        peak: peak.0,
+    }
+}
+
+/// Brings the specimen to the hydrostatic state `p`: pressure on the sides, platens
+/// servo-controlled until they carry `p` too, then held until equilibrium.
+fn apply_confinement(solver: &mut Solver, p: f64, width: f64, max_rate: f64) {
+    for _ in 0..200_000 {
+        solver.step();
+        let stress = 0.5 * (solver.platens[0].force + solver.platens[1].force) / width;
+        let error = (p - stress) / p;
+        // Proportional servo, limited to the loading rate so the approach stays quasi-static.
+        let advance = (error * 20.0 * max_rate).clamp(-max_rate, max_rate);
+        for pl in &mut solver.platens {
+            pl.advance += 0.5 * advance;
+        }
+        if solver.steps % 20 == 0
+            && error.abs() < 2e-3
+            && solver.unbalanced_ratio() < EQUILIBRIUM_TOL
+        {
+            return;
+        }
+    }
+}

@@ -1,0 +1,160 @@
+//! Laboratory tests: each turns a setup into an outcome (properties plus the recordings).
+
+pub mod biaxial;
+pub mod brazilian;
+pub mod cscbd;
+pub mod loading;
+pub mod ucs;
+
+use crate::model::params::MicroParams;
+use crate::model::Model;
+use crate::specimen::{Shape, Specimen, SpecimenSpec};
+use loading::{Loading, Record};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// The tests `simulate` knows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TestKind {
+    Brazilian,
+    Ucs,
+    Biaxial,
+    /// Biaxial tests at several σ3 and the strength envelope through their peaks.
+    Envelope,
+    #[value(name = "cscbd-i")]
+    #[serde(rename = "cscbd-i")]
+    CscbdI,
+    #[value(name = "cscbd-ii")]
+    #[serde(rename = "cscbd-ii")]
+    CscbdII,
+}
+
+impl TestKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            TestKind::Brazilian => "brazilian",
+            TestKind::Ucs => "ucs",
+            TestKind::Biaxial => "biaxial",
+            TestKind::Envelope => "envelope",
+            TestKind::CscbdI => "cscbd-i",
+            TestKind::CscbdII => "cscbd-ii",
+        }
+    }
+}
+
+/// Everything a test needs besides its own conditions.
+#[derive(Clone, Debug)]
+pub struct LabSetup {
+    pub params: MicroParams,
+    pub seed: u64,
+    /// Mean grain size (m).
+    pub grain_size: f64,
+    /// UCS / biaxial specimen (m).
+    pub rect_width: f64,
+    pub rect_height: f64,
+    /// Brazilian and CSCBD disc diameter (m).
+    pub disc_diameter: f64,
+    pub lloyd_iterations: usize,
+    pub loading: Loading,
+}
+
+impl Default for LabSetup {
+    fn default() -> Self {
+        Self {
+            params: MicroParams::default(),
+            seed: 1,
+            grain_size: 0.0032,
+            rect_width: 0.06,
+            rect_height: 0.15,
+            disc_diameter: 0.08,
+            lloyd_iterations: 5,
+            loading: Loading::default(),
+        }
+    }
+}
+
+impl LabSetup {
+    /// The model of a specimen of `shape` with these parameters.
+    pub fn model(&self, shape: Shape) -> Model {
+        let spec = SpecimenSpec {
+            shape,
+            grain_size: self.grain_size,
+            seed: self.seed,
+            lloyd_iterations: self.lloyd_iterations,
+        };
+        Model::new(Specimen::build(&spec), &self.params)
+    }
+
+    pub fn rectangle(&self) -> Shape {
+        Shape::Rectangle {
+            width: self.rect_width,
+            height: self.rect_height,
+        }
+    }
+}
+
+/// What a test produced: named properties (keys carry units) and its recordings.
+pub struct Outcome {
+    pub test: TestKind,
+    pub properties: BTreeMap<String, f64>,
+    pub records: Vec<Record>,
+}
+
+impl Outcome {
+    pub fn new(test: TestKind, records: Vec<Record>) -> Self {
+        Self {
+            test,
+            properties: BTreeMap::new(),
+            records,
+        }
+    }
+
+    pub fn set(&mut self, key: &str, value: f64) {
+        self.properties.insert(key.to_string(), value);
+    }
+
+    /// Totals over the recordings: grains, contacts, steps, tensile and shear cracks.
+    pub fn counts(&self) -> BTreeMap<&'static str, u64> {
+        let mut c = BTreeMap::new();
+        let r = &self.records[0];
+        c.insert("grains", r.solver.model.grain_count() as u64);
+        c.insert("contacts", r.solver.model.contacts.len() as u64);
+        let mut steps = 0;
+        let (mut t, mut s, mut m) = (0, 0, 0);
+        for r in &self.records {
+            steps += r.solver.steps;
+            let k = r.solver.model.crack_counts();
+            t += k.0;
+            s += k.1;
+            m += k.2;
+        }
+        c.insert("steps", steps);
+        c.insert("tensile_cracks", t as u64);
+        c.insert("shear_cracks", s as u64);
+        c.insert("mixed_cracks", m as u64);
+        c
+    }
+}
+
+/// Test conditions given on the command line.
+#[derive(Clone, Debug, Default)]
+pub struct Conditions {
+    /// Confining stresses (Pa); biaxial uses the first, envelope all.
+    pub sigma3: Vec<f64>,
+}
+
+/// Runs `test` under `setup`.
+pub fn run(test: TestKind, setup: &LabSetup, cond: &Conditions) -> Outcome {
+    let first = cond.sigma3.first().copied().unwrap_or(biaxial::DEFAULT_SIGMA3);
+    match test {
+        TestKind::Ucs => ucs::run(setup),
+        TestKind::Biaxial => biaxial::run(setup, first),
+        TestKind::Envelope => biaxial::envelope(setup, &cond.sigma3),
+        TestKind::Brazilian => brazilian::run(setup),
+        TestKind::CscbdI => cscbd::run(setup, cscbd::Mode::I),
+        TestKind::CscbdII => cscbd::run(setup, cscbd::Mode::II),
+    }
+}
+
+const MPA: f64 = 1e6;

@@ -1,0 +1,14 @@
+//! gbm-calibrate: a 2-D grain-based model of brittle rock, its laboratory tests, and the
+//! machinery to calibrate it against laboratory data.
+//!
+//! Layers, each usable alone: [`specimen`] (geometry) → [`model`] (grains, contacts, contact
+//! law) → [`solver`] (explicit quasi-static integration, boundary conditions) → [`lab`]
+//! (laboratory tests) → [`analysis`] (properties) → [`output`] (files).
+
+pub mod analysis;
+pub mod error;
+pub mod lab;
+pub mod model;
+pub mod output;
+pub mod solver;
+pub mod specimen;

@@ -1,0 +1,208 @@
+//! The cohesive crack law of one contact integration point (physics.md §1).
+//!
+//! Inputs are the normal opening `u` (opening positive) and slip `s` at the point; output the
+//! normal stress σ (tension positive) and shear stress τ. The law:
+//! - compression is carried by the normal spring (linear kn, or Bandis closure when a finite
+//!   maximum closure is set), intact or broken;
+//! - peak shear strength fsh = cc + σc·tanφc (σc the compressive normal stress; bilinear above
+//!   a transition stress when set), cc alone in tension; tension is cut off at Tc;
+//! - pre-peak branches σ = Tc·g(u/up), τ = fsh·g(s/sp) with g(x) = x·e^(1−x), whose initial
+//!   slopes are kn and ks and whose maxima are Tc and fsh;
+//! - softening with the Evans–Marathe curve χ(D) of the mixed-mode damage
+//!   D = √(D_I² + D_II²); the largest D reached is kept (damage never heals);
+//! - unloading and reloading of a damaged point follow the pre-peak shape stretched to pass
+//!   through the softening curve at the damage reached: σ = Tc·χ(D)·g(u/u*), with
+//!   u* = up + D·(ures − up) (likewise in shear). Work is dissipated only on the softening
+//!   curve, so the energy to break is path independent;
+//! - residual openings from the fracture energies: ures = up + GIc/(∫χ·Tc),
+//!   sres = sp + GIIc/(∫χ·(fsh − fres)); the shear softening runs from fsh down to the
+//!   residual friction fres = σc·tanφres, so the work beyond friction is exactly GIIc;
+//! - at D = 1 the point is broken: no tension, Coulomb friction fres with elastic stiffness ks.
+
+use super::params::{ContactLaw, SOFTENING_INTEGRAL};
+use serde::Serialize;
+use std::f64::consts::E;
+
+/// Tangent stiffness cap of the Bandis closure law, as a multiple of kn0: beyond it the closure
+/// continues linearly (the hyperbola's asymptote would make the explicit time step vanish).
+pub const CLOSURE_STIFFNESS_CAP: f64 = 10.0;
+
+/// How a contact point broke.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum CrackMode {
+    #[default]
+    Intact,
+    Tensile,
+    Shear,
+    Mixed,
+}
+
+/// History of one integration point.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PointState {
+    /// Largest damage reached, 0..1.
+    pub damage: f64,
+    pub mode: CrackMode,
+    /// Friction stress and the slip at which it was last updated (broken points only).
+    pub friction: f64,
+    pub slip_prev: f64,
+}
+
+/// Evans–Marathe softening curve, χ(0) = 1, χ(1) = 0.
+pub fn softening(d: f64) -> f64 {
+    const A: f64 = 0.63;
+    const B: f64 = 1.8;
+    const C: f64 = 6.0;
+    let d = d.clamp(0.0, 1.0);
+    let e = (d * (A + C * B) / ((A + B) * (1.0 - A - B))).exp();
+    let r = 1.0 - d;
+    (1.0 - (A + B - 1.0) / (A + B) * e) * (A * r + B * r.powi(6))
+}
+
+/// Pre-peak shape g(x) = x·e^(1−x) on 0 ≤ x ≤ 1: g(1) = 1, g'(0) = e.
+fn pre_peak(x: f64) -> f64 {
+    let x = x.min(1.0);
+    x * (1.0 - x).exp()
+}
+
+impl ContactLaw {
+    /// Compressive normal stress (positive) for a closure `c` > 0.
+    pub fn closure_stress(&self, c: f64) -> f64 {
+        if self.max_closure.is_infinite() {
+            return self.kn * c;
+        }
+        // Bandis: σ = kn0·c / (1 − c/umax), tangent kn0/(1 − c/umax)², capped.
+        let c_cap = self.max_closure * (1.0 - 1.0 / CLOSURE_STIFFNESS_CAP.sqrt());
+        if c <= c_cap {
+            self.kn * c / (1.0 - c / self.max_closure)
+        } else {
+            let s_cap = self.kn * c_cap / (1.0 - c_cap / self.max_closure);
+            s_cap + CLOSURE_STIFFNESS_CAP * self.kn * (c - c_cap)
+        }
+    }
+
+    /// Peak shear strength under compressive normal stress `sc` ≥ 0.
+    pub fn shear_strength(&self, sc: f64) -> f64 {
+        if sc <= self.sigma_transition {
+            self.cc + sc * self.tan_phi
+        } else {
+            self.cc
+                + self.sigma_transition * self.tan_phi
+                + (sc - self.sigma_transition) * self.tan_phi_2nd
+        }
+    }
+
+    /// Largest tangent stiffness the law can show (for the explicit time step).
+    pub fn max_normal_stiffness(&self) -> f64 {
+        if self.max_closure.is_infinite() {
+            self.kn
+        } else {
+            CLOSURE_STIFFNESS_CAP * self.kn
+        }
+    }
+
+    /// Tractions (σ tension positive, τ) at opening `u` and slip `s`, updating the history.
+    #[inline]
+    pub fn traction(&self, st: &mut PointState, u: f64, s: f64) -> (f64, f64) {
+        let sc = if u < 0.0 { self.closure_stress(-u) } else { 0.0 };
+        let fres = sc * self.tan_phi_res;
+        if st.mode != CrackMode::Intact {
+            let sigma = if u < 0.0 { -sc } else { 0.0 };
+            let trial = st.friction + self.ks * (s - st.slip_prev);
+            st.friction = trial.clamp(-fres, fres);
+            st.slip_prev = s;
+            return (sigma, st.friction);
+        }
+
+        let fsh = self.shear_strength(sc);
+        let up = E * self.tc / self.kn;
+        let ures = up + self.gic / (SOFTENING_INTEGRAL * self.tc);
+        let sp = E * fsh / self.ks;
+        let cohesive = (fsh - fres).max(1e-6 * self.cc);
+        let sres = sp + self.giic / (SOFTENING_INTEGRAL * cohesive);
+        let a = s.abs();
+        let d1 = ((u - up) / (ures - up)).max(0.0);
+        let d2 = ((a - sp) / (sres - sp)).max(0.0);
+        if d1 > 0.0 || d2 > 0.0 {
+            let d = (d1 * d1 + d2 * d2).sqrt().min(1.0);
+            if d > st.damage {
+                st.damage = d;
+                if d >= 1.0 {
+                    st.mode = if d2 < 0.5 * d1 {
+                        CrackMode::Tensile
+                    } else if d1 < 0.5 * d2 {
+                        CrackMode::Shear
+                    } else {
+                        CrackMode::Mixed
+                    };
+                    st.friction = s.signum() * fres;
+                    st.slip_prev = s;
+                    return (if u < 0.0 { -sc } else { 0.0 }, st.friction);
+                }
+            }
+        }
+
+        let dmg = st.damage;
+        let chi = if dmg > 0.0 { softening(dmg) } else { 1.0 };
+        let sigma = if u < 0.0 {
+            -sc
+        } else {
+            let u_star = up + dmg * (ures - up);
+            self.tc * chi * pre_peak(u / u_star)
+        };
+        let s_star = sp + dmg * (sres - sp);
+        let tau_env = fres + (fsh - fres) * chi;
+        let tau = s.signum() * tau_env * pre_peak(a / s_star);
+        (sigma, tau)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::params::MicroParams;
+
+    fn law() -> ContactLaw {
+        MicroParams::default().law(0, 0.0032)
+    }
+
+    #[test]
+    fn softening_curve_ends_and_area() {
+        assert!((softening(0.0) - 1.0).abs() < 1e-14);
+        assert!(softening(1.0).abs() < 1e-14);
+        let n = 10_000;
+        let area: f64 = (0..n)
+            .map(|k| softening((k as f64 + 0.5) / n as f64) / n as f64)
+            .sum();
+        assert!((area - SOFTENING_INTEGRAL).abs() < 1e-7, "{area}");
+    }
+
+    #[test]
+    fn initial_slopes_are_the_stiffnesses() {
+        let l = law();
+        let h = 1e-12;
+        let (s1, _) = l.traction(&mut PointState::default(), h, 0.0);
+        let (_, t1) = l.traction(&mut PointState::default(), 0.0, h);
+        assert!((s1 / h / l.kn - 1.0).abs() < 1e-4);
+        assert!((t1 / h / l.ks - 1.0).abs() < 1e-4);
+        let (sc, _) = l.traction(&mut PointState::default(), -h, 0.0);
+        assert!((-sc / h / l.kn - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn peak_tension_is_tc() {
+        let l = law();
+        let (s, _) = l.traction(&mut PointState::default(), l.peak_opening(), 0.0);
+        assert!((s / l.tc - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bandis_closure_stiffens() {
+        let mut l = law();
+        l.max_closure = 1e-5;
+        let s1 = l.closure_stress(1e-6);
+        assert!((s1 - l.kn * 1e-6 / 0.9).abs() < 1e-6 * s1);
+        assert!(l.closure_stress(5e-6) > 5.0 * s1);
+    }
+}

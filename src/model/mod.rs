@@ -1,0 +1,295 @@
+//! The mechanical model: deformable grains and the cohesive contacts between them.
+//!
+//! Grains are first-order (uniform-strain) bodies: six degrees of freedom each, translation
+//! (ux, uy), rotation θ and strain (εxx, εyy, γxy), so a point at offset d from the centroid
+//! moves by u = (ux − θ·dy + εxx·dx + ½γ·dy, uy + θ·dx + ½γ·dx + εyy·dy). Small displacements:
+//! geometry stays the reference geometry, which holds to well past peak for strains of ~1 %.
+//!
+//! Contacts sit on every shared grain edge with two Gauss points, so an edge transmits a
+//! moment and can open at one end; every point carries the cohesive law of [`contact_law`].
+
+pub mod contact_law;
+pub mod params;
+
+use crate::specimen::geometry::Vec2;
+use crate::specimen::mineral::{contact_type, CONTACT_TYPES};
+use crate::specimen::Specimen;
+use contact_law::{CrackMode, PointState};
+use params::{ContactLaw, MicroParams};
+
+/// Degrees of freedom per grain.
+pub const DOF: usize = 6;
+/// Gauss points per contact, at ±1/√3 of the half-length.
+pub const POINTS_PER_CONTACT: usize = 2;
+
+/// Generalised displacement of a point at offset `d` of a grain with dofs `q`.
+#[inline]
+pub fn point_displacement(q: &[f64], d: Vec2) -> Vec2 {
+    let half_gamma = 0.5 * q[5];
+    Vec2::new(
+        q[0] - q[2] * d.y + q[3] * d.x + half_gamma * d.y,
+        q[1] + q[2] * d.x + half_gamma * d.x + q[4] * d.y,
+    )
+}
+
+/// Adds the generalised force of a point force `force` at offset `d` (the transpose of
+/// [`point_displacement`]).
+#[inline]
+pub fn add_point_force(f: &mut [f64], d: Vec2, force: Vec2) {
+    f[0] += force.x;
+    f[1] += force.y;
+    f[2] += d.x * force.y - d.y * force.x;
+    f[3] += d.x * force.x;
+    f[4] += d.y * force.y;
+    f[5] += 0.5 * (d.y * force.x + d.x * force.y);
+}
+
+/// |∂(u·dir)/∂q| for a point at offset `d`: the row of the point's shape for direction `dir`.
+pub fn point_gradient(d: Vec2, dir: Vec2) -> [f64; DOF] {
+    let mut g = [0.0; DOF];
+    add_point_force(&mut g, d, dir);
+    g
+}
+
+/// A contact: the interface on one shared edge.
+#[derive(Clone, Debug)]
+pub struct Contact {
+    pub a: usize,
+    pub b: usize,
+    pub ctype: usize,
+    pub p0: Vec2,
+    pub p1: Vec2,
+    pub normal: Vec2,
+    /// First crack mode of any of its points (`Intact` while none broke).
+    pub mode: CrackMode,
+}
+
+/// Contact integration points, structure of arrays for the hot loop.
+#[derive(Clone, Debug, Default)]
+pub struct Points {
+    pub contact: Vec<u32>,
+    pub grain_a: Vec<u32>,
+    pub grain_b: Vec<u32>,
+    pub offset_a: Vec<Vec2>,
+    pub offset_b: Vec<Vec2>,
+    pub normal: Vec<Vec2>,
+    /// Tributary length (m).
+    pub weight: Vec<f64>,
+    pub law: Vec<u8>,
+    pub state: Vec<PointState>,
+    /// Last opening, slip and tractions (for output).
+    pub opening: Vec<f64>,
+    pub slip: Vec<f64>,
+    pub sigma: Vec<f64>,
+    pub tau: Vec<f64>,
+}
+
+/// A crack: the first break of a point on a contact.
+#[derive(Clone, Copy, Debug)]
+pub struct CrackEvent {
+    pub contact: usize,
+    pub mode: CrackMode,
+}
+
+/// Plane-strain elasticity of a grain: σ = D·ε with D = [[c11, c12, 0], [c12, c11, 0], [0, 0, c33]].
+#[derive(Clone, Copy, Debug)]
+pub struct GrainElasticity {
+    pub c11: f64,
+    pub c12: f64,
+    pub c33: f64,
+}
+
+impl GrainElasticity {
+    pub fn plane_strain(young: f64, nu: f64) -> Self {
+        let lambda = young * nu / ((1.0 + nu) * (1.0 - 2.0 * nu));
+        let g = young / (2.0 * (1.0 + nu));
+        Self {
+            c11: lambda + 2.0 * g,
+            c12: lambda,
+            c33: g,
+        }
+    }
+
+    /// Stress (tension positive) from strain (εxx, εyy, γxy).
+    pub fn stress(&self, e: [f64; 3]) -> [f64; 3] {
+        [
+            self.c11 * e[0] + self.c12 * e[1],
+            self.c12 * e[0] + self.c11 * e[1],
+            self.c33 * e[2],
+        ]
+    }
+}
+
+/// Grains, contacts and contact points of one specimen with one set of micro-parameters.
+#[derive(Clone, Debug)]
+pub struct Model {
+    pub specimen: Specimen,
+    pub laws: [ContactLaw; CONTACT_TYPES],
+    pub elasticity: Vec<GrainElasticity>,
+    pub contacts: Vec<Contact>,
+    pub points: Points,
+}
+
+impl Model {
+    pub fn new(specimen: Specimen, params: &MicroParams) -> Model {
+        let d = specimen.spec.grain_size;
+        let laws = std::array::from_fn(|t| params.law(t, d));
+        let elasticity = specimen
+            .grains
+            .iter()
+            .map(|g| {
+                let m = g.mineral.data();
+                GrainElasticity::plane_strain(m.young, m.poisson)
+            })
+            .collect();
+        let mut contacts = Vec::with_capacity(specimen.edges.len());
+        let mut points = Points::default();
+        let gauss = 0.5 / 3f64.sqrt();
+        for (ci, e) in specimen.edges.iter().enumerate() {
+            let (ga, gb) = (&specimen.grains[e.a], &specimen.grains[e.b]);
+            let ctype = contact_type(ga.mineral, gb.mineral);
+            let mid = (e.p0 + e.p1) * 0.5;
+            let along = e.p1 - e.p0;
+            let len = along.norm();
+            for t in [-gauss, gauss] {
+                let x = mid + along * t;
+                points.contact.push(ci as u32);
+                points.grain_a.push(e.a as u32);
+                points.grain_b.push(e.b as u32);
+                points.offset_a.push(x - ga.centroid);
+                points.offset_b.push(x - gb.centroid);
+                points.normal.push(e.normal);
+                points.weight.push(0.5 * len);
+                points.law.push(ctype as u8);
+            }
+            contacts.push(Contact {
+                a: e.a,
+                b: e.b,
+                ctype,
+                p0: e.p0,
+                p1: e.p1,
+                normal: e.normal,
+                mode: CrackMode::Intact,
+            });
+        }
+        let n = points.contact.len();
+        points.state = vec![PointState::default(); n];
+        points.opening = vec![0.0; n];
+        points.slip = vec![0.0; n];
+        points.sigma = vec![0.0; n];
+        points.tau = vec![0.0; n];
+        Model {
+            specimen,
+            laws,
+            elasticity,
+            contacts,
+            points,
+        }
+    }
+
+    pub fn grain_count(&self) -> usize {
+        self.specimen.grains.len()
+    }
+
+    pub fn dof_count(&self) -> usize {
+        DOF * self.grain_count()
+    }
+
+    /// Adds the contact forces for displacements `q` to `f`, updating point histories and
+    /// appending new cracks to `cracks`.
+    pub fn add_contact_forces(&mut self, q: &[f64], f: &mut [f64], cracks: &mut Vec<CrackEvent>) {
+        let p = &mut self.points;
+        for k in 0..p.contact.len() {
+            let (ga, gb) = (p.grain_a[k] as usize * DOF, p.grain_b[k] as usize * DOF);
+            let (da, db) = (p.offset_a[k], p.offset_b[k]);
+            let jump = point_displacement(&q[gb..gb + DOF], db)
+                - point_displacement(&q[ga..ga + DOF], da);
+            let n = p.normal[k];
+            let t = n.perp();
+            let (u, s) = (jump.dot(n), jump.dot(t));
+            let law = &self.laws[p.law[k] as usize];
+            let state = &mut p.state[k];
+            let was_intact = state.mode == CrackMode::Intact;
+            let (sigma, tau) = law.traction(state, u, s);
+            if was_intact && state.mode != CrackMode::Intact {
+                let c = p.contact[k] as usize;
+                if self.contacts[c].mode == CrackMode::Intact {
+                    self.contacts[c].mode = state.mode;
+                    cracks.push(CrackEvent {
+                        contact: c,
+                        mode: state.mode,
+                    });
+                }
+            }
+            p.opening[k] = u;
+            p.slip[k] = s;
+            p.sigma[k] = sigma;
+            p.tau[k] = tau;
+            // Tension pulls b back towards a; shear resists the slip of b relative to a.
+            let force = (n * sigma + t * tau) * p.weight[k];
+            add_point_force(&mut f[gb..gb + DOF], db, -force);
+            add_point_force(&mut f[ga..ga + DOF], da, force);
+        }
+    }
+
+    /// Adds the grains' elastic resistance to strain, −A·D·ε, to `f`.
+    pub fn add_grain_forces(&self, q: &[f64], f: &mut [f64]) {
+        for (g, grain) in self.specimen.grains.iter().enumerate() {
+            let o = g * DOF;
+            let s = self.elasticity[g].stress([q[o + 3], q[o + 4], q[o + 5]]);
+            f[o + 3] -= grain.area * s[0];
+            f[o + 4] -= grain.area * s[1];
+            f[o + 5] -= grain.area * s[2];
+        }
+    }
+
+    /// Stress in grain `g` (σxx, σyy, σxy), tension positive (Pa).
+    pub fn grain_stress(&self, q: &[f64], g: usize) -> [f64; 3] {
+        let o = g * DOF;
+        self.elasticity[g].stress([q[o + 3], q[o + 4], q[o + 5]])
+    }
+
+    /// Gershgorin row sums Σ|Kij| of the initial stiffness (contacts and grains), used to
+    /// scale masses for a stable unit time step.
+    pub fn stiffness_row_sums(&self) -> Vec<f64> {
+        let mut rows = vec![0.0; self.dof_count()];
+        let p = &self.points;
+        for k in 0..p.contact.len() {
+            let law = &self.laws[p.law[k] as usize];
+            let n = p.normal[k];
+            for (dir, stiff) in [(n, law.max_normal_stiffness()), (n.perp(), law.ks)] {
+                let ra = point_gradient(p.offset_a[k], dir);
+                let rb = point_gradient(p.offset_b[k], dir);
+                let l1: f64 = ra.iter().chain(rb.iter()).map(|x| x.abs()).sum();
+                let kw = stiff * p.weight[k];
+                let (ga, gb) = (p.grain_a[k] as usize * DOF, p.grain_b[k] as usize * DOF);
+                for i in 0..DOF {
+                    rows[ga + i] += kw * ra[i].abs() * l1;
+                    rows[gb + i] += kw * rb[i].abs() * l1;
+                }
+            }
+        }
+        for (g, grain) in self.specimen.grains.iter().enumerate() {
+            let e = &self.elasticity[g];
+            let o = g * DOF;
+            rows[o + 3] += grain.area * (e.c11 + e.c12);
+            rows[o + 4] += grain.area * (e.c11 + e.c12);
+            rows[o + 5] += grain.area * e.c33;
+        }
+        rows
+    }
+
+    /// Number of cracked contacts by mode: (tensile, shear, mixed).
+    pub fn crack_counts(&self) -> (usize, usize, usize) {
+        let mut c = (0, 0, 0);
+        for contact in &self.contacts {
+            match contact.mode {
+                CrackMode::Tensile => c.0 += 1,
+                CrackMode::Shear => c.1 += 1,
+                CrackMode::Mixed => c.2 += 1,
+                CrackMode::Intact => {}
+            }
+        }
+        c
+    }
+}

@@ -1,0 +1,250 @@
+//! Contact micro-parameters: a compact, calibratable set, expanded per contact type.
+//!
+//! The calibrator tunes a handful of global scalars; per-mineral factors (tensile strength,
+//! toughness, stiffness through the minerals' moduli) spread them over the ten contact types,
+//! and any type may override any scalar. Units in the file are engineering units (MPa, °).
+
+use crate::error::{parse_json, Error, Result};
+use crate::specimen::mineral::{contact_type_minerals, contact_type_name, CONTACT_TYPES};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::f64::consts::E;
+
+/// ∫₀¹ χ(D) dD of the Evans–Marathe curve (A = 0.63, B = 1.8, C = 6), by Simpson's rule with
+/// 2·10⁵ intervals; makes the softening energy equal G exactly.
+pub const SOFTENING_INTEGRAL: f64 = 0.386_307_294_743_945;
+
+/// The scalars that define one contact type (file units); missing fields take the defaults.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContactScalars {
+    /// Normal stiffness multiplier n: kn = n · M / d, M the pair's mean P-wave modulus
+    /// (K + 4G/3), d the mean grain size (the UDEC rule with d for the zone width).
+    pub stiffness_n: f64,
+    /// ks / kn.
+    pub ks_kn: f64,
+    /// Tensile strength Tc of a contact between minerals of strength factor 1 (MPa).
+    pub tensile_mpa: f64,
+    /// Cohesion over tensile strength, cc / Tc.
+    pub cc_tc: f64,
+    /// Peak friction angle φc (degrees).
+    pub phi_c_deg: f64,
+    /// Residual friction angle φres (degrees).
+    pub phi_res_deg: f64,
+    /// Multiplier on the interface toughness KIc (GIc = KIc²(1 − ν²)/E, GIIc = 2 GIc).
+    pub kic_scale: f64,
+}
+
+impl Default for ContactScalars {
+    fn default() -> Self {
+        Self {
+            stiffness_n: 3.0,
+            ks_kn: 0.4,
+            tensile_mpa: 14.0,
+            cc_tc: 2.7,
+            phi_c_deg: 55.0,
+            phi_res_deg: 30.0,
+            kic_scale: 1.0,
+        }
+    }
+}
+
+/// Partial override for one contact type.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactOverride {
+    pub stiffness_n: Option<f64>,
+    pub ks_kn: Option<f64>,
+    pub tensile_mpa: Option<f64>,
+    pub cc_tc: Option<f64>,
+    pub phi_c_deg: Option<f64>,
+    pub phi_res_deg: Option<f64>,
+    pub kic_scale: Option<f64>,
+}
+
+/// All micro-parameters of the model.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MicroParams {
+    /// Scalars of every contact type unless overridden.
+    #[serde(default)]
+    pub contact: ContactScalars,
+    /// Overrides keyed by contact type name, e.g. `"quartz-biotite"`.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub types: BTreeMap<String, ContactOverride>,
+}
+
+/// Contact law constants of one contact type, SI units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactLaw {
+    /// Normal and shear stiffness (Pa/m).
+    pub kn: f64,
+    pub ks: f64,
+    /// Tensile strength (Pa).
+    pub tc: f64,
+    /// Cohesion (Pa).
+    pub cc: f64,
+    pub tan_phi: f64,
+    pub tan_phi_res: f64,
+    /// Fracture energies (J/m²).
+    pub gic: f64,
+    pub giic: f64,
+    /// Bandis maximum closure (m); infinite for a linear normal spring.
+    pub max_closure: f64,
+    /// Normal stress where the peak envelope changes slope (Pa); infinite for one line.
+    pub sigma_transition: f64,
+    pub tan_phi_2nd: f64,
+}
+
+impl ContactScalars {
+    fn apply(&self, o: &ContactOverride) -> Self {
+        Self {
+            stiffness_n: o.stiffness_n.unwrap_or(self.stiffness_n),
+            ks_kn: o.ks_kn.unwrap_or(self.ks_kn),
+            tensile_mpa: o.tensile_mpa.unwrap_or(self.tensile_mpa),
+            cc_tc: o.cc_tc.unwrap_or(self.cc_tc),
+            phi_c_deg: o.phi_c_deg.unwrap_or(self.phi_c_deg),
+            phi_res_deg: o.phi_res_deg.unwrap_or(self.phi_res_deg),
+            kic_scale: o.kic_scale.unwrap_or(self.kic_scale),
+        }
+    }
+
+    /// Refuses values no rock can have; `prefix` is the field path.
+    fn validate(&self, src: &str, prefix: &str) -> Result<()> {
+        let field = |name: &str| format!("{prefix}{name}");
+        let positive = [
+            ("stiffness_n", self.stiffness_n),
+            ("ks_kn", self.ks_kn),
+            ("tensile_mpa", self.tensile_mpa),
+            ("cc_tc", self.cc_tc),
+            ("kic_scale", self.kic_scale),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::bad(src, field(name), format!("expected a finite value > 0, got {v}")));
+            }
+        }
+        for (name, v) in [("phi_c_deg", self.phi_c_deg), ("phi_res_deg", self.phi_res_deg)] {
+            if !(v.is_finite() && (0.0..90.0).contains(&v)) {
+                return Err(Error::bad(src, field(name), format!("expected an angle 0 <= value < 90 degrees, got {v}")));
+            }
+        }
+        if self.phi_res_deg > self.phi_c_deg {
+            return Err(Error::bad(
+                src,
+                field("phi_res_deg"),
+                format!("expected at most phi_c_deg = {}, got {}", self.phi_c_deg, self.phi_res_deg),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl MicroParams {
+    /// Reads and validates a params file.
+    pub fn from_file(path: &std::path::Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let src = path.display().to_string();
+        let p: MicroParams = parse_json(&src, &text)?;
+        p.validate(&src)?;
+        Ok(p)
+    }
+
+    /// Checks every value, naming the field of the first bad one.
+    pub fn validate(&self, src: &str) -> Result<()> {
+        self.contact.validate(src, "contact.")?;
+        let names: Vec<String> = (0..CONTACT_TYPES).map(contact_type_name).collect();
+        for (name, o) in &self.types {
+            if !names.contains(name) {
+                return Err(Error::bad(
+                    src,
+                    format!("types.{name}"),
+                    format!("unknown contact type; expected one of {}", names.join(", ")),
+                ));
+            }
+            self.contact.apply(o).validate(src, &format!("types.{name}."))?;
+        }
+        Ok(())
+    }
+
+    /// The scalars in force for contact type `t`.
+    pub fn scalars(&self, t: usize) -> ContactScalars {
+        match self.types.get(&contact_type_name(t)) {
+            Some(o) => self.contact.apply(o),
+            None => self.contact.clone(),
+        }
+    }
+
+    /// Law constants of contact type `t` for grains of mean size `grain_size` (m).
+    pub fn law(&self, t: usize, grain_size: f64) -> ContactLaw {
+        let s = self.scalars(t);
+        let (a, b) = contact_type_minerals(t);
+        let (ma, mb) = (a.data(), b.data());
+        let p_wave = |e: f64, nu: f64| e * (1.0 - nu) / ((1.0 + nu) * (1.0 - 2.0 * nu));
+        let modulus = 0.5 * (p_wave(ma.young, ma.poisson) + p_wave(mb.young, mb.poisson));
+        let kn = s.stiffness_n * modulus / grain_size;
+        let tc = s.tensile_mpa * 1e6 * (ma.strength_factor * mb.strength_factor).sqrt();
+        // Interface toughness: geometric mean of the minerals'; elasticity: the pair's mean.
+        let kic = s.kic_scale * (ma.toughness * mb.toughness).sqrt();
+        let young = 2.0 * ma.young * mb.young / (ma.young + mb.young);
+        let nu = 0.5 * (ma.poisson + mb.poisson);
+        let gic = kic * kic * (1.0 - nu * nu) / young;
+        ContactLaw {
+            kn,
+            ks: s.ks_kn * kn,
+            tc,
+            cc: s.cc_tc * tc,
+            tan_phi: s.phi_c_deg.to_radians().tan(),
+            tan_phi_res: s.phi_res_deg.to_radians().tan(),
+            gic,
+            giic: 2.0 * gic,
+            max_closure: f64::INFINITY,
+            sigma_transition: f64::INFINITY,
+            tan_phi_2nd: s.phi_c_deg.to_radians().tan(),
+        }
+    }
+}
+
+impl ContactLaw {
+    /// Opening at peak tension, up = e·Tc/kn.
+    pub fn peak_opening(&self) -> f64 {
+        E * self.tc / self.kn
+    }
+    /// Residual opening, from GIc = Tc·(ures − up)·∫χ.
+    pub fn residual_opening(&self) -> f64 {
+        self.peak_opening() + self.gic / (SOFTENING_INTEGRAL * self.tc)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_paper_like() {
+        let p = MicroParams::default();
+        p.validate("test").unwrap();
+        let law = p.law(0, 0.0032);
+        // GIc of a feldspar interface, tens of J/m² (ldb-granite.md §2.3: ≈ 28 for the bulk).
+        assert!(law.gic > 10.0 && law.gic < 40.0, "{}", law.gic);
+        assert!((law.cc / law.tc - 2.7).abs() < 1e-12);
+    }
+
+    #[test]
+    fn impossible_values_are_refused_by_name() {
+        let mut p = MicroParams::default();
+        p.contact.phi_c_deg = 95.0;
+        let e = p.validate("p.json").unwrap_err().to_string();
+        assert!(e.contains("phi_c_deg"), "{e}");
+        let mut p = MicroParams::default();
+        p.types.insert(
+            "quartz-biotite".into(),
+            ContactOverride {
+                stiffness_n: Some(-1.0),
+                ..Default::default()
+            },
+        );
+        let e = p.validate("p.json").unwrap_err().to_string();
+        assert!(e.contains("types.quartz-biotite.stiffness_n"), "{e}");
+    }
+}

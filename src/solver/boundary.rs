@@ -1,0 +1,150 @@
+//! Boundary conditions on the specimen outline: rigid platens, pressure, displacement gauges.
+
+use crate::model::{add_point_force, point_displacement, point_gradient, Model, DOF};
+use crate::specimen::geometry::Vec2;
+
+/// A point on the outline: grain, offset from its centroid, reference position, outward
+/// normal and tributary length.
+#[derive(Clone, Copy, Debug)]
+pub struct OutlinePoint {
+    pub grain: usize,
+    pub offset: Vec2,
+    pub position: Vec2,
+    pub normal: Vec2,
+    pub weight: f64,
+}
+
+/// Two Gauss points on each outline edge whose outward normal satisfies `select`.
+pub fn outline_points(model: &Model, select: impl Fn(Vec2, Vec2) -> bool) -> Vec<OutlinePoint> {
+    let gauss = 0.5 / 3f64.sqrt();
+    let mut out = Vec::new();
+    for e in &model.specimen.outline_edges {
+        let mid = (e.p0 + e.p1) * 0.5;
+        if !select(mid, e.normal) {
+            continue;
+        }
+        let along = e.p1 - e.p0;
+        let c = model.specimen.grains[e.grain].centroid;
+        for t in [-gauss, gauss] {
+            let x = mid + along * t;
+            out.push(OutlinePoint {
+                grain: e.grain,
+                offset: x - c,
+                position: x,
+                normal: e.normal,
+                weight: 0.5 * along.norm(),
+            });
+        }
+    }
+    out
+}
+
+/// Which end of the specimen a platen loads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum End {
+    Top,
+    Bottom,
+}
+
+impl End {
+    /// Unit vector from the specimen towards this platen.
+    pub fn outward(self) -> Vec2 {
+        match self {
+            End::Top => Vec2::new(0.0, 1.0),
+            End::Bottom => Vec2::new(0.0, -1.0),
+        }
+    }
+}
+
+/// A rigid, frictionless, flat platen normal to the y axis that pushes on the outline points
+/// facing it (unilateral contact: it never pulls).
+#[derive(Clone, Debug)]
+pub struct Platen {
+    pub end: End,
+    /// Face position along its outward axis (m), measured from the specimen's extreme point.
+    pub advance: f64,
+    face0: f64,
+    pub stiffness: f64,
+    pub points: Vec<OutlinePoint>,
+    /// Compressive force transmitted at the last evaluation (N per m of thickness).
+    pub force: f64,
+}
+
+impl Platen {
+    pub fn new(model: &Model, end: End, stiffness: f64) -> Self {
+        let dir = end.outward();
+        let points = outline_points(model, |_, n| n.dot(dir) > 0.3);
+        let face0 = points
+            .iter()
+            .map(|p| p.position.dot(dir))
+            .fold(f64::MIN, f64::max);
+        Self {
+            end,
+            advance: 0.0,
+            face0,
+            stiffness,
+            points,
+            force: 0.0,
+        }
+    }
+
+    /// Adds the platen's push on the grains to `f`.
+    pub fn add_forces(&mut self, q: &[f64], f: &mut [f64]) {
+        let dir = self.end.outward();
+        let face = self.face0 - self.advance;
+        let mut total = 0.0;
+        for p in &self.points {
+            let o = p.grain * DOF;
+            let x = p.position + point_displacement(&q[o..o + DOF], p.offset);
+            let penetration = x.dot(dir) - face;
+            if penetration > 0.0 {
+                let push = self.stiffness * penetration * p.weight;
+                total += push;
+                add_point_force(&mut f[o..o + DOF], p.offset, dir * -push);
+            }
+        }
+        self.force = total;
+    }
+
+    /// Adds the platen's stiffness to the Gershgorin row sums.
+    pub fn add_row_sums(&self, rows: &mut [f64]) {
+        for p in &self.points {
+            let r = point_gradient(p.offset, self.end.outward());
+            let l1: f64 = r.iter().map(|x| x.abs()).sum();
+            for (i, ri) in r.iter().enumerate() {
+                rows[p.grain * DOF + i] += self.stiffness * p.weight * ri.abs() * l1;
+            }
+        }
+    }
+}
+
+/// A uniform pressure on a set of outline points (confinement).
+#[derive(Clone, Debug)]
+pub struct Pressure {
+    pub points: Vec<OutlinePoint>,
+    /// Pa, compression positive.
+    pub magnitude: f64,
+}
+
+impl Pressure {
+    pub fn add_forces(&self, f: &mut [f64]) {
+        if self.magnitude == 0.0 {
+            return;
+        }
+        for p in &self.points {
+            let o = p.grain * DOF;
+            add_point_force(&mut f[o..o + DOF], p.offset, p.normal * (-self.magnitude * p.weight));
+        }
+    }
+}
+
+/// Weighted mean displacement of a set of outline points along `dir`: a displacement gauge.
+pub fn gauge(points: &[OutlinePoint], q: &[f64], dir: Vec2) -> f64 {
+    let (mut sum, mut w) = (0.0, 0.0);
+    for p in points {
+        let o = p.grain * DOF;
+        sum += point_displacement(&q[o..o + DOF], p.offset).dot(dir) * p.weight;
+        w += p.weight;
+    }
+    sum / w
+}
