@@ -1,1 +1,149 @@
-fn main() {}
+//! `calibrate`: the command line. Parses arguments, calls the library, prints; no physics here.
+
+use clap::{Parser, Subcommand};
+use gbm_calibrate::error::{Error, Result};
+use gbm_calibrate::lab::{self, Conditions, LabSetup, TestKind};
+use gbm_calibrate::model::params::MicroParams;
+use gbm_calibrate::output;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(name = "calibrate", version, about = "Grain-based model of brittle rock: simulate laboratory tests, calibrate micro-parameters")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run one laboratory test on the embedded simulator.
+    Simulate(SimulateArgs),
+    /// Throughput of the simulator on the default UCS test.
+    Bench {
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(clap::Args)]
+struct SimulateArgs {
+    /// The test to run.
+    #[arg(value_enum)]
+    test: TestKind,
+    /// Micro-parameters file (JSON); defaults are used for anything it leaves out.
+    #[arg(long)]
+    params: Option<PathBuf>,
+    /// Confining stress σ3 (MPa); a comma-separated series for `envelope`.
+    #[arg(long, value_delimiter = ',')]
+    sigma3: Vec<f64>,
+    /// Specimen seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Mean grain size (mm).
+    #[arg(long, default_value_t = 3.2)]
+    grain_size: f64,
+    /// Disc diameter for brazilian and cscbd (mm).
+    #[arg(long, default_value_t = 80.0)]
+    diameter: f64,
+    /// Platen rate as axial strain per step (the quasi-static check halves it).
+    #[arg(long)]
+    strain_per_step: Option<f64>,
+    /// Unbalanced-force ratio above which the platens slow down.
+    #[arg(long)]
+    equilibrium_ratio: Option<f64>,
+    /// Worker threads (tests of a series run side by side).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Write curves (CSV), the final state (VTK) and a picture (SVG) here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Simulate(args) => simulate(args),
+        Command::Bench { json } => bench(json),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e}");
+        std::process::exit(e.exit_code());
+    }
+}
+
+fn positive(option: &str, value: f64) -> Result<f64> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(Error::bad("command line", option, format!("expected a finite value > 0, got {value}")))
+    }
+}
+
+fn setup_from(args: &SimulateArgs) -> Result<LabSetup> {
+    let mut setup = LabSetup {
+        seed: args.seed,
+        grain_size: positive("--grain-size", args.grain_size)? * 1e-3,
+        disc_diameter: positive("--diameter", args.diameter)? * 1e-3,
+        ..LabSetup::default()
+    };
+    if setup.disc_diameter < 5.0 * setup.grain_size {
+        return Err(Error::bad("command line", "--diameter", "expected at least 5 grain sizes"));
+    }
+    if let Some(path) = &args.params {
+        setup.params = MicroParams::from_file(path)?;
+    }
+    if let Some(r) = args.strain_per_step {
+        setup.loading.strain_per_step = positive("--strain-per-step", r)?;
+    }
+    if let Some(r) = args.equilibrium_ratio {
+        setup.loading.equilibrium_ratio = positive("--equilibrium-ratio", r)?;
+    }
+    Ok(setup)
+}
+
+fn simulate(args: SimulateArgs) -> Result<()> {
+    let setup = setup_from(&args)?;
+    for &s in &args.sigma3 {
+        if !(s.is_finite() && (0.0..=200.0).contains(&s)) {
+            return Err(Error::bad("command line", "--sigma3", format!("expected 0..200 MPa, got {s}")));
+        }
+    }
+    let cond = Conditions {
+        sigma3: args.sigma3.iter().map(|s| s * 1e6).collect(),
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads.unwrap_or(0))
+        .build()
+        .map_err(|e| Error::Internal(e.to_string()))?;
+    let start = Instant::now();
+    let outcome = pool.install(|| lab::run(args.test, &setup, &cond));
+    let wall = start.elapsed().as_secs_f64();
+    if let Some(dir) = &args.out {
+        output::write_outcome(dir, &outcome)?;
+    }
+    let report = output::json::simulate_report(&outcome, wall);
+    if args.json {
+        println!("{report}");
+    } else {
+        eprintln!("{}", output::json::summary(&outcome, wall));
+    }
+    Ok(())
+}
+
+fn bench(json: bool) -> Result<()> {
+    let b = gbm_calibrate::lab::bench::ucs_throughput(&LabSetup::default());
+    if json {
+        println!("{}", serde_json::to_string(&b).map_err(|e| Error::Internal(e.to_string()))?);
+    } else {
+        eprintln!(
+            "UCS: {} grains, {} contacts, {} steps in {:.2} s: {:.3e} point updates/s (one thread)",
+            b.grains, b.contacts, b.steps, b.wall_s, b.point_updates_per_s
+        );
+    }
+    Ok(())
+}

@@ -5,13 +5,16 @@
 //!   peak stress (the ISRM "average modulus of the linear part").
 //! - Peak (UCS): the largest axial stress.
 //! - CI: axial stress at the onset of tensile cracking, taken as the formation of the k-th
-//!   tensile crack before peak, k = max(3, 2 % of the tensile cracks at peak), so a stray early
-//!   crack does not count as onset.
+//!   tensile crack before peak, k = max(3, 5 % of the tensile cracks at peak): the count has
+//!   then left its low initial plateau, and stray early cracks do not count as onset.
 //! - CD: axial stress at the reversal of the volumetric strain (its maximum before peak).
 
 use crate::lab::loading::{Record, Sample};
 use crate::model::contact_law::CrackMode;
 use serde::Serialize;
+
+/// Fraction of the tensile cracks at peak whose formation marks crack initiation.
+const CI_FRACTION: f64 = 0.05;
 
 /// Slope and intercept of the least-squares line through (x, y); None with < 2 distinct x.
 pub fn linear_fit(x: &[f64], y: &[f64]) -> Option<(f64, f64)> {
@@ -58,7 +61,7 @@ pub fn compression_properties(record: &Record) -> CompressionProperties {
     let poisson = linear_fit(&ea, &el).map_or(f64::NAN, |f| -f.0);
 
     let tensile_at_peak = peak.tensile_cracks;
-    let k = 3usize.max((0.02 * tensile_at_peak as f64).ceil() as usize);
+    let k = 3usize.max((CI_FRACTION * tensile_at_peak as f64).ceil() as usize);
     let ci = record
         .cracks
         .iter()

@@ -12,6 +12,12 @@ use serde::{Deserialize, Serialize};
 const PLATEN_STIFFNESS_FACTOR: f64 = 2.0;
 /// Unbalanced-force ratio taken as equilibrium while applying the confinement.
 const EQUILIBRIUM_TOL: f64 = 1e-3;
+/// Steps over which the platens reach their full speed.
+const RAMP_STEPS: f64 = 500.0;
+/// Axial strain below which no maximum counts as the peak (start-up transients).
+const MIN_PEAK_STRAIN: f64 = 2e-4;
+/// Slowest platen speed of the equilibrium servo, as a fraction of full speed.
+const MIN_SPEED: f64 = 0.02;
 
 /// Loading-machine settings shared by all platen tests.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -19,21 +25,29 @@ const EQUILIBRIUM_TOL: f64 = 1e-3;
 pub struct Loading {
     /// Platen closing rate: axial strain per step (both platens together).
     pub strain_per_step: f64,
-    /// Stop once the load falls below this fraction of the peak.
+    /// Stop once the load falls below this fraction of the peak...
     pub stop_fraction: f64,
+    /// ...or once the axial strain exceeds this multiple of the strain at peak (a residual
+    /// plateau is reached).
+    pub post_peak_strain: f64,
     /// Stop at this axial strain whatever happens.
     pub max_strain: f64,
     /// Record a sample every this many steps.
     pub sample_every: u64,
+    /// Unbalanced-force ratio above which the platens slow down (proportionally, to at most
+    /// `MIN_SPEED` of full speed) so that cracking happens in equilibrium.
+    pub equilibrium_ratio: f64,
 }
 
 impl Default for Loading {
     fn default() -> Self {
         Self {
             strain_per_step: 5e-7,
-            stop_fraction: 0.6,
+            stop_fraction: 0.7,
+            post_peak_strain: 1.5,
             max_strain: 0.012,
             sample_every: 10,
+            equilibrium_ratio: 1e-3,
         }
     }
 }
@@ -120,10 +134,13 @@ pub fn run(model: Model, loading: &Loading, width: f64, height: f64, confinement
     let mut counts = [0usize; 3];
     let mut seen = solver.cracks.len();
     let mut peak = (0usize, 0.0f64);
-    let step_limit = (loading.max_strain / loading.strain_per_step).ceil() as u64 * 2;
+    let step_limit = (loading.max_strain / (MIN_SPEED * loading.strain_per_step)).ceil() as u64;
+    let mut speed = 1.0;
     for k in 1..=step_limit {
+        // Platens accelerate smoothly: a sudden start sends a stress wave through the sample.
+        let ramp = (k as f64 / RAMP_STEPS).min(1.0);
         for p in &mut solver.platens {
-            p.advance += 0.5 * rate;
+            p.advance += 0.5 * rate * ramp * speed;
         }
         solver.step();
         let force = 0.5 * (solver.platens[0].force + solver.platens[1].force);
@@ -145,6 +162,10 @@ pub fn run(model: Model, loading: &Loading, width: f64, height: f64, confinement
         if k % loading.sample_every != 0 {
             continue;
         }
+        let unbalanced = solver.unbalanced_ratio();
+        if k as f64 > RAMP_STEPS {
+            speed = (loading.equilibrium_ratio / unbalanced).clamp(MIN_SPEED, 1.0);
+        }
         let axial = -(axial_gauges(&solver) - axial0) / height;
         let lateral = if width > 0.0 {
             -(lateral_gauges(&solver) - lateral0) / width
@@ -161,13 +182,17 @@ pub fn run(model: Model, loading: &Loading, width: f64, height: f64, confinement
             tensile_cracks: counts[0],
             shear_cracks: counts[1],
             mixed_cracks: counts[2],
-            unbalanced: solver.unbalanced_ratio(),
+            unbalanced,
         });
         if stress > peak.1 {
             peak = (samples.len() - 1, stress);
         }
-        let past_peak = stress < loading.stop_fraction * peak.1 && peak.1 > confinement;
-        if past_peak || axial > loading.max_strain {
+        let peak_strain = samples[peak.0].axial_strain;
+        // Nothing counts as a peak before the specimen is properly loaded.
+        let loaded = peak_strain > MIN_PEAK_STRAIN;
+        let dropped = loaded && stress < loading.stop_fraction * peak.1;
+        let plateau = loaded && axial > loading.post_peak_strain * peak_strain;
+        if dropped || plateau || axial > loading.max_strain {
             break;
         }
     }

@@ -1,5 +1,6 @@
 //! Laboratory tests: each turns a setup into an outcome (properties plus the recordings).
 
+pub mod bench;
 pub mod biaxial;
 pub mod brazilian;
 pub mod cscbd;
@@ -133,6 +134,8 @@ impl Outcome {
         c.insert("tensile_cracks", t as u64);
         c.insert("shear_cracks", s as u64);
         c.insert("mixed_cracks", m as u64);
+        let broken: usize = self.records.iter().map(|r| r.solver.model.broken_contacts()).sum();
+        c.insert("broken_contacts", broken as u64);
         c
     }
 }

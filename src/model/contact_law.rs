@@ -18,6 +18,9 @@
 //!   sres = sp + GIIc/(∫χ·(fsh − fres)); the shear softening runs from fsh down to the
 //!   residual friction fres = σc·tanφres, so the work beyond friction is exactly GIIc;
 //! - at D = 1 the point is broken: no tension, Coulomb friction fres with elastic stiffness ks.
+//!
+//! A point counts as cracked from the moment it passes its peak (D > 0), with the mode of the
+//! damage that took it there; that is when a laboratory would hear the microcrack.
 
 use super::params::{ContactLaw, SOFTENING_INTEGRAL};
 use serde::Serialize;
@@ -27,7 +30,7 @@ use std::f64::consts::E;
 /// continues linearly (the hyperbola's asymptote would make the explicit time step vanish).
 pub const CLOSURE_STIFFNESS_CAP: f64 = 10.0;
 
-/// How a contact point broke.
+/// How a contact point cracked: by the damage that first took it past its peak strength.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum CrackMode {
@@ -38,11 +41,26 @@ pub enum CrackMode {
     Mixed,
 }
 
+impl CrackMode {
+    /// Mode of damage made of mode-I part `d1` and mode-II part `d2`.
+    fn of(d1: f64, d2: f64) -> Self {
+        if d2 < 0.5 * d1 {
+            CrackMode::Tensile
+        } else if d1 < 0.5 * d2 {
+            CrackMode::Shear
+        } else {
+            CrackMode::Mixed
+        }
+    }
+}
+
 /// History of one integration point.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PointState {
     /// Largest damage reached, 0..1.
     pub damage: f64,
+    /// Set when the point first passes its peak (a microcrack forms, as an acoustic emission
+    /// would record it); the point is broken when `damage` reaches 1.
     pub mode: CrackMode,
     /// Friction stress and the slip at which it was last updated (broken points only).
     pub friction: f64,
@@ -107,7 +125,7 @@ impl ContactLaw {
     pub fn traction(&self, st: &mut PointState, u: f64, s: f64) -> (f64, f64) {
         let sc = if u < 0.0 { self.closure_stress(-u) } else { 0.0 };
         let fres = sc * self.tan_phi_res;
-        if st.mode != CrackMode::Intact {
+        if st.damage >= 1.0 {
             let sigma = if u < 0.0 { -sc } else { 0.0 };
             let trial = st.friction + self.ks * (s - st.slip_prev);
             st.friction = trial.clamp(-fres, fres);
@@ -126,16 +144,12 @@ impl ContactLaw {
         let d2 = ((a - sp) / (sres - sp)).max(0.0);
         if d1 > 0.0 || d2 > 0.0 {
             let d = (d1 * d1 + d2 * d2).sqrt().min(1.0);
+            if st.mode == CrackMode::Intact {
+                st.mode = CrackMode::of(d1, d2);
+            }
             if d > st.damage {
                 st.damage = d;
                 if d >= 1.0 {
-                    st.mode = if d2 < 0.5 * d1 {
-                        CrackMode::Tensile
-                    } else if d1 < 0.5 * d2 {
-                        CrackMode::Shear
-                    } else {
-                        CrackMode::Mixed
-                    };
                     st.friction = s.signum() * fres;
                     st.slip_prev = s;
                     return (if u < 0.0 { -sc } else { 0.0 }, st.friction);

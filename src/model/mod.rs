@@ -60,7 +60,7 @@ pub struct Contact {
     pub p0: Vec2,
     pub p1: Vec2,
     pub normal: Vec2,
-    /// First crack mode of any of its points (`Intact` while none broke).
+    /// Mode of its first cracked point (`Intact` while none cracked).
     pub mode: CrackMode,
 }
 
@@ -84,7 +84,7 @@ pub struct Points {
     pub tau: Vec<f64>,
 }
 
-/// A crack: the first break of a point on a contact.
+/// A crack: the first point of a contact to pass its peak strength.
 #[derive(Clone, Copy, Debug)]
 pub struct CrackEvent {
     pub contact: usize,
@@ -249,34 +249,51 @@ impl Model {
         self.elasticity[g].stress([q[o + 3], q[o + 4], q[o + 5]])
     }
 
-    /// Gershgorin row sums Σ|Kij| of the initial stiffness (contacts and grains), used to
-    /// scale masses for a stable unit time step.
-    pub fn stiffness_row_sums(&self) -> Vec<f64> {
-        let mut rows = vec![0.0; self.dof_count()];
+    /// Calls `visit(dofs, gradient, stiffness)` for rank-1 pieces k·g·gᵀ whose sum bounds the
+    /// initial stiffness matrix entry by entry: the normal and shear springs of every contact
+    /// point, and the grains' elasticity (split into positive rank-1 parts).
+    pub fn for_each_stiffness_block(&self, mut visit: impl FnMut(&[usize], &[f64], f64)) {
         let p = &self.points;
+        let mut dofs = [0usize; 2 * DOF];
+        let mut grad = [0.0; 2 * DOF];
         for k in 0..p.contact.len() {
             let law = &self.laws[p.law[k] as usize];
             let n = p.normal[k];
+            let (ga, gb) = (p.grain_a[k] as usize * DOF, p.grain_b[k] as usize * DOF);
+            for i in 0..DOF {
+                dofs[i] = ga + i;
+                dofs[DOF + i] = gb + i;
+            }
             for (dir, stiff) in [(n, law.max_normal_stiffness()), (n.perp(), law.ks)] {
                 let ra = point_gradient(p.offset_a[k], dir);
                 let rb = point_gradient(p.offset_b[k], dir);
-                let l1: f64 = ra.iter().chain(rb.iter()).map(|x| x.abs()).sum();
-                let kw = stiff * p.weight[k];
-                let (ga, gb) = (p.grain_a[k] as usize * DOF, p.grain_b[k] as usize * DOF);
                 for i in 0..DOF {
-                    rows[ga + i] += kw * ra[i].abs() * l1;
-                    rows[gb + i] += kw * rb[i].abs() * l1;
+                    grad[i] = -ra[i];
+                    grad[DOF + i] = rb[i];
                 }
+                visit(&dofs, &grad, stiff * p.weight[k]);
             }
         }
         for (g, grain) in self.specimen.grains.iter().enumerate() {
             let e = &self.elasticity[g];
             let o = g * DOF;
-            rows[o + 3] += grain.area * (e.c11 + e.c12);
-            rows[o + 4] += grain.area * (e.c11 + e.c12);
-            rows[o + 5] += grain.area * e.c33;
+            // A·D = A·[c12·(1,1,0)(1,1,0)ᵀ + (c11 − c12)·(e1e1ᵀ + e2e2ᵀ) + c33·e3e3ᵀ].
+            visit(&[o + 3, o + 4], &[1.0, 1.0], grain.area * e.c12);
+            visit(&[o + 3], &[1.0], grain.area * (e.c11 - e.c12));
+            visit(&[o + 4], &[1.0], grain.area * (e.c11 - e.c12));
+            visit(&[o + 5], &[1.0], grain.area * e.c33);
         }
-        rows
+    }
+
+    /// Contacts with a point broken through (damage 1).
+    pub fn broken_contacts(&self) -> usize {
+        let mut broken = vec![false; self.contacts.len()];
+        for (k, st) in self.points.state.iter().enumerate() {
+            if st.damage >= 1.0 {
+                broken[self.points.contact[k] as usize] = true;
+            }
+        }
+        broken.iter().filter(|&&b| b).count()
     }
 
     /// Number of cracked contacts by mode: (tensile, shear, mixed).

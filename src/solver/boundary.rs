@@ -106,14 +106,13 @@ impl Platen {
         self.force = total;
     }
 
-    /// Adds the platen's stiffness to the Gershgorin row sums.
-    pub fn add_row_sums(&self, rows: &mut [f64]) {
+    /// Visits the platen's contact springs as rank-1 stiffness pieces (see
+    /// [`Model::for_each_stiffness_block`]).
+    pub fn for_each_stiffness_block(&self, mut visit: impl FnMut(&[usize], &[f64], f64)) {
         for p in &self.points {
-            let r = point_gradient(p.offset, self.end.outward());
-            let l1: f64 = r.iter().map(|x| x.abs()).sum();
-            for (i, ri) in r.iter().enumerate() {
-                rows[p.grain * DOF + i] += self.stiffness * p.weight * ri.abs() * l1;
-            }
+            let g = point_gradient(p.offset, self.end.outward());
+            let dofs: [usize; DOF] = std::array::from_fn(|i| p.grain * DOF + i);
+            visit(&dofs, &g, self.stiffness * p.weight);
         }
     }
 }

@@ -11,12 +11,51 @@ pub mod boundary;
 use crate::model::{CrackEvent, Model, DOF};
 use boundary::{Platen, Pressure};
 
-/// Mass per unit of stiffness row sum. Stability needs ≥ 0.25 (Gershgorin bound of the
-/// central-difference limit Δt ≤ 2/ω); the margin covers nonlinear stiffening.
-const MASS_FACTOR: f64 = 0.3;
+/// Bound on λmax(M⁻¹K) the masses are scaled to. The step Δt = 1 needs ω ≤ 2, and local
+/// damping amplifies a decelerating force by (1 + α): λ ≤ 4/(1 + α) = 2.35 for α = 0.7.
+const STABLE_EIGENVALUE: f64 = 2.6;
 
 /// Cundall's local damping coefficient.
-pub const LOCAL_DAMPING: f64 = 0.7;
+pub const LOCAL_DAMPING: f64 = 0.3;
+
+type BlockVisitor<'a> = dyn FnMut(&[usize], &[f64], f64) + 'a;
+
+/// Density scaling: masses M with λmax(M⁻¹K) ≤ [`STABLE_EIGENVALUE`], from the rank-1 pieces
+/// k·g·gᵀ that `blocks` visits. Plain Gershgorin row sums would weigh the strain and rotation
+/// degrees of freedom (lever arms of millimetres) against translations and make them a
+/// thousand times too heavy; instead each mass starts from its diagonal stiffness times its
+/// Jacobi-scaled row sum, and all are then scaled by the Gershgorin bound of M⁻½KM⁻½, which is
+/// rigorous.
+fn scaled_masses(n: usize, blocks: impl Fn(&mut BlockVisitor)) -> Vec<f64> {
+    let mut diag = vec![0.0; n];
+    blocks(&mut |dofs, g, k| {
+        for (&i, &gi) in dofs.iter().zip(g) {
+            diag[i] += k * gi * gi;
+        }
+    });
+    // Row sums of |K| scaled by `scale`: Σj |Kij| / √(si·sj).
+    let scaled_rows = |scale: &[f64]| {
+        let mut rows = vec![0.0; n];
+        blocks(&mut |dofs, g, k| {
+            let total: f64 = dofs
+                .iter()
+                .zip(g)
+                .filter(|(&j, _)| scale[j] > 0.0)
+                .map(|(&j, &gj)| gj.abs() / scale[j].sqrt())
+                .sum();
+            for (&i, &gi) in dofs.iter().zip(g) {
+                if scale[i] > 0.0 {
+                    rows[i] += k * gi.abs() / scale[i].sqrt() * total;
+                }
+            }
+        });
+        rows
+    };
+    let jacobi = scaled_rows(&diag);
+    let mass: Vec<f64> = diag.iter().zip(&jacobi).map(|(d, s)| d * s).collect();
+    let bound = scaled_rows(&mass).into_iter().fold(0.0, f64::max);
+    mass.iter().map(|m| m * bound / STABLE_EIGENVALUE).collect()
+}
 
 /// The dynamic state of a model under its boundary conditions.
 pub struct Solver {
@@ -36,14 +75,15 @@ pub struct Solver {
 impl Solver {
     pub fn new(model: Model, platens: Vec<Platen>, pressures: Vec<Pressure>) -> Self {
         let n = model.dof_count();
-        let mut rows = model.stiffness_row_sums();
-        for p in &platens {
-            p.add_row_sums(&mut rows);
-        }
-        let inv_mass = rows
-            .iter()
-            .map(|&r| if r > 0.0 { 1.0 / (MASS_FACTOR * r) } else { 0.0 })
-            .collect();
+        let inv_mass = scaled_masses(n, |visit| {
+            model.for_each_stiffness_block(&mut *visit);
+            for p in &platens {
+                p.for_each_stiffness_block(&mut *visit);
+            }
+        })
+        .iter()
+        .map(|&m| if m > 0.0 { 1.0 / m } else { 0.0 })
+        .collect();
         Self {
             model,
             q: vec![0.0; n],

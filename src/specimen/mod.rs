@@ -18,8 +18,10 @@ use std::f64::consts::PI;
 
 /// Sides of the polygon that stands in for a circular outline.
 const DISC_SIDES: usize = 240;
-/// Edges shorter than this fraction of the grain size are dropped (degenerate Voronoi edges).
-const MIN_EDGE_FRACTION: f64 = 1e-4;
+/// Edges shorter than this fraction of the grain size carry no contact: they are near-four-fold
+/// junctions of the Voronoi tessellation, where the diagonal grains would wedge apart with
+/// unphysical tension concentrations.
+const MIN_EDGE_FRACTION: f64 = 0.1;
 
 /// The outline of a laboratory specimen (metres).
 #[derive(Clone, Debug, PartialEq, Serialize)]

@@ -1,0 +1,48 @@
+//! Curves and crack lists as CSV (compression positive, MPa, strains dimensionless).
+
+use crate::lab::loading::Record;
+use std::fmt::Write;
+
+pub fn curve(record: &Record) -> String {
+    let mut s = String::from(
+        "step,axial_strain,lateral_strain,volumetric_strain,axial_stress_MPa,force_kN_per_m,tensile_cracks,shear_cracks,mixed_cracks,unbalanced_ratio\n",
+    );
+    for p in &record.samples {
+        let _ = writeln!(
+            s,
+            "{},{:.6e},{:.6e},{:.6e},{:.4},{:.4},{},{},{},{:.3e}",
+            p.step,
+            p.axial_strain,
+            p.lateral_strain,
+            p.volumetric_strain,
+            p.axial_stress / 1e6,
+            p.force / 1e3,
+            p.tensile_cracks,
+            p.shear_cracks,
+            p.mixed_cracks,
+            p.unbalanced
+        );
+    }
+    s
+}
+
+pub fn cracks(record: &Record) -> String {
+    let mut s = String::from("contact,mode,step,axial_stress_MPa,x_mm,y_mm\n");
+    let contacts = &record.solver.model.contacts;
+    for c in &record.cracks {
+        let mid = (contacts[c.contact].p0 + contacts[c.contact].p1) * 0.5;
+        let mode = serde_json::to_value(c.mode).ok();
+        let mode = mode.as_ref().and_then(|m| m.as_str()).unwrap_or("");
+        let _ = writeln!(
+            s,
+            "{},{},{},{:.4},{:.3},{:.3}",
+            c.contact,
+            mode,
+            c.step,
+            c.axial_stress / 1e6,
+            mid.x * 1e3,
+            mid.y * 1e3
+        );
+    }
+    s
+}

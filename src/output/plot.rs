@@ -1,0 +1,123 @@
+//! Minimal SVG line plots (axes, ticks, legend), enough for engineering figures.
+
+use super::svg::escape;
+use crate::lab::Outcome;
+use std::fmt::Write;
+
+const W: f64 = 640.0;
+const H: f64 = 420.0;
+const LEFT: f64 = 70.0;
+const RIGHT: f64 = 20.0;
+const TOP: f64 = 40.0;
+const BOTTOM: f64 = 55.0;
+const COLOURS: [&str; 6] = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#555555"];
+
+pub struct Series {
+    pub name: String,
+    pub points: Vec<(f64, f64)>,
+}
+
+pub struct LinePlot {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub series: Vec<Series>,
+}
+
+/// "Nice" tick spacing for a span.
+fn tick_step(span: f64) -> f64 {
+    let raw = span / 6.0;
+    let mag = 10f64.powf(raw.log10().floor());
+    let f = raw / mag;
+    mag * if f < 1.5 {
+        1.0
+    } else if f < 3.5 {
+        2.0
+    } else if f < 7.5 {
+        5.0
+    } else {
+        10.0
+    }
+}
+
+impl LinePlot {
+    pub fn to_svg(&self) -> String {
+        let all = self.series.iter().flat_map(|s| s.points.iter()).filter(|p| p.0.is_finite() && p.1.is_finite());
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        for &(x, y) in all {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+        if x0 > x1 {
+            (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+        }
+        let (xs, ys) = (tick_step((x1 - x0).max(1e-30)), tick_step((y1 - y0).max(1e-30)));
+        let (x0, x1) = ((x0 / xs).floor() * xs, (x1 / xs).ceil() * xs);
+        let (y0, y1) = ((y0 / ys).floor() * ys, (y1 / ys).ceil() * ys);
+        let px = |x: f64| LEFT + (x - x0) / (x1 - x0) * (W - LEFT - RIGHT);
+        let py = |y: f64| H - BOTTOM - (y - y0) / (y1 - y0) * (H - TOP - BOTTOM);
+        let mut s = String::new();
+        let _ = writeln!(s, "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" viewBox=\"0 0 {W} {H}\" font-family=\"sans-serif\" font-size=\"11\">");
+        let _ = writeln!(s, "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>");
+        let _ = writeln!(s, "<text x=\"{}\" y=\"22\" font-size=\"13\" text-anchor=\"middle\">{}</text>", W / 2.0, escape(&self.title));
+        let _ = writeln!(s, "<rect x=\"{LEFT}\" y=\"{TOP}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"black\"/>", W - LEFT - RIGHT, H - TOP - BOTTOM);
+        let mut x = x0;
+        while x <= x1 + 0.5 * xs {
+            let _ = writeln!(s, "<line x1=\"{0:.1}\" y1=\"{1}\" x2=\"{0:.1}\" y2=\"{2}\" stroke=\"#dddddd\"/><text x=\"{0:.1}\" y=\"{3}\" text-anchor=\"middle\">{4}</text>", px(x), TOP, H - BOTTOM, H - BOTTOM + 15.0, fmt_tick(x, xs));
+            x += xs;
+        }
+        let mut y = y0;
+        while y <= y1 + 0.5 * ys {
+            let _ = writeln!(s, "<line x1=\"{0}\" y1=\"{1:.1}\" x2=\"{2}\" y2=\"{1:.1}\" stroke=\"#dddddd\"/><text x=\"{3}\" y=\"{4:.1}\" text-anchor=\"end\">{5}</text>", LEFT, py(y), W - RIGHT, LEFT - 5.0, py(y) + 4.0, fmt_tick(y, ys));
+            y += ys;
+        }
+        let _ = writeln!(s, "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>", (LEFT + W - RIGHT) / 2.0, H - 15.0, escape(&self.x_label));
+        let _ = writeln!(s, "<text transform=\"translate(18,{}) rotate(-90)\" text-anchor=\"middle\">{}</text>", (TOP + H - BOTTOM) / 2.0, escape(&self.y_label));
+        for (k, series) in self.series.iter().enumerate() {
+            let colour = COLOURS[k % COLOURS.len()];
+            let pts: Vec<String> = series
+                .points
+                .iter()
+                .filter(|p| p.0.is_finite() && p.1.is_finite())
+                .map(|&(x, y)| format!("{:.1},{:.1}", px(x), py(y)))
+                .collect();
+            let _ = writeln!(s, "<polyline points=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\"/>", pts.join(" "));
+            let ly = TOP + 15.0 + 15.0 * k as f64;
+            let _ = writeln!(s, "<line x1=\"{0}\" y1=\"{1}\" x2=\"{2}\" y2=\"{1}\" stroke=\"{colour}\" stroke-width=\"2\"/><text x=\"{3}\" y=\"{4}\">{5}</text>", LEFT + 10.0, ly, LEFT + 30.0, LEFT + 35.0, ly + 4.0, escape(&series.name));
+        }
+        s.push_str("</svg>\n");
+        s
+    }
+}
+
+fn fmt_tick(v: f64, step: f64) -> String {
+    let digits = (-step.log10().floor()).max(0.0) as usize;
+    format!("{v:.digits$}")
+}
+
+/// Axial stress against axial, lateral and volumetric strain (one recording), or against
+/// axial strain for each recording of a series. Strains in milli-strain.
+pub fn stress_strain(outcome: &Outcome) -> String {
+    let mut series = Vec::new();
+    let curve = |f: &dyn Fn(&crate::lab::loading::Sample) -> f64, r: &crate::lab::loading::Record| {
+        r.samples.iter().map(|s| (f(s) * 1e3, s.axial_stress / 1e6)).collect::<Vec<_>>()
+    };
+    if let [r] = outcome.records.as_slice() {
+        series.push(Series { name: "axial".into(), points: curve(&|s| s.axial_strain, r) });
+        series.push(Series { name: "lateral".into(), points: curve(&|s| s.lateral_strain, r) });
+        series.push(Series { name: "volumetric".into(), points: curve(&|s| s.volumetric_strain, r) });
+    } else {
+        for (k, r) in outcome.records.iter().enumerate() {
+            series.push(Series { name: format!("test {}", k + 1), points: curve(&|s| s.axial_strain, r) });
+        }
+    }
+    LinePlot {
+        title: format!("{}: stress against strain (compression positive)", outcome.test.name()),
+        x_label: "strain (10⁻³)".into(),
+        y_label: "axial stress (MPa)".into(),
+        series,
+    }
+    .to_svg()
+}

@@ -1,0 +1,113 @@
+//! The final state as a VTK unstructured grid (.vtu, ASCII), readable by ParaView: grains as
+//! polygons (mineral, stress in MPa compression positive) and cracked contacts as lines (mode).
+//! Points carry the displacement, so "Warp By Vector" magnifies the deformation.
+
+use crate::model::contact_law::CrackMode;
+use crate::model::{point_displacement, DOF};
+use crate::solver::Solver;
+use crate::specimen::geometry::Vec2;
+use std::fmt::Write;
+
+const VTK_LINE: u8 = 3;
+const VTK_POLYGON: u8 = 7;
+
+pub fn final_state(solver: &Solver) -> String {
+    let model = &solver.model;
+    let grains = &model.specimen.grains;
+    let mut points: Vec<(Vec2, Vec2)> = Vec::new();
+    let mut cells: Vec<(Vec<usize>, u8)> = Vec::new();
+    for (g, grain) in grains.iter().enumerate() {
+        let q = &solver.q[g * DOF..(g + 1) * DOF];
+        let ids = grain
+            .polygon
+            .iter()
+            .map(|&p| {
+                points.push((p, point_displacement(q, p - grain.centroid)));
+                points.len() - 1
+            })
+            .collect();
+        cells.push((ids, VTK_POLYGON));
+    }
+    let cracked: Vec<_> = model
+        .contacts
+        .iter()
+        .filter(|c| c.mode != CrackMode::Intact)
+        .collect();
+    for c in &cracked {
+        let q = &solver.q[c.a * DOF..(c.a + 1) * DOF];
+        let centroid = grains[c.a].centroid;
+        let mut ids = Vec::new();
+        for p in [c.p0, c.p1] {
+            points.push((p, point_displacement(q, p - centroid)));
+            ids.push(points.len() - 1);
+        }
+        cells.push((ids, VTK_LINE));
+    }
+
+    let mut s = String::new();
+    s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n");
+    let _ = writeln!(s, "<Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">", points.len(), cells.len());
+    s.push_str("<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n");
+    for (p, u) in &points {
+        let _ = writeln!(s, "{:e} {:e} 0", p.x + u.x, p.y + u.y);
+    }
+    s.push_str("</DataArray>\n</Points>\n<PointData Vectors=\"displacement\">\n");
+    s.push_str("<DataArray type=\"Float64\" Name=\"displacement\" NumberOfComponents=\"3\" format=\"ascii\">\n");
+    for (_, u) in &points {
+        let _ = writeln!(s, "{:e} {:e} 0", u.x, u.y);
+    }
+    s.push_str("</DataArray>\n</PointData>\n<Cells>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n");
+    for (ids, _) in &cells {
+        let line: Vec<String> = ids.iter().map(|i| i.to_string()).collect();
+        let _ = writeln!(s, "{}", line.join(" "));
+    }
+    s.push_str("</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n");
+    let mut off = 0;
+    for (ids, _) in &cells {
+        off += ids.len();
+        let _ = writeln!(s, "{off}");
+    }
+    s.push_str("</DataArray>\n<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n");
+    for (_, t) in &cells {
+        let _ = writeln!(s, "{t}");
+    }
+    s.push_str("</DataArray>\n</Cells>\n<CellData Scalars=\"mineral\">\n");
+
+    // Cell arrays: grains first, then cracks; each array covers every cell.
+    let mut array = |name: &str, kind: &str, values: Vec<String>| {
+        let _ = writeln!(s, "<DataArray type=\"{kind}\" Name=\"{name}\" format=\"ascii\">");
+        for v in values {
+            let _ = writeln!(s, "{v}");
+        }
+        s.push_str("</DataArray>\n");
+    };
+    let n_cracks = cracked.len();
+    let grain_then = |f: &dyn Fn(usize) -> String, crack: &dyn Fn(usize) -> String| {
+        (0..grains.len())
+            .map(f)
+            .chain((0..n_cracks).map(crack))
+            .collect::<Vec<_>>()
+    };
+    array(
+        "mineral",
+        "Int32",
+        grain_then(&|g| (grains[g].mineral as i32).to_string(), &|_| "-1".into()),
+    );
+    let stress = |g: usize, k: usize| format!("{:.4}", -model.grain_stress(&solver.q, g)[k] / 1e6);
+    for (k, name) in ["sigma_xx_MPa", "sigma_yy_MPa", "sigma_xy_MPa"].iter().enumerate() {
+        array(name, "Float64", grain_then(&|g| stress(g, k), &|_| "0".into()));
+    }
+    let mode_code = |m: CrackMode| match m {
+        CrackMode::Intact => 0,
+        CrackMode::Tensile => 1,
+        CrackMode::Shear => 2,
+        CrackMode::Mixed => 3,
+    };
+    array(
+        "crack_mode",
+        "Int32",
+        grain_then(&|_| "0".into(), &|c| mode_code(cracked[c].mode).to_string()),
+    );
+    s.push_str("</CellData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
+    s
+}
