@@ -14,6 +14,12 @@ const PLATEN_STIFFNESS_FACTOR: f64 = 2.0;
 const EQUILIBRIUM_TOL: f64 = 1e-3;
 /// Steps over which the platens reach their full speed.
 const RAMP_STEPS: f64 = 500.0;
+/// Confinement: steps of the pressure ramp, the most steps to reach equilibrium, and the
+/// servo's time constant (steps) with the modulus it assumes to convert stress to travel.
+const CONFINEMENT_RAMP_STEPS: f64 = 2000.0;
+const CONFINEMENT_MAX_STEPS: u64 = 50_000;
+const SERVO_STEPS: f64 = 300.0;
+const SERVO_MODULUS: f64 = 50e9;
 /// Axial strain below which no maximum counts as the peak (start-up transients).
 const MIN_PEAK_STRAIN: f64 = 2e-4;
 /// Slowest platen speed of the equilibrium servo, as a fraction of full speed.
@@ -114,7 +120,7 @@ pub fn run(model: Model, loading: &Loading, width: f64, height: f64, confinement
     let rate = loading.strain_per_step * height;
 
     if confinement > 0.0 {
-        apply_confinement(&mut solver, confinement, width, rate);
+        apply_confinement(&mut solver, confinement, width, height, rate);
     }
 
     let axial_gauges = |s: &Solver| {
@@ -204,20 +210,24 @@ pub fn run(model: Model, loading: &Loading, width: f64, height: f64, confinement
     }
 }
 
-/// Brings the specimen to the hydrostatic state `p`: pressure on the sides, platens
-/// servo-controlled until they carry `p` too, then held until equilibrium.
-fn apply_confinement(solver: &mut Solver, p: f64, width: f64, max_rate: f64) {
-    for _ in 0..200_000 {
+/// Brings the specimen to the hydrostatic state `p`: the side pressure ramps up while the
+/// platens follow under a slow servo, then both hold until equilibrium.
+fn apply_confinement(solver: &mut Solver, p: f64, width: f64, height: f64, max_rate: f64) {
+    for k in 0..CONFINEMENT_MAX_STEPS {
+        let target = p * (k as f64 / CONFINEMENT_RAMP_STEPS).min(1.0);
+        solver.pressures[0].magnitude = target;
         solver.step();
         let stress = 0.5 * (solver.platens[0].force + solver.platens[1].force) / width;
-        let error = (p - stress) / p;
-        // Proportional servo, limited to the loading rate so the approach stays quasi-static.
-        let advance = (error * 20.0 * max_rate).clamp(-max_rate, max_rate);
+        // The servo closes the stress gap over SERVO_STEPS, slower than the sample's own
+        // response, so it neither overshoots nor oscillates.
+        let advance = ((target - stress) * height / (SERVO_MODULUS * SERVO_STEPS))
+            .clamp(-max_rate, max_rate);
         for pl in &mut solver.platens {
             pl.advance += 0.5 * advance;
         }
-        if solver.steps % 20 == 0
-            && error.abs() < 2e-3
+        if k as f64 > CONFINEMENT_RAMP_STEPS
+            && solver.steps % 20 == 0
+            && (p - stress).abs() < 0.01 * p
             && solver.unbalanced_ratio() < EQUILIBRIUM_TOL
         {
             return;

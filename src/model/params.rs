@@ -36,15 +36,17 @@ pub struct ContactScalars {
 }
 
 impl Default for ContactScalars {
+    /// Paper-like starting values (F&D 2021 §4.1: cc/Tc = 2.7, ks/kn = 0.4–0.5), adjusted
+    /// so the uncalibrated model is plausible for LdB granite.
     fn default() -> Self {
         Self {
-            stiffness_n: 3.0,
-            ks_kn: 0.4,
+            stiffness_n: 5.0,
+            ks_kn: 0.5,
             tensile_mpa: 14.0,
             cc_tc: 2.7,
-            phi_c_deg: 55.0,
-            phi_res_deg: 30.0,
-            kic_scale: 1.0,
+            phi_c_deg: 45.0,
+            phi_res_deg: 25.0,
+            kic_scale: 0.5,
         }
     }
 }
@@ -225,8 +227,10 @@ mod tests {
         let p = MicroParams::default();
         p.validate("test").unwrap();
         let law = p.law(0, 0.0032);
-        // GIc of a feldspar interface, tens of J/m² (ldb-granite.md §2.3: ≈ 28 for the bulk).
-        assert!(law.gic > 10.0 && law.gic < 40.0, "{}", law.gic);
+        // GIc of a feldspar interface at full toughness: tens of J/m² (ldb-granite.md §2.3:
+        // ≈ 28 for the bulk); the default scale takes a quarter of it.
+        let full = law.gic / (p.contact.kic_scale * p.contact.kic_scale);
+        assert!(full > 10.0 && full < 40.0, "{full}");
         assert!((law.cc / law.tc - 2.7).abs() < 1e-12);
     }
 
