@@ -19,7 +19,11 @@ pub enum Error {
 }
 
 impl Error {
-    pub fn bad(source_name: impl Into<String>, field: impl Into<String>, msg: impl Into<String>) -> Self {
+    pub fn bad(
+        source_name: impl Into<String>,
+        field: impl Into<String>,
+        msg: impl Into<String>,
+    ) -> Self {
         Error::BadInput {
             source_name: source_name.into(),
             field: field.into(),
@@ -50,7 +54,11 @@ pub fn parse_json<T: serde::de::DeserializeOwned>(source_name: &str, text: &str)
     let de = &mut serde_json::Deserializer::from_str(text);
     serde_path_to_error::deserialize(de).map_err(|e| {
         let path = e.path().to_string();
-        let field = if path == "." { "(document)".to_string() } else { path };
+        let field = if path == "." {
+            "(document)".to_string()
+        } else {
+            path
+        };
         Error::bad(source_name, field, e.into_inner().to_string())
     })
 }

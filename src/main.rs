@@ -9,7 +9,11 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 #[derive(Parser)]
-#[command(name = "calibrate", version, about = "Grain-based model of brittle rock: simulate laboratory tests, calibrate micro-parameters")]
+#[command(
+    name = "calibrate",
+    version,
+    about = "Grain-based model of brittle rock: simulate laboratory tests, calibrate micro-parameters"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -80,7 +84,11 @@ fn positive(option: &str, value: f64) -> Result<f64> {
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
-        Err(Error::bad("command line", option, format!("expected a finite value > 0, got {value}")))
+        Err(Error::bad(
+            "command line",
+            option,
+            format!("expected a finite value > 0, got {value}"),
+        ))
     }
 }
 
@@ -92,7 +100,11 @@ fn setup_from(args: &SimulateArgs) -> Result<LabSetup> {
         ..LabSetup::default()
     };
     if setup.disc_diameter < 5.0 * setup.grain_size {
-        return Err(Error::bad("command line", "--diameter", "expected at least 5 grain sizes"));
+        return Err(Error::bad(
+            "command line",
+            "--diameter",
+            "expected at least 5 grain sizes",
+        ));
     }
     if let Some(path) = &args.params {
         setup.params = MicroParams::from_file(path)?;
@@ -110,7 +122,11 @@ fn simulate(args: SimulateArgs) -> Result<()> {
     let setup = setup_from(&args)?;
     for &s in &args.sigma3 {
         if !(s.is_finite() && (0.0..=200.0).contains(&s)) {
-            return Err(Error::bad("command line", "--sigma3", format!("expected 0..200 MPa, got {s}")));
+            return Err(Error::bad(
+                "command line",
+                "--sigma3",
+                format!("expected 0..200 MPa, got {s}"),
+            ));
         }
     }
     let cond = Conditions {
@@ -138,7 +154,10 @@ fn simulate(args: SimulateArgs) -> Result<()> {
 fn bench(json: bool) -> Result<()> {
     let b = gbm_calibrate::lab::bench::ucs_throughput(&LabSetup::default());
     if json {
-        println!("{}", serde_json::to_string(&b).map_err(|e| Error::Internal(e.to_string()))?);
+        println!(
+            "{}",
+            serde_json::to_string(&b).map_err(|e| Error::Internal(e.to_string()))?
+        );
     } else {
         eprintln!(
             "UCS: {} grains, {} contacts, {} steps in {:.2} s: {:.3e} point updates/s (one thread)",

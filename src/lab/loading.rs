@@ -20,8 +20,15 @@ const CONFINEMENT_RAMP_STEPS: f64 = 2000.0;
 const CONFINEMENT_MAX_STEPS: u64 = 50_000;
 const SERVO_STEPS: f64 = 300.0;
 const SERVO_MODULUS: f64 = 50e9;
-/// Axial strain below which no maximum counts as the peak (start-up transients).
-const MIN_PEAK_STRAIN: f64 = 2e-4;
+/// Steps after the start of loading before a maximum can count as the peak.
+const SETTLE_STEPS: f64 = 4.0 * RAMP_STEPS;
+/// Most steps of the loading stage, whatever the strain reached (a disc that fell apart
+/// carries no load and would otherwise creep on at the servo's slowest speed).
+const MAX_LOADING_STEPS: u64 = 150_000;
+/// Fraction of the gap to the wanted speed the equilibrium servo closes per sample.
+const SERVO_SMOOTHING: f64 = 0.2;
+/// Fastest platen speed of the servo (while the sample is far inside equilibrium).
+const MAX_SPEED: f64 = 4.0;
 /// Slowest platen speed of the equilibrium servo, as a fraction of full speed.
 const MIN_SPEED: f64 = 0.02;
 
@@ -48,12 +55,12 @@ pub struct Loading {
 impl Default for Loading {
     fn default() -> Self {
         Self {
-            strain_per_step: 5e-7,
+            strain_per_step: 2.5e-7,
             stop_fraction: 0.7,
             post_peak_strain: 1.5,
             max_strain: 0.012,
             sample_every: 10,
-            equilibrium_ratio: 1e-3,
+            equilibrium_ratio: 2.5e-4,
         }
     }
 }
@@ -92,6 +99,19 @@ pub struct Record {
     pub solver: Solver,
     /// Index of the peak sample.
     pub peak: usize,
+    pub stop: StopReason,
+}
+
+/// Why a platen test ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// The load fell below the stop fraction of the peak.
+    Dropped,
+    /// The strain passed the post-peak allowance on a residual plateau.
+    Plateau,
+    StrainLimit,
+    StepLimit,
 }
 
 impl Record {
@@ -103,8 +123,7 @@ impl Record {
 /// Runs the machine on `model`. `width` is the loaded width that turns force into stress,
 /// `height` the gauge length; `confinement` (Pa) acts on the sides (rectangles only).
 pub fn run(model: Model, loading: &Loading, width: f64, height: f64, confinement: f64) -> Record {
-    let k_platen = PLATEN_STIFFNESS_FACTOR
-        * model.laws.iter().map(|l| l.kn).fold(0.0, f64::max);
+    let k_platen = PLATEN_STIFFNESS_FACTOR * model.laws.iter().map(|l| l.kn).fold(0.0, f64::max);
     let platens = vec![
         Platen::new(&model, End::Top, k_platen),
         Platen::new(&model, End::Bottom, k_platen),
@@ -140,8 +159,11 @@ pub fn run(model: Model, loading: &Loading, width: f64, height: f64, confinement
     let mut counts = [0usize; 3];
     let mut seen = solver.cracks.len();
     let mut peak = (0usize, 0.0f64);
-    let step_limit = (loading.max_strain / (MIN_SPEED * loading.strain_per_step)).ceil() as u64;
+    let step_limit = MAX_LOADING_STEPS;
+    let solver_start = solver.steps as f64;
+    let mut stop = StopReason::StepLimit;
     let mut speed = 1.0;
+    let mut force_sum = 0.0;
     for k in 1..=step_limit {
         // Platens accelerate smoothly: a sudden start sends a stress wave through the sample.
         let ramp = (k as f64 / RAMP_STEPS).min(1.0);
@@ -149,8 +171,8 @@ pub fn run(model: Model, loading: &Loading, width: f64, height: f64, confinement
             p.advance += 0.5 * rate * ramp * speed;
         }
         solver.step();
-        let force = 0.5 * (solver.platens[0].force + solver.platens[1].force);
-        let stress = force / width;
+        let now = 0.5 * (solver.platens[0].force + solver.platens[1].force);
+        force_sum += now;
         for c in &solver.cracks[seen..] {
             counts[match c.mode {
                 CrackMode::Tensile => 0,
@@ -161,16 +183,23 @@ pub fn run(model: Model, loading: &Loading, width: f64, height: f64, confinement
                 contact: c.contact,
                 mode: c.mode,
                 step: solver.steps,
-                axial_stress: stress,
+                axial_stress: now / width,
             });
         }
         seen = solver.cracks.len();
-        if k % loading.sample_every != 0 {
+        if !k.is_multiple_of(loading.sample_every) {
             continue;
         }
+        // The sample's load is the mean over its interval: the platen force carries the
+        // sample's vibrations, and the peak of a noisy record would be biased upwards.
+        let force = force_sum / loading.sample_every as f64;
+        let stress = force / width;
+        force_sum = 0.0;
         let unbalanced = solver.unbalanced_ratio();
         if k as f64 > RAMP_STEPS {
-            speed = (loading.equilibrium_ratio / unbalanced).clamp(MIN_SPEED, 1.0);
+            // Low-pass: a speed that jumps with every reading would itself shake the sample.
+            let wanted = (loading.equilibrium_ratio / unbalanced).clamp(MIN_SPEED, MAX_SPEED);
+            speed += SERVO_SMOOTHING * (wanted - speed);
         }
         let axial = -(axial_gauges(&solver) - axial0) / height;
         let lateral = if width > 0.0 {
@@ -194,11 +223,18 @@ pub fn run(model: Model, loading: &Loading, width: f64, height: f64, confinement
             peak = (samples.len() - 1, stress);
         }
         let peak_strain = samples[peak.0].axial_strain;
-        // Nothing counts as a peak before the specimen is properly loaded.
-        let loaded = peak_strain > MIN_PEAK_STRAIN;
+        // Nothing counts as a peak while the platens accelerate and the servo settles.
+        let loaded = samples[peak.0].step as f64 > solver_start + SETTLE_STEPS;
         let dropped = loaded && stress < loading.stop_fraction * peak.1;
         let plateau = loaded && axial > loading.post_peak_strain * peak_strain;
         if dropped || plateau || axial > loading.max_strain {
+            stop = if dropped {
+                StopReason::Dropped
+            } else if plateau {
+                StopReason::Plateau
+            } else {
+                StopReason::StrainLimit
+            };
             break;
         }
     }
@@ -207,6 +243,7 @@ pub fn run(model: Model, loading: &Loading, width: f64, height: f64, confinement
         cracks,
         solver,
         peak: peak.0,
+        stop,
     }
 }
 
@@ -220,13 +257,13 @@ fn apply_confinement(solver: &mut Solver, p: f64, width: f64, height: f64, max_r
         let stress = 0.5 * (solver.platens[0].force + solver.platens[1].force) / width;
         // The servo closes the stress gap over SERVO_STEPS, slower than the sample's own
         // response, so it neither overshoots nor oscillates.
-        let advance = ((target - stress) * height / (SERVO_MODULUS * SERVO_STEPS))
-            .clamp(-max_rate, max_rate);
+        let advance =
+            ((target - stress) * height / (SERVO_MODULUS * SERVO_STEPS)).clamp(-max_rate, max_rate);
         for pl in &mut solver.platens {
             pl.advance += 0.5 * advance;
         }
         if k as f64 > CONFINEMENT_RAMP_STEPS
-            && solver.steps % 20 == 0
+            && solver.steps.is_multiple_of(20)
             && (p - stress).abs() < 0.01 * p
             && solver.unbalanced_ratio() < EQUILIBRIUM_TOL
         {

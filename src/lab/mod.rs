@@ -9,6 +9,7 @@ pub mod ucs;
 
 use crate::model::params::MicroParams;
 use crate::model::Model;
+use crate::specimen::mineral::Mineral;
 use crate::specimen::{Shape, Specimen, SpecimenSpec};
 use loading::{Loading, Record};
 use serde::Serialize;
@@ -57,6 +58,8 @@ pub struct LabSetup {
     /// Brazilian and CSCBD disc diameter (m).
     pub disc_diameter: f64,
     pub lloyd_iterations: usize,
+    /// One mineral for every grain (verification); None for LdB's composition.
+    pub mineral: Option<Mineral>,
     pub loading: Loading,
 }
 
@@ -70,6 +73,7 @@ impl Default for LabSetup {
             rect_height: 0.15,
             disc_diameter: 0.08,
             lloyd_iterations: 5,
+            mineral: None,
             loading: Loading::default(),
         }
     }
@@ -83,6 +87,7 @@ impl LabSetup {
             grain_size: self.grain_size,
             seed: self.seed,
             lloyd_iterations: self.lloyd_iterations,
+            mineral: self.mineral,
         };
         Model::new(Specimen::build(&spec), &self.params)
     }
@@ -134,7 +139,11 @@ impl Outcome {
         c.insert("tensile_cracks", t as u64);
         c.insert("shear_cracks", s as u64);
         c.insert("mixed_cracks", m as u64);
-        let broken: usize = self.records.iter().map(|r| r.solver.model.broken_contacts()).sum();
+        let broken: usize = self
+            .records
+            .iter()
+            .map(|r| r.solver.model.broken_contacts())
+            .sum();
         c.insert("broken_contacts", broken as u64);
         c
     }
@@ -149,7 +158,11 @@ pub struct Conditions {
 
 /// Runs `test` under `setup`.
 pub fn run(test: TestKind, setup: &LabSetup, cond: &Conditions) -> Outcome {
-    let first = cond.sigma3.first().copied().unwrap_or(biaxial::DEFAULT_SIGMA3);
+    let first = cond
+        .sigma3
+        .first()
+        .copied()
+        .unwrap_or(biaxial::DEFAULT_SIGMA3);
     match test {
         TestKind::Ucs => ucs::run(setup),
         TestKind::Biaxial => biaxial::run(setup, first),

@@ -55,16 +55,30 @@ impl CrackMode {
 }
 
 /// History of one integration point.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PointState {
     /// Largest damage reached, 0..1.
     pub damage: f64,
+    /// χ(damage), kept so the hot loop evaluates the softening curve only when damage grows.
+    pub chi: f64,
     /// Set when the point first passes its peak (a microcrack forms, as an acoustic emission
     /// would record it); the point is broken when `damage` reaches 1.
     pub mode: CrackMode,
     /// Friction stress and the slip at which it was last updated (broken points only).
     pub friction: f64,
     pub slip_prev: f64,
+}
+
+impl Default for PointState {
+    fn default() -> Self {
+        Self {
+            damage: 0.0,
+            chi: 1.0,
+            mode: CrackMode::Intact,
+            friction: 0.0,
+            slip_prev: 0.0,
+        }
+    }
 }
 
 /// Evans–Marathe softening curve, χ(0) = 1, χ(1) = 0.
@@ -119,36 +133,69 @@ impl ContactLaw {
             CLOSURE_STIFFNESS_CAP * self.kn
         }
     }
+}
 
+/// A contact law with the constants its hot loop needs computed once.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PreparedLaw {
+    pub law: ContactLaw,
+    up: f64,
+    inv_up: f64,
+    /// ures − up and its inverse.
+    du: f64,
+    inv_du: f64,
+    /// e/ks: sp = (e/ks)·fsh.
+    e_over_ks: f64,
+    /// ∫χ/GIIc: 1/(sres − sp) = (∫χ/GIIc)·(fsh − fres).
+    i_over_giic: f64,
+}
+
+impl From<ContactLaw> for PreparedLaw {
+    fn from(law: ContactLaw) -> Self {
+        let up = law.peak_opening();
+        let du = law.residual_opening() - up;
+        Self {
+            law,
+            up,
+            inv_up: 1.0 / up,
+            du,
+            inv_du: 1.0 / du,
+            e_over_ks: E / law.ks,
+            i_over_giic: SOFTENING_INTEGRAL / law.giic,
+        }
+    }
+}
+
+impl PreparedLaw {
     /// Tractions (σ tension positive, τ) at opening `u` and slip `s`, updating the history.
     #[inline]
     pub fn traction(&self, st: &mut PointState, u: f64, s: f64) -> (f64, f64) {
-        let sc = if u < 0.0 { self.closure_stress(-u) } else { 0.0 };
-        let fres = sc * self.tan_phi_res;
+        let l = &self.law;
+        let sc = if u < 0.0 { l.closure_stress(-u) } else { 0.0 };
+        let fres = sc * l.tan_phi_res;
         if st.damage >= 1.0 {
             let sigma = if u < 0.0 { -sc } else { 0.0 };
-            let trial = st.friction + self.ks * (s - st.slip_prev);
+            let trial = st.friction + l.ks * (s - st.slip_prev);
             st.friction = trial.clamp(-fres, fres);
             st.slip_prev = s;
             return (sigma, st.friction);
         }
 
-        let fsh = self.shear_strength(sc);
-        let up = E * self.tc / self.kn;
-        let ures = up + self.gic / (SOFTENING_INTEGRAL * self.tc);
-        let sp = E * fsh / self.ks;
-        let cohesive = (fsh - fres).max(1e-6 * self.cc);
-        let sres = sp + self.giic / (SOFTENING_INTEGRAL * cohesive);
+        let fsh = l.shear_strength(sc);
+        let sp = self.e_over_ks * fsh;
+        let cohesive = (fsh - fres).max(1e-6 * l.cc);
+        let inv_ds = self.i_over_giic * cohesive;
         let a = s.abs();
-        let d1 = ((u - up) / (ures - up)).max(0.0);
-        let d2 = ((a - sp) / (sres - sp)).max(0.0);
+        let d1 = ((u - self.up) * self.inv_du).max(0.0);
+        let d2 = ((a - sp) * inv_ds).max(0.0);
         if d1 > 0.0 || d2 > 0.0 {
-            let d = (d1 * d1 + d2 * d2).sqrt().min(1.0);
             if st.mode == CrackMode::Intact {
                 st.mode = CrackMode::of(d1, d2);
             }
+            let d = (d1 * d1 + d2 * d2).sqrt().min(1.0);
             if d > st.damage {
                 st.damage = d;
+                st.chi = softening(d);
                 if d >= 1.0 {
                     st.friction = s.signum() * fres;
                     st.slip_prev = s;
@@ -158,15 +205,16 @@ impl ContactLaw {
         }
 
         let dmg = st.damage;
-        let chi = if dmg > 0.0 { softening(dmg) } else { 1.0 };
+        let chi = st.chi;
         let sigma = if u < 0.0 {
             -sc
+        } else if dmg == 0.0 {
+            l.tc * pre_peak(u * self.inv_up)
         } else {
-            let u_star = up + dmg * (ures - up);
-            self.tc * chi * pre_peak(u / u_star)
+            l.tc * chi * pre_peak(u / (self.up + dmg * self.du))
         };
-        let s_star = sp + dmg * (sres - sp);
         let tau_env = fres + (fsh - fres) * chi;
+        let s_star = sp + dmg / inv_ds;
         let tau = s.signum() * tau_env * pre_peak(a / s_star);
         (sigma, tau)
     }
@@ -177,8 +225,8 @@ mod tests {
     use super::*;
     use crate::model::params::MicroParams;
 
-    fn law() -> ContactLaw {
-        MicroParams::default().law(0, 0.0032)
+    fn law() -> PreparedLaw {
+        MicroParams::default().law(0, 0.0032).into()
     }
 
     #[test]
@@ -198,22 +246,22 @@ mod tests {
         let h = 1e-12;
         let (s1, _) = l.traction(&mut PointState::default(), h, 0.0);
         let (_, t1) = l.traction(&mut PointState::default(), 0.0, h);
-        assert!((s1 / h / l.kn - 1.0).abs() < 1e-4);
-        assert!((t1 / h / l.ks - 1.0).abs() < 1e-4);
+        assert!((s1 / h / l.law.kn - 1.0).abs() < 1e-4);
+        assert!((t1 / h / l.law.ks - 1.0).abs() < 1e-4);
         let (sc, _) = l.traction(&mut PointState::default(), -h, 0.0);
-        assert!((-sc / h / l.kn - 1.0).abs() < 1e-12);
+        assert!((-sc / h / l.law.kn - 1.0).abs() < 1e-12);
     }
 
     #[test]
     fn peak_tension_is_tc() {
         let l = law();
-        let (s, _) = l.traction(&mut PointState::default(), l.peak_opening(), 0.0);
-        assert!((s / l.tc - 1.0).abs() < 1e-12);
+        let (s, _) = l.traction(&mut PointState::default(), l.law.peak_opening(), 0.0);
+        assert!((s / l.law.tc - 1.0).abs() < 1e-12);
     }
 
     #[test]
     fn bandis_closure_stiffens() {
-        let mut l = law();
+        let mut l = MicroParams::default().law(0, 0.0032);
         l.max_closure = 1e-5;
         let s1 = l.closure_stress(1e-6);
         assert!((s1 - l.kn * 1e-6 / 0.9).abs() < 1e-6 * s1);

@@ -14,7 +14,7 @@ pub mod params;
 use crate::specimen::geometry::Vec2;
 use crate::specimen::mineral::{contact_type, CONTACT_TYPES};
 use crate::specimen::Specimen;
-use contact_law::{CrackMode, PointState};
+use contact_law::{CrackMode, PointState, PreparedLaw};
 use params::{ContactLaw, MicroParams};
 
 /// Degrees of freedom per grain.
@@ -125,6 +125,8 @@ impl GrainElasticity {
 pub struct Model {
     pub specimen: Specimen,
     pub laws: [ContactLaw; CONTACT_TYPES],
+    /// `laws` with their derived constants, for the hot loop.
+    prepared: [PreparedLaw; CONTACT_TYPES],
     pub elasticity: Vec<GrainElasticity>,
     pub contacts: Vec<Contact>,
     pub points: Points,
@@ -181,6 +183,7 @@ impl Model {
         Model {
             specimen,
             laws,
+            prepared: laws.map(PreparedLaw::from),
             elasticity,
             contacts,
             points,
@@ -202,12 +205,12 @@ impl Model {
         for k in 0..p.contact.len() {
             let (ga, gb) = (p.grain_a[k] as usize * DOF, p.grain_b[k] as usize * DOF);
             let (da, db) = (p.offset_a[k], p.offset_b[k]);
-            let jump = point_displacement(&q[gb..gb + DOF], db)
-                - point_displacement(&q[ga..ga + DOF], da);
+            let jump =
+                point_displacement(&q[gb..gb + DOF], db) - point_displacement(&q[ga..ga + DOF], da);
             let n = p.normal[k];
             let t = n.perp();
             let (u, s) = (jump.dot(n), jump.dot(t));
-            let law = &self.laws[p.law[k] as usize];
+            let law = &self.prepared[p.law[k] as usize];
             let state = &mut p.state[k];
             let was_intact = state.mode == CrackMode::Intact;
             let (sigma, tau) = law.traction(state, u, s);
@@ -285,15 +288,20 @@ impl Model {
         }
     }
 
-    /// Contacts with a point broken through (damage 1).
-    pub fn broken_contacts(&self) -> usize {
+    /// Per contact: whether a point of it is broken through (damage 1).
+    pub fn broken_mask(&self) -> Vec<bool> {
         let mut broken = vec![false; self.contacts.len()];
         for (k, st) in self.points.state.iter().enumerate() {
             if st.damage >= 1.0 {
                 broken[self.points.contact[k] as usize] = true;
             }
         }
-        broken.iter().filter(|&&b| b).count()
+        broken
+    }
+
+    /// Contacts with a point broken through (damage 1).
+    pub fn broken_contacts(&self) -> usize {
+        self.broken_mask().iter().filter(|&&b| b).count()
     }
 
     /// Number of cracked contacts by mode: (tensile, shear, mixed).

@@ -36,16 +36,18 @@ pub struct ContactScalars {
 }
 
 impl Default for ContactScalars {
-    /// Paper-like starting values (F&D 2021 §4.1: cc/Tc = 2.7, ks/kn = 0.4–0.5), adjusted
-    /// so the uncalibrated model is plausible for LdB granite.
+    /// Plausible, uncalibrated starting values. φc near LdB's macroscopic 59° as F&D 2021
+    /// choose it; cc/Tc = 1.1 rather than their 2.7: with this contact law a high cohesion
+    /// keeps grain boundaries from sliding until the peak, which leaves no pre-peak dilatancy
+    /// (CD at the peak itself).
     fn default() -> Self {
         Self {
             stiffness_n: 5.0,
             ks_kn: 0.5,
-            tensile_mpa: 14.0,
-            cc_tc: 2.7,
-            phi_c_deg: 45.0,
-            phi_res_deg: 25.0,
+            tensile_mpa: 15.0,
+            cc_tc: 1.1,
+            phi_c_deg: 58.0,
+            phi_res_deg: 30.0,
             kic_scale: 0.5,
         }
     }
@@ -123,19 +125,33 @@ impl ContactScalars {
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
-                return Err(Error::bad(src, field(name), format!("expected a finite value > 0, got {v}")));
+                return Err(Error::bad(
+                    src,
+                    field(name),
+                    format!("expected a finite value > 0, got {v}"),
+                ));
             }
         }
-        for (name, v) in [("phi_c_deg", self.phi_c_deg), ("phi_res_deg", self.phi_res_deg)] {
+        for (name, v) in [
+            ("phi_c_deg", self.phi_c_deg),
+            ("phi_res_deg", self.phi_res_deg),
+        ] {
             if !(v.is_finite() && (0.0..90.0).contains(&v)) {
-                return Err(Error::bad(src, field(name), format!("expected an angle 0 <= value < 90 degrees, got {v}")));
+                return Err(Error::bad(
+                    src,
+                    field(name),
+                    format!("expected an angle 0 <= value < 90 degrees, got {v}"),
+                ));
             }
         }
         if self.phi_res_deg > self.phi_c_deg {
             return Err(Error::bad(
                 src,
                 field("phi_res_deg"),
-                format!("expected at most phi_c_deg = {}, got {}", self.phi_c_deg, self.phi_res_deg),
+                format!(
+                    "expected at most phi_c_deg = {}, got {}",
+                    self.phi_c_deg, self.phi_res_deg
+                ),
             ));
         }
         Ok(())
@@ -145,8 +161,9 @@ impl ContactScalars {
 impl MicroParams {
     /// Reads and validates a params file.
     pub fn from_file(path: &std::path::Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
         let src = path.display().to_string();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| Error::bad(&src, "(file)", format!("cannot be read: {e}")))?;
         let p: MicroParams = parse_json(&src, &text)?;
         p.validate(&src)?;
         Ok(p)
@@ -164,7 +181,9 @@ impl MicroParams {
                     format!("unknown contact type; expected one of {}", names.join(", ")),
                 ));
             }
-            self.contact.apply(o).validate(src, &format!("types.{name}."))?;
+            self.contact
+                .apply(o)
+                .validate(src, &format!("types.{name}."))?;
         }
         Ok(())
     }
@@ -231,7 +250,7 @@ mod tests {
         // ≈ 28 for the bulk); the default scale takes a quarter of it.
         let full = law.gic / (p.contact.kic_scale * p.contact.kic_scale);
         assert!(full > 10.0 && full < 40.0, "{full}");
-        assert!((law.cc / law.tc - 2.7).abs() < 1e-12);
+        assert!((law.cc / law.tc - 1.1).abs() < 1e-12);
     }
 
     #[test]

@@ -8,6 +8,7 @@ pub fn simulate_report(outcome: &Outcome, wall_s: f64) -> Value {
         "test": outcome.test.name(),
         "properties": outcome.properties,
         "counts": outcome.counts(),
+        "stop": outcome.records.iter().map(|r| r.stop).collect::<Vec<_>>(),
         "wall_s": wall_s,
     })
 }

@@ -37,12 +37,32 @@ pub fn write_outcome(dir: &Path, outcome: &Outcome) -> Result<()> {
         } else {
             name.to_string()
         };
-        write_atomic(&dir.join(format!("{stem}-curve.csv")), csv::curve(record).as_bytes())?;
-        write_atomic(&dir.join(format!("{stem}-cracks.csv")), csv::cracks(record).as_bytes())?;
-        write_atomic(&dir.join(format!("{stem}-final.vtu")), vtk::final_state(&record.solver).as_bytes())?;
-        let title = format!("{stem}: {}", json::headline(outcome));
-        write_atomic(&dir.join(format!("{stem}-cracks.svg")), svg::specimen(&record.solver, &title).as_bytes())?;
+        write_atomic(
+            &dir.join(format!("{stem}-curve.csv")),
+            csv::curve(record).as_bytes(),
+        )?;
+        write_atomic(
+            &dir.join(format!("{stem}-cracks.csv")),
+            csv::cracks(record).as_bytes(),
+        )?;
+        write_atomic(
+            &dir.join(format!("{stem}-final.vtu")),
+            vtk::final_state(&record.solver).as_bytes(),
+        )?;
+        let notes: Vec<String> = outcome
+            .properties
+            .iter()
+            .map(|(k, v)| format!("{k} = {v:.3}"))
+            .collect();
+        let title = format!("{stem}: grains by mineral, cracks by mode");
+        write_atomic(
+            &dir.join(format!("{stem}-cracks.svg")),
+            svg::specimen(&record.solver, &title, &notes).as_bytes(),
+        )?;
     }
-    write_atomic(&dir.join(format!("{name}-stress-strain.svg")), plot::stress_strain(outcome).as_bytes())?;
+    write_atomic(
+        &dir.join(format!("{name}-stress-strain.svg")),
+        plot::stress_strain(outcome).as_bytes(),
+    )?;
     Ok(())
 }

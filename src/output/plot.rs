@@ -10,7 +10,9 @@ const LEFT: f64 = 70.0;
 const RIGHT: f64 = 20.0;
 const TOP: f64 = 40.0;
 const BOTTOM: f64 = 55.0;
-const COLOURS: [&str; 6] = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#555555"];
+const COLOURS: [&str; 6] = [
+    "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#555555",
+];
 
 pub struct Series {
     pub name: String,
@@ -42,7 +44,11 @@ fn tick_step(span: f64) -> f64 {
 
 impl LinePlot {
     pub fn to_svg(&self) -> String {
-        let all = self.series.iter().flat_map(|s| s.points.iter()).filter(|p| p.0.is_finite() && p.1.is_finite());
+        let all = self
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter())
+            .filter(|p| p.0.is_finite() && p.1.is_finite());
         let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
         for &(x, y) in all {
             x0 = x0.min(x);
@@ -53,7 +59,10 @@ impl LinePlot {
         if x0 > x1 {
             (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
         }
-        let (xs, ys) = (tick_step((x1 - x0).max(1e-30)), tick_step((y1 - y0).max(1e-30)));
+        let (xs, ys) = (
+            tick_step((x1 - x0).max(1e-30)),
+            tick_step((y1 - y0).max(1e-30)),
+        );
         let (x0, x1) = ((x0 / xs).floor() * xs, (x1 / xs).ceil() * xs);
         let (y0, y1) = ((y0 / ys).floor() * ys, (y1 / ys).ceil() * ys);
         let px = |x: f64| LEFT + (x - x0) / (x1 - x0) * (W - LEFT - RIGHT);
@@ -61,7 +70,12 @@ impl LinePlot {
         let mut s = String::new();
         let _ = writeln!(s, "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" viewBox=\"0 0 {W} {H}\" font-family=\"sans-serif\" font-size=\"11\">");
         let _ = writeln!(s, "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>");
-        let _ = writeln!(s, "<text x=\"{}\" y=\"22\" font-size=\"13\" text-anchor=\"middle\">{}</text>", W / 2.0, escape(&self.title));
+        let _ = writeln!(
+            s,
+            "<text x=\"{}\" y=\"22\" font-size=\"13\" text-anchor=\"middle\">{}</text>",
+            W / 2.0,
+            escape(&self.title)
+        );
         let _ = writeln!(s, "<rect x=\"{LEFT}\" y=\"{TOP}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"black\"/>", W - LEFT - RIGHT, H - TOP - BOTTOM);
         let mut x = x0;
         while x <= x1 + 0.5 * xs {
@@ -73,8 +87,19 @@ impl LinePlot {
             let _ = writeln!(s, "<line x1=\"{0}\" y1=\"{1:.1}\" x2=\"{2}\" y2=\"{1:.1}\" stroke=\"#dddddd\"/><text x=\"{3}\" y=\"{4:.1}\" text-anchor=\"end\">{5}</text>", LEFT, py(y), W - RIGHT, LEFT - 5.0, py(y) + 4.0, fmt_tick(y, ys));
             y += ys;
         }
-        let _ = writeln!(s, "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>", (LEFT + W - RIGHT) / 2.0, H - 15.0, escape(&self.x_label));
-        let _ = writeln!(s, "<text transform=\"translate(18,{}) rotate(-90)\" text-anchor=\"middle\">{}</text>", (TOP + H - BOTTOM) / 2.0, escape(&self.y_label));
+        let _ = writeln!(
+            s,
+            "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>",
+            (LEFT + W - RIGHT) / 2.0,
+            H - 15.0,
+            escape(&self.x_label)
+        );
+        let _ = writeln!(
+            s,
+            "<text transform=\"translate(18,{}) rotate(-90)\" text-anchor=\"middle\">{}</text>",
+            (TOP + H - BOTTOM) / 2.0,
+            escape(&self.y_label)
+        );
         for (k, series) in self.series.iter().enumerate() {
             let colour = COLOURS[k % COLOURS.len()];
             let pts: Vec<String> = series
@@ -83,7 +108,11 @@ impl LinePlot {
                 .filter(|p| p.0.is_finite() && p.1.is_finite())
                 .map(|&(x, y)| format!("{:.1},{:.1}", px(x), py(y)))
                 .collect();
-            let _ = writeln!(s, "<polyline points=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\"/>", pts.join(" "));
+            let _ = writeln!(
+                s,
+                "<polyline points=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\"/>",
+                pts.join(" ")
+            );
             let ly = TOP + 15.0 + 15.0 * k as f64;
             let _ = writeln!(s, "<line x1=\"{0}\" y1=\"{1}\" x2=\"{2}\" y2=\"{1}\" stroke=\"{colour}\" stroke-width=\"2\"/><text x=\"{3}\" y=\"{4}\">{5}</text>", LEFT + 10.0, ly, LEFT + 30.0, LEFT + 35.0, ly + 4.0, escape(&series.name));
         }
@@ -101,20 +130,39 @@ fn fmt_tick(v: f64, step: f64) -> String {
 /// axial strain for each recording of a series. Strains in milli-strain.
 pub fn stress_strain(outcome: &Outcome) -> String {
     let mut series = Vec::new();
-    let curve = |f: &dyn Fn(&crate::lab::loading::Sample) -> f64, r: &crate::lab::loading::Record| {
-        r.samples.iter().map(|s| (f(s) * 1e3, s.axial_stress / 1e6)).collect::<Vec<_>>()
+    let curve = |f: &dyn Fn(&crate::lab::loading::Sample) -> f64,
+                 r: &crate::lab::loading::Record| {
+        r.samples
+            .iter()
+            .map(|s| (f(s) * 1e3, s.axial_stress / 1e6))
+            .collect::<Vec<_>>()
     };
     if let [r] = outcome.records.as_slice() {
-        series.push(Series { name: "axial".into(), points: curve(&|s| s.axial_strain, r) });
-        series.push(Series { name: "lateral".into(), points: curve(&|s| s.lateral_strain, r) });
-        series.push(Series { name: "volumetric".into(), points: curve(&|s| s.volumetric_strain, r) });
+        series.push(Series {
+            name: "axial".into(),
+            points: curve(&|s| s.axial_strain, r),
+        });
+        series.push(Series {
+            name: "lateral".into(),
+            points: curve(&|s| s.lateral_strain, r),
+        });
+        series.push(Series {
+            name: "volumetric".into(),
+            points: curve(&|s| s.volumetric_strain, r),
+        });
     } else {
         for (k, r) in outcome.records.iter().enumerate() {
-            series.push(Series { name: format!("test {}", k + 1), points: curve(&|s| s.axial_strain, r) });
+            series.push(Series {
+                name: format!("test {}", k + 1),
+                points: curve(&|s| s.axial_strain, r),
+            });
         }
     }
     LinePlot {
-        title: format!("{}: stress against strain (compression positive)", outcome.test.name()),
+        title: format!(
+            "{}: stress against strain (compression positive)",
+            outcome.test.name()
+        ),
         x_label: "strain (10⁻³)".into(),
         y_label: "axial stress (MPa)".into(),
         series,

@@ -9,7 +9,7 @@ use std::fmt::Write;
 /// Pixels per millimetre.
 const SCALE: f64 = 5.0;
 const MARGIN: f64 = 30.0;
-const LEGEND: f64 = 150.0;
+const LEGEND: f64 = 190.0;
 
 pub fn mineral_colour(m: Mineral) -> &'static str {
     match m {
@@ -31,10 +31,13 @@ pub fn mode_colour(m: CrackMode) -> &'static str {
 
 /// Escapes text for SVG.
 pub fn escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
 }
 
-pub fn specimen(solver: &Solver, title: &str) -> String {
+/// `title` heads the picture; `notes` are listed under the legend (one property a line).
+pub fn specimen(solver: &Solver, title: &str, notes: &[String]) -> String {
     let model = &solver.model;
     let grains = &model.specimen.grains;
     let (mut lo, mut hi) = (grains[0].polygon[0], grains[0].polygon[0]);
@@ -49,7 +52,11 @@ pub fn specimen(solver: &Solver, title: &str) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w:.0}\" height=\"{h:.0}\" viewBox=\"0 0 {w:.0} {h:.0}\" font-family=\"sans-serif\">");
     let _ = writeln!(s, "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>");
-    let _ = writeln!(s, "<text x=\"{MARGIN}\" y=\"20\" font-size=\"11\">{}</text>", escape(title));
+    let _ = writeln!(
+        s,
+        "<text x=\"{MARGIN}\" y=\"20\" font-size=\"11\">{}</text>",
+        escape(title)
+    );
     for g in grains {
         let pts: Vec<String> = g
             .polygon
@@ -63,15 +70,31 @@ pub fn specimen(solver: &Solver, title: &str) -> String {
             mineral_colour(g.mineral)
         );
     }
-    for c in model.contacts.iter().filter(|c| c.mode != CrackMode::Intact) {
+    // Microcracks (past peak) thin, contacts broken through (damage 1) thick.
+    let broken = model.broken_mask();
+    for (c, contact) in model.contacts.iter().enumerate() {
+        if contact.mode == CrackMode::Intact {
+            continue;
+        }
         let _ = writeln!(
             s,
-            "<line x1=\"{:.2}\" y1=\"{:.2}\" x2=\"{:.2}\" y2=\"{:.2}\" stroke=\"{}\" stroke-width=\"2\" stroke-linecap=\"round\"/>",
-            px(c.p0.x),
-            py(c.p0.y),
-            px(c.p1.x),
-            py(c.p1.y),
-            mode_colour(c.mode)
+            "<line x1=\"{:.2}\" y1=\"{:.2}\" x2=\"{:.2}\" y2=\"{:.2}\" stroke=\"{}\" stroke-width=\"{}\" stroke-linecap=\"round\"/>",
+            px(contact.p0.x),
+            py(contact.p0.y),
+            px(contact.p1.x),
+            py(contact.p1.y),
+            mode_colour(contact.mode),
+            if broken[c] { 3.0 } else { 1.0 }
+        );
+    }
+    if let Some((a, b)) = model.specimen.spec.shape.slit() {
+        let _ = writeln!(
+            s,
+            "<line x1=\"{:.2}\" y1=\"{:.2}\" x2=\"{:.2}\" y2=\"{:.2}\" stroke=\"black\" stroke-width=\"3\"/>",
+            px(a.x),
+            py(a.y),
+            px(b.x),
+            py(b.y)
         );
     }
     let (t, sh, m) = model.crack_counts();
@@ -83,16 +106,60 @@ pub fn specimen(solver: &Solver, title: &str) -> String {
         } else {
             let _ = writeln!(s, "<rect x=\"{lx}\" y=\"{}\" width=\"18\" height=\"10\" fill=\"{colour}\" stroke=\"#9a9a9a\"/>", y0 - 5.0);
         }
-        let _ = writeln!(s, "<text x=\"{}\" y=\"{}\" font-size=\"11\">{}</text>", lx + 24.0, y0 + 4.0, label);
+        let _ = writeln!(
+            s,
+            "<text x=\"{}\" y=\"{}\" font-size=\"11\">{}</text>",
+            lx + 24.0,
+            y0 + 4.0,
+            label
+        );
         *y += 18.0;
     };
     let mut y = MARGIN + 30.0;
-    entry(&mut s, &mut y, mode_colour(CrackMode::Tensile), format!("tensile ({t})"), true);
-    entry(&mut s, &mut y, mode_colour(CrackMode::Shear), format!("shear ({sh})"), true);
-    entry(&mut s, &mut y, mode_colour(CrackMode::Mixed), format!("mixed ({m})"), true);
-    y += 10.0;
+    entry(
+        &mut s,
+        &mut y,
+        mode_colour(CrackMode::Tensile),
+        format!("tensile ({t})"),
+        true,
+    );
+    entry(
+        &mut s,
+        &mut y,
+        mode_colour(CrackMode::Shear),
+        format!("shear ({sh})"),
+        true,
+    );
+    entry(
+        &mut s,
+        &mut y,
+        mode_colour(CrackMode::Mixed),
+        format!("mixed ({m})"),
+        true,
+    );
+    let _ = writeln!(
+        s,
+        "<text x=\"{lx}\" y=\"{}\" font-size=\"10\">thin: microcrack, thick: broken</text>",
+        y
+    );
+    y += 22.0;
     for mineral in Mineral::ALL {
-        entry(&mut s, &mut y, mineral_colour(mineral), mineral.name().replace('_', "-"), false);
+        entry(
+            &mut s,
+            &mut y,
+            mineral_colour(mineral),
+            mineral.name().replace('_', "-"),
+            false,
+        );
+    }
+    y += 10.0;
+    for note in notes {
+        let _ = writeln!(
+            s,
+            "<text x=\"{lx}\" y=\"{y}\" font-size=\"11\">{}</text>",
+            escape(note)
+        );
+        y += 15.0;
     }
     s.push_str("</svg>\n");
     s

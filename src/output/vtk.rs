@@ -46,8 +46,15 @@ pub fn final_state(solver: &Solver) -> String {
 
     let mut s = String::new();
     s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n");
-    let _ = writeln!(s, "<Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">", points.len(), cells.len());
-    s.push_str("<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n");
+    let _ = writeln!(
+        s,
+        "<Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">",
+        points.len(),
+        cells.len()
+    );
+    s.push_str(
+        "<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n",
+    );
     for (p, u) in &points {
         let _ = writeln!(s, "{:e} {:e} 0", p.x + u.x, p.y + u.y);
     }
@@ -75,7 +82,10 @@ pub fn final_state(solver: &Solver) -> String {
 
     // Cell arrays: grains first, then cracks; each array covers every cell.
     let mut array = |name: &str, kind: &str, values: Vec<String>| {
-        let _ = writeln!(s, "<DataArray type=\"{kind}\" Name=\"{name}\" format=\"ascii\">");
+        let _ = writeln!(
+            s,
+            "<DataArray type=\"{kind}\" Name=\"{name}\" format=\"ascii\">"
+        );
         for v in values {
             let _ = writeln!(s, "{v}");
         }
@@ -91,11 +101,20 @@ pub fn final_state(solver: &Solver) -> String {
     array(
         "mineral",
         "Int32",
-        grain_then(&|g| (grains[g].mineral as i32).to_string(), &|_| "-1".into()),
+        grain_then(&|g| (grains[g].mineral as i32).to_string(), &|_| {
+            "-1".into()
+        }),
     );
     let stress = |g: usize, k: usize| format!("{:.4}", -model.grain_stress(&solver.q, g)[k] / 1e6);
-    for (k, name) in ["sigma_xx_MPa", "sigma_yy_MPa", "sigma_xy_MPa"].iter().enumerate() {
-        array(name, "Float64", grain_then(&|g| stress(g, k), &|_| "0".into()));
+    for (k, name) in ["sigma_xx_MPa", "sigma_yy_MPa", "sigma_xy_MPa"]
+        .iter()
+        .enumerate()
+    {
+        array(
+            name,
+            "Float64",
+            grain_then(&|g| stress(g, k), &|_| "0".into()),
+        );
     }
     let mode_code = |m: CrackMode| match m {
         CrackMode::Intact => 0,

@@ -132,7 +132,11 @@ impl Pressure {
         }
         for p in &self.points {
             let o = p.grain * DOF;
-            add_point_force(&mut f[o..o + DOF], p.offset, p.normal * (-self.magnitude * p.weight));
+            add_point_force(
+                &mut f[o..o + DOF],
+                p.offset,
+                p.normal * (-self.magnitude * p.weight),
+            );
         }
     }
 }

@@ -64,6 +64,8 @@ pub struct Solver {
     pub v: Vec<f64>,
     pub f: Vec<f64>,
     inv_mass: Vec<f64>,
+    /// Degrees of freedom held at their current value (displacement control).
+    fixed: Vec<bool>,
     pub damping: f64,
     pub platens: Vec<Platen>,
     pub pressures: Vec<Pressure>,
@@ -90,12 +92,20 @@ impl Solver {
             v: vec![0.0; n],
             f: vec![0.0; n],
             inv_mass,
+            fixed: vec![false; n],
             damping: LOCAL_DAMPING,
             platens,
             pressures,
             cracks: Vec::new(),
             steps: 0,
         }
+    }
+
+    /// Holds degree of freedom `dof` at `value` from now on.
+    pub fn prescribe(&mut self, dof: usize, value: f64) {
+        self.fixed[dof] = true;
+        self.q[dof] = value;
+        self.v[dof] = 0.0;
     }
 
     /// Evaluates the out-of-balance forces at the current displacements.
@@ -117,6 +127,9 @@ impl Solver {
         self.compute_forces();
         let alpha = self.damping;
         for i in 0..self.q.len() {
+            if self.fixed[i] {
+                continue;
+            }
             let f = self.f[i];
             let v = self.v[i];
             // Local damping opposes the motion with a fraction of the unbalanced force.
@@ -129,14 +142,22 @@ impl Solver {
     }
 
     /// Ratio of the mean unbalanced force on the grains' translations to the mean force
-    /// carried by the platens per grain: below ~1e-3 the state is in equilibrium.
+    /// carried per grain across the load path (platens, pressures and reactions of prescribed
+    /// degrees of freedom): below ~1e-3 the state is in equilibrium.
     pub fn unbalanced_ratio(&self) -> f64 {
         let n = self.model.grain_count();
-        let unbalanced: f64 = (0..n)
-            .map(|g| self.f[g * DOF].hypot(self.f[g * DOF + 1]))
-            .sum::<f64>()
-            / n as f64;
-        let applied: f64 = self.platens.iter().map(|p| p.force).sum::<f64>()
+        let (mut unbalanced, mut reactions) = (0.0, 0.0);
+        for g in 0..n {
+            for i in [g * DOF, g * DOF + 1] {
+                if self.fixed[i] {
+                    reactions += self.f[i].abs();
+                } else {
+                    unbalanced += self.f[i].abs();
+                }
+            }
+        }
+        let applied: f64 = reactions
+            + self.platens.iter().map(|p| p.force).sum::<f64>()
             + self
                 .pressures
                 .iter()
@@ -144,7 +165,7 @@ impl Solver {
                 .sum::<f64>();
         // Each grain on a load path carries about the applied force over the grains across.
         let across = (n as f64).sqrt();
-        unbalanced / (applied / across).max(f64::MIN_POSITIVE)
+        (unbalanced / n as f64) / (applied / across).max(f64::MIN_POSITIVE)
     }
 
     /// Steps without moving the boundaries until equilibrium (`tol`) or `max_steps`.

@@ -123,6 +123,8 @@ pub struct SpecimenSpec {
     pub grain_size: f64,
     pub seed: u64,
     pub lloyd_iterations: usize,
+    /// All grains of one mineral instead of LdB's modal composition (verification tests).
+    pub mineral: Option<Mineral>,
 }
 
 /// A tessellated specimen.
@@ -139,17 +141,36 @@ impl Specimen {
     pub fn build(spec: &SpecimenSpec) -> Specimen {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(spec.seed);
         let outline = spec.shape.outline();
-        let d = spec.grain_size;
         let (mut seeds, fixed) = place_seeds(spec, &outline, &mut rng);
-        tessellation::lloyd(&mut seeds, &fixed, &outline, d, spec.lloyd_iterations);
-        let cells = tessellation::voronoi_cells(&seeds, &outline, d);
+        tessellation::lloyd(
+            &mut seeds,
+            &fixed,
+            &outline,
+            spec.grain_size,
+            spec.lloyd_iterations,
+        );
+        Self::from_seeds(spec, &seeds, |areas| match spec.mineral {
+            Some(m) => vec![m; areas.len()],
+            None => assign_minerals(areas, &mut rng),
+        })
+    }
 
+    /// The Voronoi specimen of given seeds; `minerals` assigns a mineral to each cell given
+    /// the cells' areas.
+    pub fn from_seeds(
+        spec: &SpecimenSpec,
+        seeds: &[Vec2],
+        minerals: impl FnOnce(&[f64]) -> Vec<Mineral>,
+    ) -> Specimen {
+        let outline = spec.shape.outline();
+        let d = spec.grain_size;
+        let cells = tessellation::voronoi_cells(seeds, &outline, d);
         let min_edge = MIN_EDGE_FRACTION * d;
         let mut grains = Vec::with_capacity(cells.len());
         let mut edges = Vec::new();
         let mut outline_edges = Vec::new();
         let areas: Vec<f64> = cells.iter().map(|c| polygon_area(&c.pts)).collect();
-        let minerals = assign_minerals(&areas, &mut rng);
+        let minerals = minerals(&areas);
         let slit = spec.shape.slit();
         for (i, cell) in cells.iter().enumerate() {
             let n = cell.pts.len();
@@ -256,8 +277,7 @@ fn place_seeds(
             lo.x + (hi.x - lo.x) * rng.random::<f64>(),
             lo.y + (hi.y - lo.y) * rng.random::<f64>(),
         );
-        let clear_of_slit =
-            slit.is_none_or(|(s0, s1)| segment_distance(p, s0, s1) > 0.7 * d);
+        let clear_of_slit = slit.is_none_or(|(s0, s1)| segment_distance(p, s0, s1) > 0.7 * d);
         if spec.shape.contains(p)
             && clear_of_slit
             && seeds.iter().all(|&q| (q - p).norm() >= min_dist)
@@ -289,6 +309,7 @@ mod tests {
             grain_size: 0.0032,
             seed,
             lloyd_iterations: 5,
+            mineral: None,
         }
     }
 
@@ -296,7 +317,11 @@ mod tests {
     fn rectangle_is_tiled_and_seeded() {
         let s = Specimen::build(&ucs_spec(1));
         assert!((s.area() - 0.06 * 0.15).abs() < 1e-12);
-        assert!(s.grains.len() > 1000 && s.grains.len() < 1250, "{}", s.grains.len());
+        assert!(
+            s.grains.len() > 1000 && s.grains.len() < 1250,
+            "{}",
+            s.grains.len()
+        );
         let again = Specimen::build(&ucs_spec(1));
         assert_eq!(s.edges.len(), again.edges.len());
         assert!(s
@@ -320,7 +345,12 @@ mod tests {
     fn modal_composition_by_area() {
         let s = Specimen::build(&ucs_spec(4));
         for m in Mineral::ALL {
-            let a: f64 = s.grains.iter().filter(|g| g.mineral == m).map(|g| g.area).sum();
+            let a: f64 = s
+                .grains
+                .iter()
+                .filter(|g| g.mineral == m)
+                .map(|g| g.area)
+                .sum();
             let frac = a / s.area();
             assert!((frac - m.data().fraction).abs() < 0.01, "{m:?}: {frac}");
         }
@@ -333,6 +363,7 @@ mod tests {
             grain_size: 0.0032,
             seed: 5,
             lloyd_iterations: 5,
+            mineral: None,
         };
         let notched = Specimen::build(&spec(Shape::NotchedDisc {
             diameter: 0.08,

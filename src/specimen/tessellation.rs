@@ -91,13 +91,21 @@ pub fn voronoi_cells(seeds: &[Vec2], outline: &[Vec2], spacing: f64) -> Vec<Tagg
                     }
                     let d = seeds[j] - si;
                     // A seed farther than twice the cell's reach cannot cut it any more.
-                    let reach = cell.pts.iter().map(|&p| (p - si).norm()).fold(0.0, f64::max);
+                    let reach = cell
+                        .pts
+                        .iter()
+                        .map(|&p| (p - si).norm())
+                        .fold(0.0, f64::max);
                     if d.norm() > 2.0 * reach {
                         break;
                     }
                     cell = cell.clip(si + d * 0.5, d, Side::Cell(j));
                 }
-                let reach = cell.pts.iter().map(|&p| (p - si).norm()).fold(0.0, f64::max);
+                let reach = cell
+                    .pts
+                    .iter()
+                    .map(|&p| (p - si).norm())
+                    .fold(0.0, f64::max);
                 if 2.0 * reach <= radius {
                     return cell;
                 }
@@ -142,11 +150,17 @@ mod tests {
         for k in 0..50 {
             // A deterministic scatter.
             let t = k as f64;
-            seeds.push(Vec2::new((t * 0.618_034).fract(), (t * 0.414_214 + 0.05).fract()));
+            seeds.push(Vec2::new(
+                (t * 0.618_034).fract(),
+                (t * 0.414_214 + 0.05).fract(),
+            ));
         }
         let cells = voronoi_cells(&seeds, &outline, 0.15);
         let total: f64 = cells.iter().map(|c| c.area()).sum();
-        assert!((total - 1.0).abs() < 1e-12, "cells cover the square: {total}");
+        assert!(
+            (total - 1.0).abs() < 1e-12,
+            "cells cover the square: {total}"
+        );
         // Neighbour tags are mutual.
         for (i, c) in cells.iter().enumerate() {
             for s in &c.sides {

@@ -1,0 +1,161 @@
+//! The command line: JSON contract, determinism across thread counts, bad input.
+
+use std::process::Command;
+
+fn calibrate(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_calibrate"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn json_without_wall(out: &std::process::Output) -> serde_json::Value {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    v.as_object_mut()
+        .unwrap()
+        .remove("wall_s")
+        .expect("wall_s present");
+    v
+}
+
+#[test]
+fn simulate_json_has_the_contract_keys() {
+    let out = calibrate(&["simulate", "brazilian", "--grain-size", "6", "--json"]);
+    let v = json_without_wall(&out);
+    assert_eq!(v["test"], "brazilian");
+    assert!(v["properties"]["Ti_MPa"].as_f64().unwrap() > 0.0);
+    for key in [
+        "grains",
+        "contacts",
+        "steps",
+        "tensile_cracks",
+        "shear_cracks",
+    ] {
+        assert!(v["counts"][key].as_u64().is_some(), "counts.{key}");
+    }
+}
+
+#[test]
+fn same_seed_same_json_on_one_and_two_threads() {
+    let args = |t: &'static str| {
+        [
+            "simulate",
+            "envelope",
+            "--sigma3",
+            "0,10",
+            "--grain-size",
+            "6",
+            "--seed",
+            "7",
+            "--threads",
+            t,
+            "--json",
+        ]
+    };
+    let one = json_without_wall(&calibrate(&args("1")));
+    let two = json_without_wall(&calibrate(&args("2")));
+    assert_eq!(one, two);
+    let other = json_without_wall(&calibrate(&[
+        "simulate",
+        "envelope",
+        "--sigma3",
+        "0,10",
+        "--grain-size",
+        "6",
+        "--seed",
+        "8",
+        "--json",
+    ]));
+    assert_ne!(one, other, "another seed gives another specimen");
+}
+
+fn assert_bad_input(out: &std::process::Output, needle: &str) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains(needle), "message names `{needle}`: {err}");
+    assert!(out.stdout.is_empty());
+}
+
+#[test]
+fn bad_input_exits_2_naming_the_field() {
+    let dir = std::env::temp_dir().join(format!("gbm-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let write = |name: &str, text: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let malformed = write(
+        "malformed.json",
+        "{\"contact\": {\"tensile_mpa\": \"ten\"}}",
+    );
+    assert_bad_input(
+        &calibrate(&["simulate", "ucs", "--params", &malformed]),
+        "contact.tensile_mpa",
+    );
+    let unknown = write("unknown.json", "{\"contact\": {\"tensile_mpq\": 10}}");
+    assert_bad_input(
+        &calibrate(&["simulate", "ucs", "--params", &unknown]),
+        "tensile_mpq",
+    );
+    let impossible = write("impossible.json", "{\"contact\": {\"phi_c_deg\": 95}}");
+    assert_bad_input(
+        &calibrate(&["simulate", "ucs", "--params", &impossible]),
+        "contact.phi_c_deg",
+    );
+    let negative = write(
+        "negative.json",
+        "{\"types\": {\"quartz-biotite\": {\"stiffness_n\": -2}}}",
+    );
+    assert_bad_input(
+        &calibrate(&["simulate", "ucs", "--params", &negative]),
+        "types.quartz-biotite.stiffness_n",
+    );
+    let not_json = write("broken.json", "{\"contact\": ");
+    assert_bad_input(
+        &calibrate(&["simulate", "ucs", "--params", &not_json]),
+        "broken.json",
+    );
+    assert_bad_input(&calibrate(&["simulate", "triaxial"]), "triaxial");
+    assert_bad_input(
+        &calibrate(&["simulate", "ucs", "--grain-size=-3"]),
+        "--grain-size",
+    );
+    assert_bad_input(
+        &calibrate(&["simulate", "ucs", "--params", "/nonexistent/p.json"]),
+        "/nonexistent/p.json",
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn out_writes_curves_vtk_and_pictures() {
+    let dir = std::env::temp_dir().join(format!("gbm-out-{}", std::process::id()));
+    let out = calibrate(&[
+        "simulate",
+        "cscbd-ii",
+        "--grain-size",
+        "6",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    for f in [
+        "cscbd-ii-curve.csv",
+        "cscbd-ii-cracks.csv",
+        "cscbd-ii-final.vtu",
+        "cscbd-ii-cracks.svg",
+        "cscbd-ii-stress-strain.svg",
+    ] {
+        let text = std::fs::read_to_string(dir.join(f)).unwrap_or_else(|_| panic!("{f} written"));
+        assert!(text.len() > 100, "{f} has content");
+    }
+    let vtu = std::fs::read_to_string(dir.join("cscbd-ii-final.vtu")).unwrap();
+    assert!(vtu.contains("Name=\"crack_mode\"") && vtu.contains("Name=\"sigma_yy_MPa\""));
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -1,0 +1,87 @@
+//! Helpers shared by the verification tests.
+#![allow(dead_code)]
+
+use gbm_calibrate::model::params::{ContactLaw, MicroParams};
+use gbm_calibrate::model::{Model, DOF};
+use gbm_calibrate::solver::Solver;
+use gbm_calibrate::specimen::geometry::Vec2;
+use gbm_calibrate::specimen::mineral::{contact_type, Mineral};
+use gbm_calibrate::specimen::{Shape, Specimen, SpecimenSpec};
+
+/// Two quartz grains, 2 mm × 1 mm each, glued along the horizontal edge y = 0 (grain 0 below,
+/// grain 1 above): the paper's Fig. 8 set-up.
+pub fn two_grains(params: &MicroParams) -> Model {
+    let spec = SpecimenSpec {
+        shape: Shape::Rectangle {
+            width: 0.002,
+            height: 0.002,
+        },
+        grain_size: 0.001,
+        seed: 0,
+        lloyd_iterations: 0,
+        mineral: Some(Mineral::Quartz),
+    };
+    let seeds = [Vec2::new(0.0, -0.0005), Vec2::new(0.0, 0.0005)];
+    let specimen = Specimen::from_seeds(&spec, &seeds, |a| vec![Mineral::Quartz; a.len()]);
+    let model = Model::new(specimen, params);
+    assert_eq!(model.contacts.len(), 1, "one glued edge");
+    model
+}
+
+/// The law of the quartz–quartz contact.
+pub fn quartz_law(model: &Model) -> ContactLaw {
+    model.laws[contact_type(Mineral::Quartz, Mineral::Quartz)]
+}
+
+/// The grain above the contact.
+pub fn upper(model: &Model) -> usize {
+    if model.specimen.grains[0].centroid.y > 0.0 {
+        0
+    } else {
+        1
+    }
+}
+
+/// Holds the lower grain still and the upper grain's translation at `(ux, uy)`, with its
+/// rotation and shear strain held at zero as in a shear box (a free shear strain tilts the
+/// edge's ends against each other), then lets its normal strains settle. Returns the mean
+/// opening, slip, σ and τ of the contact.
+pub fn hold_upper_at(solver: &mut Solver, ux: f64, uy: f64) -> (f64, f64, f64, f64) {
+    let up = upper(&solver.model);
+    let low = 1 - up;
+    for i in 0..DOF {
+        solver.prescribe(low * DOF + i, 0.0);
+    }
+    solver.prescribe(up * DOF, ux);
+    solver.prescribe(up * DOF + 1, uy);
+    solver.prescribe(up * DOF + 2, 0.0);
+    solver.prescribe(up * DOF + 5, 0.0);
+    solver.relax(1e-9, 4000);
+    mean_tractions(solver)
+}
+
+pub fn mean_tractions(solver: &Solver) -> (f64, f64, f64, f64) {
+    let p = &solver.model.points;
+    let n = p.sigma.len() as f64;
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / n;
+    (
+        mean(&p.opening),
+        mean(&p.slip),
+        mean(&p.sigma),
+        mean(&p.tau),
+    )
+}
+
+/// Evans–Marathe softening curve as physics.md §1 writes it.
+pub fn chi(d: f64) -> f64 {
+    let (a, b, c) = (0.63, 1.8, 6.0);
+    (1.0 - (a + b - 1.0) / (a + b) * (d * (a + c * b) / ((a + b) * (1.0 - a - b))).exp())
+        * (a * (1.0 - d) + b * (1.0 - d).powf(c))
+}
+
+/// Parameters that never break (for elastic checks).
+pub fn unbreakable() -> MicroParams {
+    let mut p = MicroParams::default();
+    p.contact.tensile_mpa = 1e6;
+    p
+}

@@ -1,0 +1,121 @@
+//! Elastic verification: linearity of an unbreakable assembly, the grains' plane-strain modulus
+//! recovered with stiff contacts, and the Brazilian disc's centre stress.
+
+mod common;
+
+use common::unbreakable;
+use gbm_calibrate::lab::LabSetup;
+use gbm_calibrate::model::Model;
+use gbm_calibrate::solver::boundary::{gauge, End, Platen};
+use gbm_calibrate::solver::Solver;
+use gbm_calibrate::specimen::mineral::Mineral;
+use gbm_calibrate::specimen::Shape;
+use std::f64::consts::PI;
+
+fn platen_solver(model: Model) -> Solver {
+    let k = 2.0 * model.laws.iter().map(|l| l.kn).fold(0.0, f64::max);
+    let platens = vec![
+        Platen::new(&model, End::Top, k),
+        Platen::new(&model, End::Bottom, k),
+    ];
+    Solver::new(model, platens, vec![])
+}
+
+/// Compresses to a total platen travel `travel` and relaxes; returns (axial stress, axial
+/// strain, lateral strain) with strains from the specimen's own outline (extension negative).
+fn compress(s: &mut Solver, travel: f64, width: f64, height: f64) -> (f64, f64, f64) {
+    for p in &mut s.platens {
+        p.advance = 0.5 * travel;
+    }
+    assert!(s.relax(1e-5, 50_000), "equilibrium reached");
+    let stress = 0.5 * (s.platens[0].force + s.platens[1].force) / width;
+    let axial = -(gauge(&s.platens[0].points, &s.q, End::Top.outward())
+        + gauge(&s.platens[1].points, &s.q, End::Bottom.outward()))
+        / height;
+    let side = |sign: f64| {
+        let pts =
+            gbm_calibrate::solver::boundary::outline_points(&s.model, |_, n| n.x * sign > 0.9);
+        gauge(
+            &pts,
+            &s.q,
+            gbm_calibrate::specimen::geometry::Vec2::new(sign, 0.0),
+        )
+    };
+    let lateral = -(side(1.0) + side(-1.0)) / width;
+    (stress, axial, lateral)
+}
+
+fn small_rectangle() -> LabSetup {
+    LabSetup {
+        params: unbreakable(),
+        rect_width: 0.03,
+        rect_height: 0.06,
+        ..LabSetup::default()
+    }
+}
+
+#[test]
+fn unbreakable_assembly_is_linear() {
+    let setup = small_rectangle();
+    let mut s = platen_solver(setup.model(setup.rectangle()));
+    let (s1, e1, _) = compress(&mut s, 1e-5, 0.03, 0.06);
+    let (s2, e2, _) = compress(&mut s, 3e-5, 0.03, 0.06);
+    let (m1, m2) = (s1 / e1, s2 / e2);
+    assert!(s2 > 2.5 * s1, "the load grows with the travel");
+    assert!(
+        (m2 / m1 - 1.0).abs() < 0.005,
+        "secant moduli {m1:.4e} and {m2:.4e}"
+    );
+    assert!(s.model.crack_counts() == (0, 0, 0));
+}
+
+#[test]
+fn stiff_contacts_recover_the_grains_plane_strain_modulus() {
+    let mut setup = small_rectangle();
+    setup.mineral = Some(Mineral::Quartz);
+    setup.params.contact.stiffness_n = 2000.0;
+    let mut s = platen_solver(setup.model(setup.rectangle()));
+    let (stress, axial, lateral) = compress(&mut s, 2e-5, 0.03, 0.06);
+    let q = Mineral::Quartz.data();
+    let plane_strain = q.young / (1.0 - q.poisson * q.poisson);
+    let e = stress / axial;
+    assert!(
+        (e / plane_strain - 1.0).abs() < 0.05,
+        "E = {e:.4e}, grains {plane_strain:.4e}"
+    );
+    // And the plane-strain Poisson's ratio ν/(1 − ν).
+    let nu = -lateral / axial;
+    let nu_ps = q.poisson / (1.0 - q.poisson);
+    assert!((nu - nu_ps).abs() < 0.02, "ν = {nu:.4}, grains {nu_ps:.4}");
+}
+
+/// Hondros: at the centre of a diametrically loaded disc σxx = 2F/(π·d·b), tensile.
+#[test]
+fn brazilian_centre_stress_matches_the_elastic_solution() {
+    let setup = LabSetup {
+        params: unbreakable(),
+        ..LabSetup::default()
+    };
+    let d = setup.disc_diameter;
+    let mut s = platen_solver(setup.model(Shape::Disc { diameter: d }));
+    for p in &mut s.platens {
+        p.advance = 0.5 * 2e-5;
+    }
+    // Between frictionless platens a disc may roll: a near-mechanism that keeps a small
+    // unbalanced force, at a load steady to well under 1 %.
+    assert!(s.relax(2e-4, 50_000), "equilibrium reached");
+    let force = 0.5 * (s.platens[0].force + s.platens[1].force);
+    let (mut sum, mut area) = (0.0, 0.0);
+    for (g, grain) in s.model.specimen.grains.iter().enumerate() {
+        if grain.centroid.norm() < 0.15 * d {
+            sum += s.model.grain_stress(&s.q, g)[0] * grain.area;
+            area += grain.area;
+        }
+    }
+    let centre = sum / area;
+    let hondros = 2.0 * force / (PI * d);
+    assert!(
+        (centre / hondros - 1.0).abs() < 0.10,
+        "σxx {centre:.4e} vs 2F/(πd) {hondros:.4e}"
+    );
+}

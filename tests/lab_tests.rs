@@ -1,0 +1,74 @@
+//! The laboratory tests with the default micro-parameters: physically plausible results, and
+//! quasi-static loading.
+
+use gbm_calibrate::lab::loading::StopReason;
+use gbm_calibrate::lab::{self, Conditions, LabSetup, TestKind};
+
+fn run(test: TestKind, setup: &LabSetup, sigma3: &[f64]) -> lab::Outcome {
+    let cond = Conditions {
+        sigma3: sigma3.to_vec(),
+    };
+    lab::run(test, setup, &cond)
+}
+
+#[test]
+fn ucs_is_brittle_and_plausible() {
+    let out = run(TestKind::Ucs, &LabSetup::default(), &[]);
+    let p = &out.properties;
+    let (e, nu, ucs, ci, cd) = (p["E_GPa"], p["nu"], p["UCS_MPa"], p["CI_MPa"], p["CD_MPa"]);
+    assert!((40.0..=100.0).contains(&e), "E {e}");
+    assert!((0.1..0.5).contains(&nu), "ν {nu}");
+    assert!((100.0..=300.0).contains(&ucs), "UCS {ucs}");
+    assert!((0.3..=0.6).contains(&(ci / ucs)), "CI/UCS {}", ci / ucs);
+    assert!((0.7..=0.97).contains(&(cd / ucs)), "CD/UCS {}", cd / ucs);
+    let r = &out.records[0];
+    // A clear peak and drop.
+    assert_eq!(r.stop, StopReason::Dropped);
+    let last = r.samples.last().unwrap();
+    assert!(last.axial_stress < 0.75 * r.peak_sample().axial_stress);
+    // Tensile cracks dominate before CD.
+    let at_cd = r
+        .samples
+        .iter()
+        .find(|s| s.axial_stress >= cd * 1e6 && s.step <= r.peak_sample().step)
+        .unwrap();
+    assert!(at_cd.tensile_cracks > 2 * at_cd.shear_cracks, "{at_cd:?}");
+}
+
+#[test]
+fn brazilian_and_toughness_are_plausible() {
+    let setup = LabSetup::default();
+    let ti = run(TestKind::Brazilian, &setup, &[]).properties["Ti_MPa"];
+    assert!((5.0..=20.0).contains(&ti), "Ti {ti}");
+    let k1 = run(TestKind::CscbdI, &setup, &[]).properties["KIc_MPa_m05"];
+    assert!((0.5..=3.0).contains(&k1), "KIc {k1}");
+}
+
+#[test]
+fn biaxial_peak_rises_with_confinement() {
+    let setup = LabSetup::default();
+    let out = run(TestKind::Envelope, &setup, &[0.0, 10e6]);
+    let (p0, p10) = (
+        out.properties["peak_MPa_at_sigma3_0"],
+        out.properties["peak_MPa_at_sigma3_10"],
+    );
+    assert!(p10 > p0 + 50.0, "σ3 = 0: {p0}, σ3 = 10: {p10}");
+    let phi = out.properties["phi_deg"];
+    assert!((20.0..70.0).contains(&phi), "φ {phi}");
+}
+
+/// Halving the platen rate changes the UCS by less than 3 %.
+#[test]
+fn ucs_is_quasi_static() {
+    let fast = LabSetup::default();
+    let mut slow = fast.clone();
+    slow.loading.strain_per_step *= 0.5;
+    let (a, b) = (
+        run(TestKind::Ucs, &fast, &[]).properties["UCS_MPa"],
+        run(TestKind::Ucs, &slow, &[]).properties["UCS_MPa"],
+    );
+    assert!(
+        (a / b - 1.0).abs() < 0.03,
+        "UCS {a} at full rate, {b} at half"
+    );
+}
