@@ -1,1 +1,49 @@
-fn main() {}
+//! `cargo bench`: throughput of the embedded simulator on the default tests (one thread each).
+//! `calibrate bench --json` prints the same UCS figures as one JSON object.
+
+use gbm_calibrate::lab::{self, bench, Conditions, LabSetup, TestKind};
+
+fn main() {
+    divan::main();
+}
+
+/// The default UCS test, to post-peak.
+#[divan::bench(sample_count = 3)]
+fn ucs_default() -> f64 {
+    let b = bench::ucs_throughput(&LabSetup::default());
+    eprintln!(
+        "ucs: {} grains, {} contacts, {} points, {} steps, {:.2} s, {:.3e} point updates/s",
+        b.grains, b.contacts, b.points, b.steps, b.wall_s, b.point_updates_per_s
+    );
+    b.ucs_mpa
+}
+
+/// The default Brazilian test, to post-peak.
+#[divan::bench(sample_count = 3)]
+fn brazilian_default() -> f64 {
+    lab::run(
+        TestKind::Brazilian,
+        &LabSetup::default(),
+        &Conditions::default(),
+    )
+    .properties["Ti_MPa"]
+}
+
+/// One explicit step of the default UCS specimen under load (contact law, grains, platens).
+#[divan::bench(sample_count = 20, sample_size = 200)]
+fn ucs_step(bencher: divan::Bencher) {
+    use gbm_calibrate::solver::boundary::{End, Platen};
+    use gbm_calibrate::solver::Solver;
+    let setup = LabSetup::default();
+    let model = setup.model(setup.rectangle());
+    let k = 2.0 * model.laws.iter().map(|l| l.kn).fold(0.0, f64::max);
+    let platens = vec![
+        Platen::new(&model, End::Top, k),
+        Platen::new(&model, End::Bottom, k),
+    ];
+    let mut solver = Solver::new(model, platens, vec![]);
+    for p in &mut solver.platens {
+        p.advance = 1e-4;
+    }
+    bencher.bench_local(|| solver.step());
+}

@@ -36,7 +36,8 @@ const MIN_SPEED: f64 = 0.02;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Loading {
-    /// Platen closing rate: axial strain per step (both platens together).
+    /// Nominal platen closing rate: axial strain per step (both platens together); the
+    /// equilibrium servo runs the platens at MIN_SPEED to MAX_SPEED times this.
     pub strain_per_step: f64,
     /// Stop once the load falls below this fraction of the peak...
     pub stop_fraction: f64,
@@ -47,20 +48,21 @@ pub struct Loading {
     pub max_strain: f64,
     /// Record a sample every this many steps.
     pub sample_every: u64,
-    /// Unbalanced-force ratio above which the platens slow down (proportionally, to at most
-    /// `MIN_SPEED` of full speed) so that cracking happens in equilibrium.
+    /// Unbalanced-force ratio the servo holds: the platens slow down when the sample is
+    /// further from equilibrium and speed up when it is closer. Halving it and the rate halves
+    /// the loading velocity everywhere (the quasi-static check).
     pub equilibrium_ratio: f64,
 }
 
 impl Default for Loading {
     fn default() -> Self {
         Self {
-            strain_per_step: 2.5e-7,
+            strain_per_step: 5e-7,
             stop_fraction: 0.7,
             post_peak_strain: 1.5,
             max_strain: 0.012,
             sample_every: 10,
-            equilibrium_ratio: 2.5e-4,
+            equilibrium_ratio: 5e-4,
         }
     }
 }

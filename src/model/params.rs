@@ -36,19 +36,19 @@ pub struct ContactScalars {
 }
 
 impl Default for ContactScalars {
-    /// Plausible, uncalibrated starting values. φc near LdB's macroscopic 59° as F&D 2021
-    /// choose it; cc/Tc = 1.1 rather than their 2.7: with this contact law a high cohesion
-    /// keeps grain boundaries from sliding until the peak, which leaves no pre-peak dilatancy
-    /// (CD at the peak itself).
+    /// Plausible, uncalibrated starting values for LdB granite (see the README for what they
+    /// give). They differ from F&D 2021's (cc/Tc = 2.7, φc ≈ 59°): with this law a cohesion
+    /// that high keeps grain boundaries from sliding until the peak, and a φc that high makes
+    /// the strength envelope several times too steep.
     fn default() -> Self {
         Self {
             stiffness_n: 5.0,
             ks_kn: 0.5,
-            tensile_mpa: 15.0,
-            cc_tc: 1.1,
-            phi_c_deg: 58.0,
-            phi_res_deg: 30.0,
-            kic_scale: 0.5,
+            tensile_mpa: 18.0,
+            cc_tc: 1.6,
+            phi_c_deg: 40.0,
+            phi_res_deg: 25.0,
+            kic_scale: 2.0,
         }
     }
 }
@@ -246,11 +246,11 @@ mod tests {
         let p = MicroParams::default();
         p.validate("test").unwrap();
         let law = p.law(0, 0.0032);
-        // GIc of a feldspar interface at full toughness: tens of J/m² (ldb-granite.md §2.3:
-        // ≈ 28 for the bulk); the default scale takes a quarter of it.
+        // GIc of a feldspar interface at unit toughness scale: tens of J/m² (ldb-granite.md
+        // §2.3: ≈ 28 for the bulk).
         let full = law.gic / (p.contact.kic_scale * p.contact.kic_scale);
         assert!(full > 10.0 && full < 40.0, "{full}");
-        assert!((law.cc / law.tc - 1.1).abs() < 1e-12);
+        assert!((law.cc / law.tc - 1.6).abs() < 1e-12);
     }
 
     #[test]
