@@ -159,3 +159,12 @@ fn out_writes_curves_vtk_and_pictures() {
     assert!(vtu.contains("Name=\"crack_mode\"") && vtu.contains("Name=\"sigma_yy_MPa\""));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The example params file in targets/ is exactly the built-in default.
+#[test]
+fn shipped_default_params_match_the_built_in_ones() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/targets/default-params.json");
+    let p =
+        gbm_calibrate::model::params::MicroParams::from_file(std::path::Path::new(path)).unwrap();
+    assert_eq!(p, gbm_calibrate::model::params::MicroParams::default());
+}
