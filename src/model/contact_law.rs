@@ -61,6 +61,8 @@ pub struct PointState {
     pub damage: f64,
     /// χ(damage), kept so the hot loop evaluates the softening curve only when damage grows.
     pub chi: f64,
+    /// up / u*: how far the damage has stretched the normal pre-peak shape.
+    pub stretch: f64,
     /// Set when the point first passes its peak (a microcrack forms, as an acoustic emission
     /// would record it); the point is broken when `damage` reaches 1.
     pub mode: CrackMode,
@@ -74,6 +76,7 @@ impl Default for PointState {
         Self {
             damage: 0.0,
             chi: 1.0,
+            stretch: 1.0,
             mode: CrackMode::Intact,
             friction: 0.0,
             slip_prev: 0.0,
@@ -93,9 +96,25 @@ pub fn softening(d: f64) -> f64 {
 }
 
 /// Pre-peak shape g(x) = x·e^(1−x) on 0 ≤ x ≤ 1: g(1) = 1, g'(0) = e.
+#[inline]
 fn pre_peak(x: f64) -> f64 {
-    let x = x.min(1.0);
-    x * (1.0 - x).exp()
+    let x = x.clamp(0.0, 1.0);
+    x * exp_unit(1.0 - x)
+}
+
+/// e^y for 0 ≤ y ≤ 1, to ~1e-15 relative: Taylor series of e^(y/8) to degree 9, squared three
+/// times. The hot loop's own arithmetic, so it is both faster than libm's `exp` (a quarter of
+/// the run time otherwise) and bit-identical on every platform.
+#[inline]
+fn exp_unit(y: f64) -> f64 {
+    let z = 0.125 * y;
+    let mut p = 1.0 / 362_880.0;
+    for c in [40320.0, 5040.0, 720.0, 120.0, 24.0, 6.0, 2.0, 1.0, 1.0] {
+        p = p * z + 1.0 / c;
+    }
+    let p2 = p * p;
+    let p4 = p2 * p2;
+    p4 * p4
 }
 
 impl ContactLaw {
@@ -171,14 +190,13 @@ impl PreparedLaw {
     #[inline]
     pub fn traction(&self, st: &mut PointState, u: f64, s: f64) -> (f64, f64) {
         let l = &self.law;
-        let sc = if u < 0.0 { l.closure_stress(-u) } else { 0.0 };
+        let sc = l.closure_stress((-u).max(0.0));
         let fres = sc * l.tan_phi_res;
         if st.damage >= 1.0 {
-            let sigma = if u < 0.0 { -sc } else { 0.0 };
             let trial = st.friction + l.ks * (s - st.slip_prev);
             st.friction = trial.clamp(-fres, fres);
             st.slip_prev = s;
-            return (sigma, st.friction);
+            return (-sc, st.friction);
         }
 
         let fsh = l.shear_strength(sc);
@@ -196,27 +214,24 @@ impl PreparedLaw {
             if d > st.damage {
                 st.damage = d;
                 st.chi = softening(d);
+                st.stretch = self.up / (self.up + d * self.du);
                 if d >= 1.0 {
                     st.friction = s.signum() * fres;
                     st.slip_prev = s;
-                    return (if u < 0.0 { -sc } else { 0.0 }, st.friction);
+                    return (-sc, st.friction);
                 }
             }
         }
 
-        let dmg = st.damage;
-        let chi = st.chi;
-        let sigma = if u < 0.0 {
-            -sc
-        } else if dmg == 0.0 {
-            l.tc * pre_peak(u * self.inv_up)
+        let sigma = if u > 0.0 {
+            l.tc * st.chi * pre_peak(u * self.inv_up * st.stretch)
         } else {
-            l.tc * chi * pre_peak(u / (self.up + dmg * self.du))
+            -sc
         };
-        let tau_env = fres + (fsh - fres) * chi;
-        let s_star = sp + dmg / inv_ds;
-        let tau = s.signum() * tau_env * pre_peak(a / s_star);
-        (sigma, tau)
+        let tau_env = fres + (fsh - fres) * st.chi;
+        let s_star = sp + st.damage / inv_ds;
+        let tau = tau_env * pre_peak(a / s_star);
+        (sigma, tau.copysign(s))
     }
 }
 
@@ -250,6 +265,14 @@ mod tests {
         assert!((t1 / h / l.law.ks - 1.0).abs() < 1e-4);
         let (sc, _) = l.traction(&mut PointState::default(), -h, 0.0);
         assert!((-sc / h / l.law.kn - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn unit_exponential_is_accurate() {
+        for k in 0..=1000 {
+            let y = k as f64 / 1000.0;
+            assert!((exp_unit(y) / y.exp() - 1.0).abs() < 1e-13, "{y}");
+        }
     }
 
     #[test]
