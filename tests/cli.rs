@@ -42,36 +42,25 @@ fn simulate_json_has_the_contract_keys() {
 
 #[test]
 fn same_seed_same_json_on_one_and_two_threads() {
-    let args = |t: &'static str| {
-        [
+    let run = |seed: &str, threads: &str| {
+        let common = [
             "simulate",
             "envelope",
             "--sigma3",
             "0,10",
             "--grain-size",
             "6",
-            "--seed",
-            "7",
-            "--threads",
-            t,
-            "--json",
-        ]
+        ];
+        let args: Vec<&str> = common
+            .iter()
+            .copied()
+            .chain(["--seed", seed, "--threads", threads, "--json"])
+            .collect();
+        json_without_wall(&calibrate(&args))
     };
-    let one = json_without_wall(&calibrate(&args("1")));
-    let two = json_without_wall(&calibrate(&args("2")));
-    assert_eq!(one, two);
-    let other = json_without_wall(&calibrate(&[
-        "simulate",
-        "envelope",
-        "--sigma3",
-        "0,10",
-        "--grain-size",
-        "6",
-        "--seed",
-        "8",
-        "--json",
-    ]));
-    assert_ne!(one, other, "another seed gives another specimen");
+    let one = run("7", "1");
+    assert_eq!(one, run("7", "2"));
+    assert_ne!(one, run("8", "2"), "another seed gives another specimen");
 }
 
 fn assert_bad_input(out: &std::process::Output, needle: &str) {
@@ -90,37 +79,38 @@ fn bad_input_exits_2_naming_the_field() {
         std::fs::write(&p, text).unwrap();
         p.to_str().unwrap().to_string()
     };
-    let malformed = write(
-        "malformed.json",
-        "{\"contact\": {\"tensile_mpa\": \"ten\"}}",
-    );
-    assert_bad_input(
-        &calibrate(&["simulate", "ucs", "--params", &malformed]),
-        "contact.tensile_mpa",
-    );
-    let unknown = write("unknown.json", "{\"contact\": {\"tensile_mpq\": 10}}");
-    assert_bad_input(
-        &calibrate(&["simulate", "ucs", "--params", &unknown]),
-        "tensile_mpq",
-    );
-    let impossible = write("impossible.json", "{\"contact\": {\"phi_c_deg\": 95}}");
-    assert_bad_input(
-        &calibrate(&["simulate", "ucs", "--params", &impossible]),
-        "contact.phi_c_deg",
-    );
-    let negative = write(
-        "negative.json",
-        "{\"types\": {\"quartz-biotite\": {\"stiffness_n\": -2}}}",
-    );
-    assert_bad_input(
-        &calibrate(&["simulate", "ucs", "--params", &negative]),
-        "types.quartz-biotite.stiffness_n",
-    );
-    let not_json = write("broken.json", "{\"contact\": ");
-    assert_bad_input(
-        &calibrate(&["simulate", "ucs", "--params", &not_json]),
-        "broken.json",
-    );
+    let files = [
+        (
+            "malformed.json",
+            r#"{"contact": {"tensile_mpa": "ten"}}"#,
+            "contact.tensile_mpa",
+        ),
+        (
+            "unknown.json",
+            r#"{"contact": {"tensile_mpq": 10}}"#,
+            "tensile_mpq",
+        ),
+        (
+            "impossible.json",
+            r#"{"contact": {"phi_c_deg": 95}}"#,
+            "contact.phi_c_deg",
+        ),
+        (
+            "negative.json",
+            r#"{"types": {"quartz-biotite": {"stiffness_n": -2}}}"#,
+            "types.quartz-biotite.stiffness_n",
+        ),
+        (
+            "unknown-type.json",
+            r#"{"types": {"quartz-mica": {}}}"#,
+            "types.quartz-mica",
+        ),
+        ("broken.json", r#"{"contact": "#, "broken.json"),
+    ];
+    for (name, text, field) in files {
+        let path = write(name, text);
+        assert_bad_input(&calibrate(&["simulate", "ucs", "--params", &path]), field);
+    }
     assert_bad_input(&calibrate(&["simulate", "triaxial"]), "triaxial");
     assert_bad_input(
         &calibrate(&["simulate", "ucs", "--grain-size=-3"]),

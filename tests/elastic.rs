@@ -4,20 +4,17 @@
 mod common;
 
 use common::unbreakable;
+use gbm_calibrate::lab::loading::platens;
 use gbm_calibrate::lab::LabSetup;
 use gbm_calibrate::model::Model;
-use gbm_calibrate::solver::boundary::{gauge, End, Platen};
+use gbm_calibrate::solver::boundary::{gauge, End};
 use gbm_calibrate::solver::Solver;
 use gbm_calibrate::specimen::mineral::Mineral;
 use gbm_calibrate::specimen::Shape;
 use std::f64::consts::PI;
 
 fn platen_solver(model: Model) -> Solver {
-    let k = 2.0 * model.laws.iter().map(|l| l.kn).fold(0.0, f64::max);
-    let platens = vec![
-        Platen::new(&model, End::Top, k),
-        Platen::new(&model, End::Bottom, k),
-    ];
+    let platens = platens(&model);
     Solver::new(model, platens, vec![])
 }
 

@@ -122,14 +122,19 @@ impl Record {
     }
 }
 
+/// The machine's two platens on `model`, as stiff as steel against the stiffest contact.
+pub fn platens(model: &Model) -> Vec<Platen> {
+    let k = PLATEN_STIFFNESS_FACTOR * model.laws.iter().map(|l| l.kn).fold(0.0, f64::max);
+    vec![
+        Platen::new(model, End::Top, k),
+        Platen::new(model, End::Bottom, k),
+    ]
+}
+
 /// Runs the machine on `model`. `width` is the loaded width that turns force into stress,
 /// `height` the gauge length; `confinement` (Pa) acts on the sides (rectangles only).
 pub fn run(model: Model, loading: &Loading, width: f64, height: f64, confinement: f64) -> Record {
-    let k_platen = PLATEN_STIFFNESS_FACTOR * model.laws.iter().map(|l| l.kn).fold(0.0, f64::max);
-    let platens = vec![
-        Platen::new(&model, End::Top, k_platen),
-        Platen::new(&model, End::Bottom, k_platen),
-    ];
+    let platens = platens(&model);
     let left = outline_points(&model, |_, n| n.x < -0.9);
     let right = outline_points(&model, |_, n| n.x > 0.9);
     let sides: Vec<OutlinePoint> = left.iter().chain(right.iter()).copied().collect();
