@@ -1,35 +1,65 @@
+use gbm_calibrate::flow::network::FlowNetwork;
+use gbm_calibrate::flow::steady::{apertures, conductance, solve, Hydraulics};
+use gbm_calibrate::lab::loading::platens;
 use gbm_calibrate::lab::LabSetup;
-use gbm_calibrate::solver::boundary::{End, Platen};
 use gbm_calibrate::solver::Solver;
-use gbm_calibrate::specimen::Shape;
 fn main() {
-    let mut setup = LabSetup::default();
-    setup.params.contact.tensile_mpa = 1e6;
-    let model = setup.model(Shape::Disc { diameter: 0.08 });
-    let k = 2.0 * model.laws.iter().map(|l| l.kn).fold(0.0, f64::max);
-    let platens = vec![
-        Platen::new(&model, End::Top, k),
-        Platen::new(&model, End::Bottom, k),
-    ];
-    let mut s = Solver::new(model, platens, vec![]);
-    for p in &mut s.platens {
-        p.advance = 1e-5;
+    let setup = LabSetup::default();
+    let model = setup.model(setup.rectangle());
+    let platens = platens(&model);
+    let mut solver = Solver::new(model, platens, vec![]);
+    for p in &mut solver.platens {
+        p.advance = 0.5 * 1e-3 * 0.15;
     }
-    for k in 0..30001 {
-        s.step();
-        if k % 3000 == 0 {
-            let n = s.model.grain_count();
-            let mx = (0..n)
-                .map(|g| s.f[6 * g].hypot(s.f[6 * g + 1]))
-                .fold(0.0, f64::max);
-            println!(
-                "{k} F {:.4e} {:.4e} ratio {:.3e} max grain force {:.3e} vx0 {:.3e}",
-                s.platens[0].force,
-                s.platens[1].force,
-                s.unbalanced_ratio(),
-                mx,
-                s.v[0]
-            );
+    solver.relax(1e-4, 20_000);
+    let m = &solver.model;
+    let net = FlowNetwork::new(m);
+    let h = Hydraulics::default();
+    let a = apertures(&net, m, &h);
+    let (mn, mx) = a
+        .iter()
+        .fold((f64::MAX, 0.0f64), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+    println!(
+        "nodes {} pipes {} a in [{mn:.3e}, {mx:.3e}] nan {}",
+        net.nodes.len(),
+        net.pipes.len(),
+        a.iter().filter(|x| x.is_nan()).count()
+    );
+    let top = net.nodes_where(|p| p.y > 0.075 - 1e-10);
+    let bot = net.nodes_where(|p| p.y < -0.075 + 1e-10);
+    let mut fixed: Vec<(usize, f64)> = top.iter().map(|&i| (i, 5e6)).collect();
+    fixed.extend(bot.iter().map(|&i| (i, 0.0)));
+    let f = solve(&net, &a, h.viscosity, &fixed).unwrap();
+    let mut bal = vec![0.0; net.nodes.len()];
+    let mut scale = vec![0.0; net.nodes.len()];
+    for (k, p) in net.pipes.iter().enumerate() {
+        if f.pressure[p.a].is_nan() || f.pressure[p.b].is_nan() {
+            continue;
         }
+        let q = conductance(a[k], p.length, h.viscosity) * (f.pressure[p.a] - f.pressure[p.b]);
+        bal[p.a] += q;
+        bal[p.b] -= q;
+        scale[p.a] += q.abs();
+        scale[p.b] += q.abs();
     }
+    let fixedset: std::collections::HashSet<usize> = fixed.iter().map(|x| x.0).collect();
+    let worst = (0..net.nodes.len())
+        .filter(|i| !fixedset.contains(i) && scale[*i] > 0.0)
+        .map(|i| bal[i].abs() / scale[i])
+        .fold(0.0, f64::max);
+    let pmax = f
+        .pressure
+        .iter()
+        .filter(|x| !x.is_nan())
+        .fold(f64::MIN, |a, &b| a.max(b));
+    let pmin = f
+        .pressure
+        .iter()
+        .filter(|x| !x.is_nan())
+        .fold(f64::MAX, |a, &b| a.min(b));
+    println!(
+        "top {} bottom {} worst interior imbalance {worst:.3e} p in [{pmin:.3e},{pmax:.3e}]",
+        top.len(),
+        bot.len()
+    );
 }

@@ -7,6 +7,7 @@
 
 pub mod analysis;
 pub mod error;
+pub mod flow;
 pub mod lab;
 pub mod model;
 pub mod output;

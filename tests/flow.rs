@@ -1,0 +1,117 @@
+//! Verification of steady flow in the joint network against closed forms (physics.md §3).
+
+use gbm_calibrate::flow::steady::Hydraulics;
+use gbm_calibrate::flow::Permeameter;
+use gbm_calibrate::lab::loading::platens;
+use gbm_calibrate::lab::LabSetup;
+use gbm_calibrate::model::params::MicroParams;
+use gbm_calibrate::model::Model;
+use gbm_calibrate::solver::Solver;
+use gbm_calibrate::specimen::geometry::Vec2;
+use gbm_calibrate::specimen::mineral::Mineral;
+use gbm_calibrate::specimen::{Shape, Specimen, SpecimenSpec};
+
+fn lattice(nx: usize, ny: usize, spacing: f64) -> Model {
+    let (w, h) = (nx as f64 * spacing, ny as f64 * spacing);
+    let spec = SpecimenSpec {
+        shape: Shape::Rectangle {
+            width: w,
+            height: h,
+        },
+        grain_size: spacing,
+        seed: 0,
+        lloyd_iterations: 0,
+        mineral: Some(Mineral::Quartz),
+    };
+    let seeds: Vec<Vec2> = (0..nx)
+        .flat_map(|i| {
+            (0..ny).map(move |j| {
+                Vec2::new(
+                    (i as f64 + 0.5) * spacing - w / 2.0,
+                    (j as f64 + 0.5) * spacing - h / 2.0,
+                )
+            })
+        })
+        .collect();
+    let specimen = Specimen::from_seeds(&spec, &seeds, |a| vec![Mineral::Quartz; a.len()]);
+    Model::new(specimen, &MicroParams::default())
+}
+
+fn hydraulics(a0: f64) -> Hydraulics {
+    Hydraulics {
+        initial_aperture: a0,
+        ..Hydraulics::default()
+    }
+}
+
+/// One straight joint between two grains: Q = a³/(12μ)·ΔP/L exactly; twice the aperture,
+/// eight times the flow.
+#[test]
+fn single_joint_follows_the_cubic_law() {
+    let model = lattice(2, 1, 0.002);
+    assert_eq!(model.contacts.len(), 1);
+    let (dp, a0, length) = (5e6, 0.2e-6, 0.002);
+    let h = hydraulics(a0);
+    let m = Permeameter::new(&model, h, dp, 0.004, 0.002)
+        .measure(&model)
+        .unwrap();
+    let cubic = a0.powi(3) / (12.0 * h.viscosity) * dp / length;
+    assert!(
+        (m.inflow / cubic - 1.0).abs() < 1e-12,
+        "{} vs {cubic}",
+        m.inflow
+    );
+    let twice = Permeameter::new(&model, hydraulics(2.0 * a0), dp, 0.004, 0.002)
+        .measure(&model)
+        .unwrap();
+    assert!((twice.inflow / m.inflow - 8.0).abs() < 1e-10);
+}
+
+/// A square lattice of identical joints: the nx − 1 interior vertical joints carry all the
+/// flow, k = (nx − 1)·a³/(12·W).
+#[test]
+fn regular_network_matches_its_closed_form() {
+    let (nx, ny, s, a0) = (6, 10, 0.001, 0.3e-6);
+    let model = lattice(nx, ny, s);
+    let w = nx as f64 * s;
+    let m = Permeameter::new(&model, hydraulics(a0), 1e6, w, ny as f64 * s)
+        .measure(&model)
+        .unwrap();
+    let closed = (nx - 1) as f64 * a0.powi(3) / (12.0 * w);
+    assert!(
+        (m.k / closed - 1.0).abs() < 1e-9,
+        "k {:.6e} vs {closed:.6e}",
+        m.k
+    );
+}
+
+/// Inflow equals outflow to solver precision on a loaded, heterogeneous specimen, and the
+/// intact permeability has the cubic-law order a0³/(12·s) of ldb-granite.md §4.1.
+#[test]
+fn mass_balance_and_intact_order_of_magnitude() {
+    let setup = LabSetup::default();
+    let model = setup.model(setup.rectangle());
+    let (w, h) = (setup.rect_width, setup.rect_height);
+    let meter = Permeameter::new(&model, Hydraulics::default(), 5e6, w, h);
+    let intact = meter.measure(&model).unwrap();
+    assert!((intact.inflow - intact.outflow).abs() < 1e-9 * intact.inflow);
+    assert!(intact.k > 1e-20 && intact.k < 1e-18, "k0 {:.3e}", intact.k);
+
+    let platens = platens(&model);
+    let mut solver = Solver::new(model, platens, vec![]);
+    for _ in 0..20 {
+        for p in &mut solver.platens {
+            p.advance += 0.5 * 5e-5 * h;
+        }
+        solver.relax(1e-4, 2_000);
+    }
+    let loaded = meter.measure(&solver.model).unwrap();
+    assert!((loaded.inflow - loaded.outflow).abs() < 1e-9 * loaded.inflow);
+    // Axial load closes the horizontal joints more than the vertical ones: k falls.
+    assert!(
+        loaded.k < intact.k,
+        "{:.3e} then {:.3e}",
+        intact.k,
+        loaded.k
+    );
+}
