@@ -42,6 +42,9 @@ struct SimulateArgs {
     /// Confining stress σ3 (MPa); a comma-separated series for `envelope`.
     #[arg(long, value_delimiter = ',')]
     sigma3: Vec<f64>,
+    /// Pressure difference across the specimen for `permeability` (MPa).
+    #[arg(long)]
+    dp: Option<f64>,
     /// Specimen seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -129,8 +132,10 @@ fn simulate(args: SimulateArgs) -> Result<()> {
             ));
         }
     }
+    let dp = args.dp.map(|d| positive("--dp", d)).transpose()?;
     let cond = Conditions {
         sigma3: args.sigma3.iter().map(|s| s * 1e6).collect(),
+        dp: dp.map(|d| d * 1e6),
     };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads.unwrap_or(0))

@@ -115,3 +115,51 @@ fn mass_balance_and_intact_order_of_magnitude() {
         loaded.k
     );
 }
+
+/// With the paper's apertures (a0 = 0.2 µm, ares = 0.05 µm) the axial permeability of a
+/// biaxial test at σ3 = 10 MPa shows the paper's three stages: a fall before CI (joints
+/// close), a plateau between CI and CD (isolated cracks), and a rise of orders of magnitude
+/// past CD (cracks connect).
+#[test]
+fn permeability_under_load_has_three_stages() {
+    use gbm_calibrate::lab::{self, Conditions, TestKind};
+    let setup = LabSetup::default();
+    let cond = Conditions {
+        sigma3: vec![10e6],
+        dp: Some(5e6),
+    };
+    let out = lab::run(TestKind::Permeability, &setup, &cond);
+    let p = &out.properties;
+    let (k0, kmin, kpost) = (p["k0_m2"], p["kmin_m2"], p["kpost_m2"]);
+    assert_eq!(p["failed_flow_solves"], 0.0);
+    assert!(
+        kmin < k0 / 3.0,
+        "fall before CI: k0 {k0:.3e}, kmin {kmin:.3e}"
+    );
+    assert!(
+        kpost > 1e3 * kmin,
+        "rise past CD: kmin {kmin:.3e}, kpost {kpost:.3e}"
+    );
+    let rows = &out.curves[0].rows;
+    let s3 = p["sigma3_MPa"];
+    let between: Vec<f64> = rows
+        .iter()
+        .filter(|r| {
+            r[2] > p["CI_MPa"] - s3
+                && r[2] < p["CD_MPa"] - s3
+                && r[0] <= out.records[0].peak_sample().step as f64
+        })
+        .map(|r| r[3])
+        .collect();
+    assert!(between.len() > 5);
+    let (lo, hi) = between
+        .iter()
+        .fold((f64::MAX, 0.0f64), |(lo, hi), &k| (lo.min(k), hi.max(k)));
+    assert!(
+        hi < 3.0 * lo,
+        "plateau between CI and CD: {lo:.3e}..{hi:.3e}"
+    );
+    // The fall happens before CI.
+    let at_ci = rows.iter().find(|r| r[2] >= p["CI_MPa"] - s3).unwrap()[3];
+    assert!(at_ci < k0 / 3.0);
+}

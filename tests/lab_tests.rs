@@ -7,6 +7,7 @@ use gbm_calibrate::lab::{self, Conditions, LabSetup, TestKind};
 fn run(test: TestKind, setup: &LabSetup, sigma3: &[f64]) -> lab::Outcome {
     let cond = Conditions {
         sigma3: sigma3.to_vec(),
+        dp: None,
     };
     lab::run(test, setup, &cond)
 }

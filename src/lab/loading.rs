@@ -134,6 +134,19 @@ pub fn platens(model: &Model) -> Vec<Platen> {
 /// Runs the machine on `model`. `width` is the loaded width that turns force into stress,
 /// `height` the gauge length; `confinement` (Pa) acts on the sides (rectangles only).
 pub fn run(model: Model, loading: &Loading, width: f64, height: f64, confinement: f64) -> Record {
+    run_observed(model, loading, width, height, confinement, |_, _| {})
+}
+
+/// [`run`], calling `observe` with the solver and each new sample (measurements that ride
+/// along the loading path, such as permeability).
+pub fn run_observed(
+    model: Model,
+    loading: &Loading,
+    width: f64,
+    height: f64,
+    confinement: f64,
+    mut observe: impl FnMut(&Solver, &Sample),
+) -> Record {
     let platens = platens(&model);
     let left = outline_points(&model, |_, n| n.x < -0.9);
     let right = outline_points(&model, |_, n| n.x > 0.9);
@@ -226,6 +239,7 @@ pub fn run(model: Model, loading: &Loading, width: f64, height: f64, confinement
             mixed_cracks: counts[2],
             unbalanced,
         });
+        observe(&solver, &samples[samples.len() - 1]);
         if stress > peak.1 {
             peak = (samples.len() - 1, stress);
         }

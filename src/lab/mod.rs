@@ -5,8 +5,10 @@ pub mod biaxial;
 pub mod brazilian;
 pub mod cscbd;
 pub mod loading;
+pub mod permeability;
 pub mod ucs;
 
+use crate::flow::steady::Hydraulics;
 use crate::model::params::MicroParams;
 use crate::model::Model;
 use crate::specimen::mineral::Mineral;
@@ -30,6 +32,8 @@ pub enum TestKind {
     #[value(name = "cscbd-ii")]
     #[serde(rename = "cscbd-ii")]
     CscbdII,
+    /// Biaxial test with axial steady flow measured along the way.
+    Permeability,
 }
 
 impl TestKind {
@@ -41,6 +45,7 @@ impl TestKind {
             TestKind::Envelope => "envelope",
             TestKind::CscbdI => "cscbd-i",
             TestKind::CscbdII => "cscbd-ii",
+            TestKind::Permeability => "permeability",
         }
     }
 }
@@ -58,6 +63,7 @@ pub struct LabSetup {
     /// Brazilian and CSCBD disc diameter (m).
     pub disc_diameter: f64,
     pub lloyd_iterations: usize,
+    pub hydraulics: Hydraulics,
     /// One mineral for every grain (verification); None for LdB's composition.
     pub mineral: Option<Mineral>,
     pub loading: Loading,
@@ -73,6 +79,7 @@ impl Default for LabSetup {
             rect_height: 0.15,
             disc_diameter: 0.08,
             lloyd_iterations: 5,
+            hydraulics: Hydraulics::default(),
             mineral: None,
             loading: Loading::default(),
         }
@@ -100,11 +107,20 @@ impl LabSetup {
     }
 }
 
-/// What a test produced: named properties (keys carry units) and its recordings.
+/// A table measured alongside a test (written as CSV).
+pub struct Curve {
+    pub name: String,
+    pub columns: Vec<String>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+/// What a test produced: named properties (keys carry units), its recordings and any curves
+/// measured alongside.
 pub struct Outcome {
     pub test: TestKind,
     pub properties: BTreeMap<String, f64>,
     pub records: Vec<Record>,
+    pub curves: Vec<Curve>,
 }
 
 impl Outcome {
@@ -113,6 +129,7 @@ impl Outcome {
             test,
             properties: BTreeMap::new(),
             records,
+            curves: Vec::new(),
         }
     }
 
@@ -152,8 +169,10 @@ impl Outcome {
 /// Test conditions given on the command line.
 #[derive(Clone, Debug, Default)]
 pub struct Conditions {
-    /// Confining stresses (Pa); biaxial uses the first, envelope all.
+    /// Confining stresses (Pa); biaxial and permeability use the first, envelope all.
     pub sigma3: Vec<f64>,
+    /// Pressure difference across the specimen (Pa) for permeability.
+    pub dp: Option<f64>,
 }
 
 /// Runs `test` under `setup`.
@@ -170,6 +189,9 @@ pub fn run(test: TestKind, setup: &LabSetup, cond: &Conditions) -> Outcome {
         TestKind::Brazilian => brazilian::run(setup),
         TestKind::CscbdI => cscbd::run(setup, cscbd::Mode::I),
         TestKind::CscbdII => cscbd::run(setup, cscbd::Mode::II),
+        TestKind::Permeability => {
+            permeability::run(setup, first, cond.dp.unwrap_or(permeability::DEFAULT_DP))
+        }
     }
 }
 

@@ -1,6 +1,7 @@
 //! Curves and crack lists as CSV (compression positive, MPa, strains dimensionless).
 
 use crate::lab::loading::Record;
+use crate::lab::Curve;
 use std::fmt::Write;
 
 pub fn curve(record: &Record) -> String {
@@ -43,6 +44,18 @@ pub fn cracks(record: &Record) -> String {
             mid.x * 1e3,
             mid.y * 1e3
         );
+    }
+    s
+}
+
+/// A measured table, full precision.
+pub fn table(curve: &Curve) -> String {
+    let mut s = curve.columns.join(",");
+    s.push('\n');
+    for row in &curve.rows {
+        let cells: Vec<String> = row.iter().map(|v| format!("{v:e}")).collect();
+        s.push_str(&cells.join(","));
+        s.push('\n');
     }
     s
 }

@@ -18,7 +18,7 @@ pub fn headline(outcome: &Outcome) -> String {
     outcome
         .properties
         .iter()
-        .map(|(k, v)| format!("{k} = {v:.4}"))
+        .map(|(k, v)| format!("{k} = {v:.4e}"))
         .collect::<Vec<_>>()
         .join(", ")
 }

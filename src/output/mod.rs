@@ -64,5 +64,13 @@ pub fn write_outcome(dir: &Path, outcome: &Outcome) -> Result<()> {
         &dir.join(format!("{name}-stress-strain.svg")),
         plot::stress_strain(outcome).as_bytes(),
     )?;
+    for curve in &outcome.curves {
+        let path = dir.join(format!("{name}-{}.csv", curve.name));
+        write_atomic(&path, csv::table(curve).as_bytes())?;
+    }
+    if outcome.test == crate::lab::TestKind::Permeability {
+        let path = dir.join(format!("{name}-k-stress.svg"));
+        write_atomic(&path, plot::permeability(outcome).as_bytes())?;
+    }
     Ok(())
 }

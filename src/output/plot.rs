@@ -169,3 +169,36 @@ pub fn stress_strain(outcome: &Outcome) -> String {
     }
     .to_svg()
 }
+
+/// log10 k against deviatoric stress, with CI, CD and the peak marked as points.
+pub fn permeability(outcome: &Outcome) -> String {
+    let mut series = Vec::new();
+    if let Some(c) = outcome.curves.iter().find(|c| c.name == "permeability") {
+        series.push(Series {
+            name: "axial k (steady flow)".into(),
+            points: c.rows.iter().map(|r| (r[2], r[4])).collect(),
+        });
+    }
+    let s3 = outcome.properties.get("sigma3_MPa").copied().unwrap_or(0.0);
+    for key in ["CI_MPa", "CD_MPa", "peak_MPa"] {
+        if let (Some(&v), Some(first)) = (outcome.properties.get(key), series.first()) {
+            let (lo, hi) = first
+                .points
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+                    (lo.min(p.1), hi.max(p.1))
+                });
+            series.push(Series {
+                name: key.trim_end_matches("_MPa").to_string(),
+                points: vec![(v - s3, lo), (v - s3, hi)],
+            });
+        }
+    }
+    LinePlot {
+        title: format!("permeability under load, σ3 = {s3} MPa"),
+        x_label: "deviatoric stress σ1 − σ3 (MPa)".into(),
+        y_label: "log10 k (m²)".into(),
+        series,
+    }
+    .to_svg()
+}
