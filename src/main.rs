@@ -42,6 +42,9 @@ struct SimulateArgs {
     /// Confining stress σ3 (MPa); a comma-separated series for `envelope`.
     #[arg(long, value_delimiter = ',')]
     sigma3: Vec<f64>,
+    /// Pore pressure in the joints for a drained `biaxial` test (MPa).
+    #[arg(long, default_value_t = 0.0)]
+    pore_pressure: f64,
     /// Pressure difference across the specimen for `permeability` (MPa).
     #[arg(long)]
     dp: Option<f64>,
@@ -133,9 +136,28 @@ fn simulate(args: SimulateArgs) -> Result<()> {
         }
     }
     let dp = args.dp.map(|d| positive("--dp", d)).transpose()?;
+    if !(args.pore_pressure.is_finite() && args.pore_pressure >= 0.0) {
+        return Err(Error::bad(
+            "command line",
+            "--pore-pressure",
+            "expected a pressure >= 0 MPa",
+        ));
+    }
+    if args
+        .sigma3
+        .first()
+        .is_some_and(|&s3| args.pore_pressure > s3)
+    {
+        return Err(Error::bad(
+            "command line",
+            "--pore-pressure",
+            "expected at most --sigma3 (the joints would open)",
+        ));
+    }
     let cond = Conditions {
         sigma3: args.sigma3.iter().map(|s| s * 1e6).collect(),
         dp: dp.map(|d| d * 1e6),
+        pore_pressure: args.pore_pressure * 1e6,
     };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads.unwrap_or(0))

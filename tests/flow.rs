@@ -127,6 +127,7 @@ fn permeability_under_load_has_three_stages() {
     let cond = Conditions {
         sigma3: vec![10e6],
         dp: Some(5e6),
+        pore_pressure: 0.0,
     };
     let out = lab::run(TestKind::Permeability, &setup, &cond);
     let p = &out.properties;

@@ -8,6 +8,7 @@ fn run(test: TestKind, setup: &LabSetup, sigma3: &[f64]) -> lab::Outcome {
     let cond = Conditions {
         sigma3: sigma3.to_vec(),
         dp: None,
+        pore_pressure: 0.0,
     };
     lab::run(test, setup, &cond)
 }

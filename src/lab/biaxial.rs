@@ -11,9 +11,12 @@ pub const DEFAULT_SIGMA3: f64 = 10e6;
 /// σ3 series of `envelope` when none is given (Pa).
 pub const DEFAULT_SERIES: [f64; 4] = [0.0, 5e6, 10e6, 20e6];
 
-fn record(setup: &LabSetup, sigma3: f64) -> Record {
+/// A biaxial recording; `pore` is the pressure the joints are held at (drained, Pa).
+fn record(setup: &LabSetup, sigma3: f64, pore: f64) -> Record {
+    let mut model = setup.model(setup.rectangle());
+    model.joint_pressure.fill(pore);
     load(
-        setup.model(setup.rectangle()),
+        model,
         &setup.loading,
         setup.rect_width,
         setup.rect_height,
@@ -21,12 +24,18 @@ fn record(setup: &LabSetup, sigma3: f64) -> Record {
     )
 }
 
-pub fn run(setup: &LabSetup, sigma3: f64) -> Outcome {
-    let r = record(setup, sigma3);
+/// A drained biaxial test at confinement `sigma3` with the joints at pore pressure `pore`
+/// (Pa); stresses are total, and `effective_peak_MPa` is the peak less the pore pressure.
+pub fn run(setup: &LabSetup, sigma3: f64, pore: f64) -> Outcome {
+    let r = record(setup, sigma3, pore);
     let p = compression_properties(&r);
     let mut out = Outcome::new(TestKind::Biaxial, vec![r]);
     out.set("sigma3_MPa", sigma3 / MPA);
     out.set("peak_MPa", p.peak / MPA);
+    if pore != 0.0 {
+        out.set("pore_pressure_MPa", pore / MPA);
+        out.set("effective_peak_MPa", (p.peak - pore) / MPA);
+    }
     out.set("CI_MPa", p.ci / MPA);
     out.set("CD_MPa", p.cd / MPA);
     out
@@ -40,7 +49,7 @@ pub fn envelope(setup: &LabSetup, sigma3: &[f64]) -> Outcome {
     } else {
         DEFAULT_SERIES.to_vec()
     };
-    let records: Vec<Record> = series.par_iter().map(|&s| record(setup, s)).collect();
+    let records: Vec<Record> = series.par_iter().map(|&s| record(setup, s, 0.0)).collect();
     let points: Vec<(f64, f64)> = series
         .iter()
         .zip(&records)

@@ -4,6 +4,7 @@ pub mod bench;
 pub mod biaxial;
 pub mod brazilian;
 pub mod cscbd;
+pub mod hydrostatic;
 pub mod loading;
 pub mod permeability;
 pub mod ucs;
@@ -34,6 +35,11 @@ pub enum TestKind {
     CscbdII,
     /// Biaxial test with axial steady flow measured along the way.
     Permeability,
+    Undrained,
+    Drained,
+    Unjacketed,
+    /// The three hydrostatic tests and α.
+    Poroelastic,
 }
 
 impl TestKind {
@@ -46,6 +52,10 @@ impl TestKind {
             TestKind::CscbdI => "cscbd-i",
             TestKind::CscbdII => "cscbd-ii",
             TestKind::Permeability => "permeability",
+            TestKind::Undrained => "undrained",
+            TestKind::Drained => "drained",
+            TestKind::Unjacketed => "unjacketed",
+            TestKind::Poroelastic => "poroelastic",
         }
     }
 }
@@ -140,27 +150,23 @@ impl Outcome {
     /// Totals over the recordings: grains, contacts, steps, tensile and shear cracks.
     pub fn counts(&self) -> BTreeMap<&'static str, u64> {
         let mut c = BTreeMap::new();
-        let r = &self.records[0];
-        c.insert("grains", r.solver.model.grain_count() as u64);
-        c.insert("contacts", r.solver.model.contacts.len() as u64);
+        let first = self.records.first().map(|r| &r.solver.model);
+        c.insert("grains", first.map_or(0, |m| m.grain_count()) as u64);
+        c.insert("contacts", first.map_or(0, |m| m.contacts.len()) as u64);
         let mut steps = 0;
-        let (mut t, mut s, mut m) = (0, 0, 0);
+        let (mut t, mut s, mut m, mut broken) = (0, 0, 0, 0);
         for r in &self.records {
             steps += r.solver.steps;
             let k = r.solver.model.crack_counts();
             t += k.0;
             s += k.1;
             m += k.2;
+            broken += r.solver.model.broken_contacts();
         }
         c.insert("steps", steps);
         c.insert("tensile_cracks", t as u64);
         c.insert("shear_cracks", s as u64);
         c.insert("mixed_cracks", m as u64);
-        let broken: usize = self
-            .records
-            .iter()
-            .map(|r| r.solver.model.broken_contacts())
-            .sum();
         c.insert("broken_contacts", broken as u64);
         c
     }
@@ -173,6 +179,8 @@ pub struct Conditions {
     pub sigma3: Vec<f64>,
     /// Pressure difference across the specimen (Pa) for permeability.
     pub dp: Option<f64>,
+    /// Pore pressure the joints are held at in a biaxial test (Pa).
+    pub pore_pressure: f64,
 }
 
 /// Runs `test` under `setup`.
@@ -184,7 +192,7 @@ pub fn run(test: TestKind, setup: &LabSetup, cond: &Conditions) -> Outcome {
         .unwrap_or(biaxial::DEFAULT_SIGMA3);
     match test {
         TestKind::Ucs => ucs::run(setup),
-        TestKind::Biaxial => biaxial::run(setup, first),
+        TestKind::Biaxial => biaxial::run(setup, first, cond.pore_pressure),
         TestKind::Envelope => biaxial::envelope(setup, &cond.sigma3),
         TestKind::Brazilian => brazilian::run(setup),
         TestKind::CscbdI => cscbd::run(setup, cscbd::Mode::I),
@@ -192,6 +200,10 @@ pub fn run(test: TestKind, setup: &LabSetup, cond: &Conditions) -> Outcome {
         TestKind::Permeability => {
             permeability::run(setup, first, cond.dp.unwrap_or(permeability::DEFAULT_DP))
         }
+        TestKind::Undrained => hydrostatic::run(setup, hydrostatic::Drainage::Undrained),
+        TestKind::Drained => hydrostatic::run(setup, hydrostatic::Drainage::Drained),
+        TestKind::Unjacketed => hydrostatic::run(setup, hydrostatic::Drainage::Unjacketed),
+        TestKind::Poroelastic => hydrostatic::poroelastic(setup),
     }
 }
 

@@ -130,6 +130,9 @@ pub struct Model {
     pub elasticity: Vec<GrainElasticity>,
     pub contacts: Vec<Contact>,
     pub points: Points,
+    /// Fluid pressure in each contact's joint (Pa): it pushes the two grain faces apart, so
+    /// the contact law sees the effective stress (Terzaghi; physics.md §3).
+    pub joint_pressure: Vec<f64>,
 }
 
 impl Model {
@@ -185,6 +188,7 @@ impl Model {
             laws,
             prepared: laws.map(PreparedLaw::from),
             elasticity,
+            joint_pressure: vec![0.0; contacts.len()],
             contacts,
             points,
         }
@@ -228,8 +232,10 @@ impl Model {
             p.slip[k] = s;
             p.sigma[k] = sigma;
             p.tau[k] = tau;
-            // Tension pulls b back towards a; shear resists the slip of b relative to a.
-            let force = (n * sigma + t * tau) * p.weight[k];
+            // Tension pulls b back towards a; shear resists the slip of b relative to a; the
+            // joint's fluid pushes the faces apart.
+            let pore = self.joint_pressure[p.contact[k] as usize];
+            let force = (n * (sigma - pore) + t * tau) * p.weight[k];
             add_point_force(&mut f[gb..gb + DOF], db, -force);
             add_point_force(&mut f[ga..ga + DOF], da, force);
         }
