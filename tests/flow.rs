@@ -54,7 +54,8 @@ fn single_joint_follows_the_cubic_law() {
     let h = hydraulics(a0);
     let m = Permeameter::new(&model, h, dp, 0.004, 0.002)
         .measure(&model)
-        .unwrap();
+        .unwrap()
+        .0;
     let cubic = a0.powi(3) / (12.0 * h.viscosity) * dp / length;
     assert!(
         (m.inflow / cubic - 1.0).abs() < 1e-12,
@@ -63,7 +64,8 @@ fn single_joint_follows_the_cubic_law() {
     );
     let twice = Permeameter::new(&model, hydraulics(2.0 * a0), dp, 0.004, 0.002)
         .measure(&model)
-        .unwrap();
+        .unwrap()
+        .0;
     assert!((twice.inflow / m.inflow - 8.0).abs() < 1e-10);
 }
 
@@ -76,7 +78,8 @@ fn regular_network_matches_its_closed_form() {
     let w = nx as f64 * s;
     let m = Permeameter::new(&model, hydraulics(a0), 1e6, w, ny as f64 * s)
         .measure(&model)
-        .unwrap();
+        .unwrap()
+        .0;
     let closed = (nx - 1) as f64 * a0.powi(3) / (12.0 * w);
     assert!(
         (m.k / closed - 1.0).abs() < 1e-9,
@@ -93,7 +96,7 @@ fn mass_balance_and_intact_order_of_magnitude() {
     let model = setup.model(setup.rectangle());
     let (w, h) = (setup.rect_width, setup.rect_height);
     let meter = Permeameter::new(&model, Hydraulics::default(), 5e6, w, h);
-    let intact = meter.measure(&model).unwrap();
+    let intact = meter.measure(&model).unwrap().0;
     assert!((intact.inflow - intact.outflow).abs() < 1e-9 * intact.inflow);
     assert!(intact.k > 1e-20 && intact.k < 1e-18, "k0 {:.3e}", intact.k);
 
@@ -105,7 +108,7 @@ fn mass_balance_and_intact_order_of_magnitude() {
         }
         solver.relax(1e-4, 2_000);
     }
-    let loaded = meter.measure(&solver.model).unwrap();
+    let loaded = meter.measure(&solver.model).unwrap().0;
     assert!((loaded.inflow - loaded.outflow).abs() < 1e-9 * loaded.inflow);
     // Axial load closes the horizontal joints more than the vertical ones: k falls.
     assert!(

@@ -18,6 +18,15 @@ pub struct Permeability {
     pub outflow: f64,
 }
 
+/// The steady state of a measurement: pressure per node, and per contact as the mean of its
+/// pipe's two ends (what its joint's faces feel); the pipes' hydraulic apertures.
+#[derive(Clone, Debug, Default)]
+pub struct PressureField {
+    pub nodes: Vec<f64>,
+    pub joints: Vec<f64>,
+    pub apertures: Vec<f64>,
+}
+
 /// A permeameter on a rectangle: pressure `dp` on the top face's domains, 0 on the bottom's,
 /// impermeable sides (paper Eq. 23).
 pub struct Permeameter {
@@ -49,17 +58,35 @@ impl Permeameter {
         }
     }
 
-    /// Steady axial permeability of the model's current state.
-    pub fn measure(&self, model: &Model) -> Result<Permeability, FlowError> {
+    /// Steady axial permeability of the model's current state, and the pressure field.
+    pub fn measure(&self, model: &Model) -> Result<(Permeability, PressureField), FlowError> {
         let a = apertures(&self.network, model, &self.hydraulics);
         let flow = solve(&self.network, &a, self.hydraulics.viscosity, &self.fixed)?;
         let inflow: f64 = flow.boundary_flow[..self.top].iter().sum();
         let outflow: f64 = -flow.boundary_flow[self.top..].iter().sum::<f64>();
         let q = 0.5 * (inflow + outflow);
-        Ok(Permeability {
+        // Unconnected domains hold no pressure of their own: they take none.
+        let at = |i: usize| {
+            if flow.pressure[i].is_nan() {
+                0.0
+            } else {
+                flow.pressure[i]
+            }
+        };
+        let mut joints = vec![0.0; model.contacts.len()];
+        for p in &self.network.pipes {
+            joints[p.contact] = 0.5 * (at(p.a) + at(p.b));
+        }
+        let field = PressureField {
+            nodes: (0..self.network.nodes.len()).map(at).collect(),
+            joints,
+            apertures: a,
+        };
+        let k = Permeability {
             k: q * self.hydraulics.viscosity * self.height / (self.width * self.dp),
             inflow,
             outflow,
-        })
+        };
+        Ok((k, field))
     }
 }

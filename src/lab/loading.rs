@@ -138,14 +138,15 @@ pub fn run(model: Model, loading: &Loading, width: f64, height: f64, confinement
 }
 
 /// [`run`], calling `observe` with the solver and each new sample (measurements that ride
-/// along the loading path, such as permeability).
+/// along the loading path, such as permeability, and may act back on the model, such as the
+/// pore pressure they find).
 pub fn run_observed(
     model: Model,
     loading: &Loading,
     width: f64,
     height: f64,
     confinement: f64,
-    mut observe: impl FnMut(&Solver, &Sample),
+    mut observe: impl FnMut(&mut Solver, &Sample),
 ) -> Record {
     let platens = platens(&model);
     let left = outline_points(&model, |_, n| n.x < -0.9);
@@ -239,7 +240,7 @@ pub fn run_observed(
             mixed_cracks: counts[2],
             unbalanced,
         });
-        observe(&solver, &samples[samples.len() - 1]);
+        observe(&mut solver, &samples[samples.len() - 1]);
         if stress > peak.1 {
             peak = (samples.len() - 1, stress);
         }

@@ -9,7 +9,9 @@ pub mod loading;
 pub mod permeability;
 pub mod ucs;
 
+use crate::flow::network::FlowNetwork;
 use crate::flow::steady::Hydraulics;
+use crate::flow::PressureField;
 use crate::model::params::MicroParams;
 use crate::model::Model;
 use crate::specimen::mineral::Mineral;
@@ -131,6 +133,8 @@ pub struct Outcome {
     pub properties: BTreeMap<String, f64>,
     pub records: Vec<Record>,
     pub curves: Vec<Curve>,
+    /// The flow network and its last pressure field, for tests with flow.
+    pub flow: Option<(FlowNetwork, PressureField)>,
 }
 
 impl Outcome {
@@ -140,6 +144,7 @@ impl Outcome {
             properties: BTreeMap::new(),
             records,
             curves: Vec::new(),
+            flow: None,
         }
     }
 

@@ -2,13 +2,14 @@
 //! ΔP from top to bottom and impermeable sides, the axial permeability measured by a steady
 //! flow solve along the whole stress–strain path, to post-peak.
 //!
-//! The flow is one-way coupled here: the joints' apertures follow the contacts' openings; the
-//! pore pressure does not yet push back on the grains.
+//! Two-way coupled: the joints' apertures follow the contacts' openings, and the steady pore
+//! pressure field of each measurement pushes on the joints' faces until the next one (the
+//! test is drained and slow, so the field is steady between measurements).
 
 use super::loading::run_observed;
 use super::{Curve, LabSetup, Outcome, TestKind, MPA};
 use crate::analysis::compression_properties;
-use crate::flow::Permeameter;
+use crate::flow::{Permeameter, PressureField};
 
 /// Pressure difference across the specimen when none is given (Pa), the paper's.
 pub const DEFAULT_DP: f64 = 5e6;
@@ -22,19 +23,24 @@ pub fn run(setup: &LabSetup, sigma3: f64, dp: f64) -> Outcome {
     let mut rows: Vec<Vec<f64>> = Vec::new();
     let mut failures = 0usize;
     let mut count = 0usize;
+    let mut field = PressureField::default();
     let record = run_observed(model, &setup.loading, w, h, sigma3, |solver, sample| {
         count += 1;
         if count % MEASURE_EVERY != 1 {
             return;
         }
         match meter.measure(&solver.model) {
-            Ok(m) => rows.push(vec![
-                sample.step as f64,
-                sample.axial_strain,
-                (sample.axial_stress - sigma3) / MPA,
-                m.k,
-                m.k.log10(),
-            ]),
+            Ok((m, f)) => {
+                solver.model.joint_pressure.copy_from_slice(&f.joints);
+                field = f;
+                rows.push(vec![
+                    sample.step as f64,
+                    sample.axial_strain,
+                    (sample.axial_stress - sigma3) / MPA,
+                    m.k,
+                    m.k.log10(),
+                ]);
+            }
             Err(_) => failures += 1,
         }
     });
@@ -62,6 +68,7 @@ pub fn run(setup: &LabSetup, sigma3: f64, dp: f64) -> Outcome {
         out.set("kpeak_m2", at_peak);
     }
     out.set("failed_flow_solves", failures as f64);
+    out.flow = Some((meter.network, field));
     out.curves.push(Curve {
         name: "permeability".into(),
         columns: [

@@ -68,6 +68,10 @@ pub fn write_outcome(dir: &Path, outcome: &Outcome) -> Result<()> {
         let path = dir.join(format!("{name}-{}.csv", curve.name));
         write_atomic(&path, csv::table(curve).as_bytes())?;
     }
+    if let Some((net, field)) = &outcome.flow {
+        let path = dir.join(format!("{name}-flow.vtu"));
+        write_atomic(&path, vtk::flow_network(net, field).as_bytes())?;
+    }
     if outcome.test == crate::lab::TestKind::Permeability {
         let path = dir.join(format!("{name}-k-stress.svg"));
         write_atomic(&path, plot::permeability(outcome).as_bytes())?;

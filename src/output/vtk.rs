@@ -2,6 +2,8 @@
 //! polygons (mineral, stress in MPa compression positive) and cracked contacts as lines (mode).
 //! Points carry the displacement, so "Warp By Vector" magnifies the deformation.
 
+use crate::flow::network::FlowNetwork;
+use crate::flow::PressureField;
 use crate::model::contact_law::CrackMode;
 use crate::model::{point_displacement, DOF};
 use crate::solver::Solver;
@@ -128,5 +130,46 @@ pub fn final_state(solver: &Solver) -> String {
         grain_then(&|_| "0".into(), &|c| mode_code(cracked[c].mode).to_string()),
     );
     s.push_str("</CellData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
+    s
+}
+
+/// The flow network as a VTK unstructured grid: domains as points (pore pressure, MPa), pipes
+/// as lines (hydraulic aperture, µm).
+pub fn flow_network(net: &FlowNetwork, field: &PressureField) -> String {
+    let mut s = String::new();
+    s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n");
+    let _ = writeln!(
+        s,
+        "<Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">",
+        net.nodes.len(),
+        net.pipes.len()
+    );
+    s.push_str(
+        "<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n",
+    );
+    for p in &net.nodes {
+        let _ = writeln!(s, "{:e} {:e} 0", p.x, p.y);
+    }
+    s.push_str("</DataArray>\n</Points>\n<PointData Scalars=\"pore_pressure_MPa\">\n<DataArray type=\"Float64\" Name=\"pore_pressure_MPa\" format=\"ascii\">\n");
+    for p in &field.nodes {
+        let _ = writeln!(s, "{:.6}", p / 1e6);
+    }
+    s.push_str("</DataArray>\n</PointData>\n<Cells>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n");
+    for p in &net.pipes {
+        let _ = writeln!(s, "{} {}", p.a, p.b);
+    }
+    s.push_str("</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n");
+    for k in 0..net.pipes.len() {
+        let _ = writeln!(s, "{}", 2 * (k + 1));
+    }
+    s.push_str("</DataArray>\n<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n");
+    for _ in &net.pipes {
+        let _ = writeln!(s, "{VTK_LINE}");
+    }
+    s.push_str("</DataArray>\n</Cells>\n<CellData Scalars=\"aperture_um\">\n<DataArray type=\"Float64\" Name=\"aperture_um\" format=\"ascii\">\n");
+    for a in &field.apertures {
+        let _ = writeln!(s, "{:.6}", a * 1e6);
+    }
+    s.push_str("</DataArray>\n</CellData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
     s
 }
