@@ -47,3 +47,41 @@ fn ucs_step(bencher: divan::Bencher) {
     }
     bencher.bench_local(|| solver.step());
 }
+
+/// One steady flow solve (assembly, Cholesky, back-substitution) on the default 60 × 150 mm
+/// specimen's joint network.
+#[divan::bench(sample_count = 20)]
+fn steady_flow_solve(bencher: divan::Bencher) {
+    use gbm_calibrate::flow::{steady::Hydraulics, Permeameter};
+    let setup = LabSetup::default();
+    let model = setup.model(setup.rectangle());
+    let meter = Permeameter::new(
+        &model,
+        Hydraulics::default(),
+        5e6,
+        setup.rect_width,
+        setup.rect_height,
+    );
+    bencher.bench_local(|| meter.measure(&model).unwrap().0.k);
+}
+
+/// The default permeability test (biaxial at σ3 = 10 MPa with flow), to compare with
+/// `biaxial_default`.
+#[divan::bench(sample_count = 1)]
+fn permeability_default() -> f64 {
+    let cond = Conditions {
+        sigma3: vec![10e6],
+        ..Conditions::default()
+    };
+    lab::run(TestKind::Permeability, &LabSetup::default(), &cond).properties["kpost_m2"]
+}
+
+/// The plain biaxial test at σ3 = 10 MPa.
+#[divan::bench(sample_count = 1)]
+fn biaxial_default() -> f64 {
+    let cond = Conditions {
+        sigma3: vec![10e6],
+        ..Conditions::default()
+    };
+    lab::run(TestKind::Biaxial, &LabSetup::default(), &cond).properties["peak_MPa"]
+}

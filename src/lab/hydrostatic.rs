@@ -49,6 +49,11 @@ pub struct State {
 
 /// The load path's equilibrium states, from zero load.
 pub fn load_path(setup: &LabSetup, drainage: Drainage) -> Vec<State> {
+    run_path(setup, drainage).0
+}
+
+/// [`load_path`] and the final state of the assembly.
+fn run_path(setup: &LabSetup, drainage: Drainage) -> (Vec<State>, Solver) {
     let side = setup.rect_width;
     let model = setup.model(Shape::Rectangle {
         width: side,
@@ -137,7 +142,7 @@ pub fn load_path(setup: &LabSetup, drainage: Drainage) -> Vec<State> {
             porosity: volume(&solver.model) / area,
         });
     }
-    states
+    (states, solver)
 }
 
 /// Secant of `f(state)` against the stress over the upper half of the path.
@@ -157,13 +162,14 @@ pub fn skempton(states: &[State]) -> f64 {
 }
 
 pub fn run(setup: &LabSetup, drainage: Drainage) -> Outcome {
-    let states = load_path(setup, drainage);
+    let (states, solver) = run_path(setup, drainage);
     let (test, key) = match drainage {
         Drainage::Drained => (TestKind::Drained, "K_GPa"),
         Drainage::Undrained => (TestKind::Undrained, "Ku_GPa"),
         Drainage::Unjacketed => (TestKind::Unjacketed, "Ks_GPa"),
     };
     let mut out = Outcome::new(test, Vec::new());
+    out.states.push(solver);
     out.set(key, modulus(&states) / 1e9);
     if drainage == Drainage::Undrained {
         out.set("B", skempton(&states));
@@ -176,14 +182,16 @@ pub fn run(setup: &LabSetup, drainage: Drainage) -> Outcome {
 /// K ≈ Ku·(1 − α·B) (physics.md §4).
 pub fn poroelastic(setup: &LabSetup) -> Outcome {
     use rayon::prelude::*;
-    let paths: Vec<Vec<State>> = [Drainage::Drained, Drainage::Undrained, Drainage::Unjacketed]
-        .par_iter()
-        .map(|&d| load_path(setup, d))
-        .collect();
+    let (paths, solvers): (Vec<Vec<State>>, Vec<Solver>) =
+        [Drainage::Drained, Drainage::Undrained, Drainage::Unjacketed]
+            .par_iter()
+            .map(|&d| run_path(setup, d))
+            .unzip();
     let (k, ku, ks) = (modulus(&paths[0]), modulus(&paths[1]), modulus(&paths[2]));
     let b = skempton(&paths[1]);
     let alpha = 1.0 - k / ks;
     let mut out = Outcome::new(TestKind::Poroelastic, Vec::new());
+    out.states = solvers;
     out.set("K_GPa", k / 1e9);
     out.set("Ku_GPa", ku / 1e9);
     out.set("Ks_GPa", ks / 1e9);

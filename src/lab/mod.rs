@@ -14,6 +14,7 @@ use crate::flow::steady::Hydraulics;
 use crate::flow::PressureField;
 use crate::model::params::MicroParams;
 use crate::model::Model;
+use crate::solver::Solver;
 use crate::specimen::mineral::Mineral;
 use crate::specimen::{Shape, Specimen, SpecimenSpec};
 use loading::{Loading, Record};
@@ -135,6 +136,8 @@ pub struct Outcome {
     pub curves: Vec<Curve>,
     /// The flow network and its last pressure field, for tests with flow.
     pub flow: Option<(FlowNetwork, PressureField)>,
+    /// Final states of runs that are not platen recordings (hydrostatic tests).
+    pub states: Vec<Solver>,
 }
 
 impl Outcome {
@@ -145,6 +148,7 @@ impl Outcome {
             records,
             curves: Vec::new(),
             flow: None,
+            states: Vec::new(),
         }
     }
 
@@ -155,18 +159,24 @@ impl Outcome {
     /// Totals over the recordings: grains, contacts, steps, tensile and shear cracks.
     pub fn counts(&self) -> BTreeMap<&'static str, u64> {
         let mut c = BTreeMap::new();
-        let first = self.records.first().map(|r| &r.solver.model);
+        let solvers: Vec<&Solver> = self
+            .records
+            .iter()
+            .map(|r| &r.solver)
+            .chain(self.states.iter())
+            .collect();
+        let first = solvers.first().map(|s| &s.model);
         c.insert("grains", first.map_or(0, |m| m.grain_count()) as u64);
         c.insert("contacts", first.map_or(0, |m| m.contacts.len()) as u64);
         let mut steps = 0;
         let (mut t, mut s, mut m, mut broken) = (0, 0, 0, 0);
-        for r in &self.records {
-            steps += r.solver.steps;
-            let k = r.solver.model.crack_counts();
+        for solver in solvers {
+            steps += solver.steps;
+            let k = solver.model.crack_counts();
             t += k.0;
             s += k.1;
             m += k.2;
-            broken += r.solver.model.broken_contacts();
+            broken += solver.model.broken_contacts();
         }
         c.insert("steps", steps);
         c.insert("tensile_cracks", t as u64);

@@ -60,10 +60,13 @@ pub fn write_outcome(dir: &Path, outcome: &Outcome) -> Result<()> {
             svg::specimen(&record.solver, &title, &notes).as_bytes(),
         )?;
     }
-    write_atomic(
-        &dir.join(format!("{name}-stress-strain.svg")),
-        plot::stress_strain(outcome).as_bytes(),
-    )?;
+    if outcome.records.is_empty() {
+        let path = dir.join(format!("{name}-hydrostatic.svg"));
+        write_atomic(&path, plot::hydrostatic(outcome).as_bytes())?;
+    } else {
+        let path = dir.join(format!("{name}-stress-strain.svg"));
+        write_atomic(&path, plot::stress_strain(outcome).as_bytes())?;
+    }
     for curve in &outcome.curves {
         let path = dir.join(format!("{name}-{}.csv", curve.name));
         write_atomic(&path, csv::table(curve).as_bytes())?;

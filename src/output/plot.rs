@@ -202,3 +202,28 @@ pub fn permeability(outcome: &Outcome) -> String {
     }
     .to_svg()
 }
+
+/// Confining stress against volumetric strain for each hydrostatic curve (and pore pressure
+/// for the undrained one).
+pub fn hydrostatic(outcome: &Outcome) -> String {
+    let mut series = Vec::new();
+    for c in &outcome.curves {
+        series.push(Series {
+            name: format!("{}: σ", c.name),
+            points: c.rows.iter().map(|r| (r[1] * 1e3, r[0])).collect(),
+        });
+        if c.name == "undrained" {
+            series.push(Series {
+                name: "undrained: pore pressure".into(),
+                points: c.rows.iter().map(|r| (r[1] * 1e3, r[2])).collect(),
+            });
+        }
+    }
+    LinePlot {
+        title: format!("{}: hydrostatic loading", outcome.test.name()),
+        x_label: "volumetric strain (10⁻³, 2-D)".into(),
+        y_label: "stress (MPa)".into(),
+        series,
+    }
+    .to_svg()
+}
