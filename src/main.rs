@@ -98,6 +98,9 @@ fn positive(option: &str, value: f64) -> Result<f64> {
     }
 }
 
+/// Smallest grain size accepted (mm): ~40 000 grains in the UCS specimen.
+const MIN_GRAIN_SIZE_MM: f64 = 0.5;
+
 fn setup_from(args: &SimulateArgs) -> Result<LabSetup> {
     let mut setup = LabSetup {
         seed: args.seed,
@@ -105,11 +108,18 @@ fn setup_from(args: &SimulateArgs) -> Result<LabSetup> {
         disc_diameter: positive("--diameter", args.diameter)? * 1e-3,
         ..LabSetup::default()
     };
-    if setup.disc_diameter < 5.0 * setup.grain_size {
+    // At least five grains across the smallest specimen, and no more than ~10⁵ grains.
+    let smallest = setup.rect_width.min(setup.disc_diameter);
+    if setup.grain_size > smallest / 5.0 || setup.grain_size < MIN_GRAIN_SIZE_MM * 1e-3 {
         return Err(Error::bad(
             "command line",
-            "--diameter",
-            "expected at least 5 grain sizes",
+            "--grain-size",
+            format!(
+                "expected {MIN_GRAIN_SIZE_MM}..{} mm (at least five grains across the {} mm specimen), got {}",
+                smallest / 5.0 * 1e3,
+                smallest * 1e3,
+                args.grain_size
+            ),
         ));
     }
     if let Some(path) = &args.params {
@@ -136,6 +146,13 @@ fn simulate(args: SimulateArgs) -> Result<()> {
         }
     }
     let dp = args.dp.map(|d| positive("--dp", d)).transpose()?;
+    if args.test == TestKind::Envelope && args.sigma3.len() == 1 {
+        return Err(Error::bad(
+            "command line",
+            "--sigma3",
+            "expected at least two values for envelope",
+        ));
+    }
     if !(args.pore_pressure.is_finite() && args.pore_pressure >= 0.0) {
         return Err(Error::bad(
             "command line",

@@ -22,6 +22,8 @@ const DISC_SIDES: usize = 240;
 /// junctions of the Voronoi tessellation, where the diagonal grains would wedge apart with
 /// unphysical tension concentrations.
 const MIN_EDGE_FRACTION: f64 = 0.1;
+/// Edges shorter than this fraction of the grain size are clipping round-off.
+const DEGENERATE_EDGE_FRACTION: f64 = 1e-6;
 
 /// The outline of a laboratory specimen (metres).
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -177,12 +179,13 @@ impl Specimen {
             for k in 0..n {
                 let (p0, p1) = (cell.pts[k], cell.pts[(k + 1) % n]);
                 let len = (p1 - p0).norm();
-                if len < min_edge {
+                // Degenerate slivers of the clipping carry nothing, wherever they are.
+                if len < DEGENERATE_EDGE_FRACTION * d {
                     continue;
                 }
                 let normal = Vec2::new(p1.y - p0.y, p0.x - p1.x) * (1.0 / len);
                 match cell.sides[k] {
-                    Side::Cell(j) if j > i => {
+                    Side::Cell(j) if j > i && len >= min_edge => {
                         // The slit is open: no contact on the line between its tips.
                         let on_slit = slit.is_some_and(|(s0, s1)| {
                             let tol = 1e-6 * d;
