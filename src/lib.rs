@@ -13,3 +13,4 @@ pub mod model;
 pub mod output;
 pub mod solver;
 pub mod specimen;
+pub mod targets;

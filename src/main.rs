@@ -23,6 +23,19 @@ struct Cli {
 enum Command {
     /// Run one laboratory test on the embedded simulator.
     Simulate(SimulateArgs),
+    /// Run every test of a targets file once, at its initial parameters, and compare with
+    /// its targets (one evaluation of the calibration's misfit).
+    Evaluate {
+        /// The targets file (JSON; see the README).
+        #[arg(long)]
+        targets: PathBuf,
+        /// Worker threads (the file's tests run side by side).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
     /// Throughput of the simulator on the default UCS test.
     Bench {
         /// Print one JSON object.
@@ -78,6 +91,11 @@ fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Simulate(args) => simulate(args),
+        Command::Evaluate {
+            targets,
+            threads,
+            json,
+        } => evaluate(&targets, threads, json),
         Command::Bench { json } => bench(json),
     };
     if let Err(e) = result {
@@ -176,10 +194,7 @@ fn simulate(args: SimulateArgs) -> Result<()> {
         dp: dp.map(|d| d * 1e6),
         pore_pressure: args.pore_pressure * 1e6,
     };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.threads.unwrap_or(0))
-        .build()
-        .map_err(|e| Error::Internal(e.to_string()))?;
+    let pool = thread_pool(args.threads)?;
     let start = Instant::now();
     let outcome = pool.install(|| lab::run(args.test, &setup, &cond));
     let wall = start.elapsed().as_secs_f64();
@@ -191,6 +206,54 @@ fn simulate(args: SimulateArgs) -> Result<()> {
         println!("{report}");
     } else {
         eprintln!("{}", output::json::summary(&outcome, wall));
+    }
+    Ok(())
+}
+
+fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| Error::Internal(e.to_string()))
+}
+
+fn evaluate(path: &std::path::Path, threads: Option<usize>, json: bool) -> Result<()> {
+    use gbm_calibrate::targets::{misfit, Targets};
+    let targets = Targets::from_file(path)?;
+    let initial: Vec<f64> = targets.parameters.iter().map(|p| p.initial).collect();
+    let start = Instant::now();
+    let (_, residuals, m) = thread_pool(threads)?.install(|| misfit::evaluate(&targets, &initial));
+    let wall = start.elapsed().as_secs_f64();
+    if json {
+        let v = serde_json::json!({
+            "params": targets.parameters.iter().map(|p| (p.name.clone(), p.initial)).collect::<std::collections::BTreeMap<_, _>>(),
+            "targets": residuals,
+            "misfit": m,
+            "evaluations": 1,
+            "wall_s": wall,
+        });
+        println!("{v}");
+    } else {
+        eprintln!(
+            "{:<32} {:>12} {:>10} {:>12} {:>8}  within",
+            "target", "value", "tol", "achieved", "z"
+        );
+        for r in &residuals {
+            eprintln!(
+                "{:<32} {:>12.4} {:>10.4} {:>12.4} {:>8.2}  {}",
+                r.name,
+                r.target,
+                r.tol,
+                r.achieved,
+                r.z,
+                if r.within { "yes" } else { "no" }
+            );
+        }
+        let within = residuals.iter().filter(|r| r.within).count();
+        eprintln!(
+            "misfit {m:.3} (weighted mean z²), {within}/{} within tolerance, {wall:.1} s",
+            residuals.len()
+        );
     }
     Ok(())
 }

@@ -1,0 +1,169 @@
+//! From simulated properties to standardised residuals and one finite misfit.
+
+use super::{Parameter, Scale, Target, Targets};
+use crate::lab::{self, Conditions, LabSetup, TestKind};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// Standardised residual charged for a property the simulation could not produce (NaN,
+/// missing): large but finite, so optimisers never see NaN or infinity.
+pub const FAILED_Z: f64 = 100.0;
+/// Tolerance of a bounds target: this fraction of its range.
+const BOUNDS_TOL_FRACTION: f64 = 0.1;
+
+/// Properties of each test, by test name.
+pub type TestProperties = BTreeMap<String, BTreeMap<String, f64>>;
+
+/// One target compared.
+#[derive(Clone, Debug, Serialize)]
+pub struct Residual {
+    pub name: String,
+    /// The laboratory value, or the middle of the bounds.
+    pub target: f64,
+    /// The tolerance, or the half-width of the bounds.
+    pub tol: f64,
+    pub achieved: f64,
+    /// (achieved − target)/tol; for bounds 0 inside, outside the excess over a tenth of
+    /// the range.
+    pub z: f64,
+    pub within: bool,
+    pub weight: f64,
+}
+
+/// The value a target looks at, from its test's properties (NaN when unavailable).
+pub fn achieved(t: &Target, props: &TestProperties) -> f64 {
+    let Some(p) = props.get(&t.test) else {
+        return f64::NAN;
+    };
+    let mut v = p.get(&t.property).copied().unwrap_or(f64::NAN);
+    if let Some(over) = &t.over {
+        v /= p.get(over).copied().unwrap_or(f64::NAN);
+    }
+    if t.log10 {
+        v = v.log10();
+    }
+    v
+}
+
+pub fn residual(t: &Target, props: &TestProperties) -> Residual {
+    let a = achieved(t, props);
+    let (target, tol, z) = match (t.value, t.tol, t.bounds) {
+        (Some(v), Some(tol), _) => (v, tol, (a - v) / tol),
+        (_, _, Some([lo, hi])) => {
+            // Inside the bounds costs nothing; outside, the excess counts in tenths of the
+            // range, so leaving them matters as much as missing a value by its tolerance.
+            let (mid, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
+            let excess = ((a - mid).abs() - half).max(0.0) / (BOUNDS_TOL_FRACTION * 2.0 * half);
+            (mid, half, excess.copysign(a - mid))
+        }
+        _ => (f64::NAN, f64::NAN, f64::NAN),
+    };
+    let z = if z.is_finite() { z } else { FAILED_Z };
+    let within = match t.bounds {
+        Some([lo, hi]) if t.value.is_none() => (lo..=hi).contains(&a),
+        _ => z.abs() <= 1.0,
+    };
+    Residual {
+        name: t.name.clone(),
+        target,
+        tol,
+        achieved: a,
+        within,
+        z,
+        weight: t.weight,
+    }
+}
+
+/// Weighted mean square of the standardised residuals: 1 means "on average at tolerance".
+pub fn misfit(residuals: &[Residual]) -> f64 {
+    let w: f64 = residuals.iter().map(|r| r.weight).sum();
+    let s: f64 = residuals.iter().map(|r| r.weight * r.z * r.z).sum();
+    if w > 0.0 {
+        s / w
+    } else {
+        0.0
+    }
+}
+
+/// Sets a calibratable parameter (names of [`super::PARAMETERS`]) on a setup.
+pub fn apply(setup: &mut LabSetup, name: &str, value: f64) {
+    let c = &mut setup.params.contact;
+    match name {
+        "contact.stiffness_n" => c.stiffness_n = value,
+        "contact.ks_kn" => c.ks_kn = value,
+        "contact.tensile_mpa" => c.tensile_mpa = value,
+        "contact.cc_tc" => c.cc_tc = value,
+        "contact.phi_c_deg" => c.phi_c_deg = value,
+        "contact.phi_res_deg" => c.phi_res_deg = value,
+        "contact.kic_scale" => c.kic_scale = value,
+        "hydraulics.a0_um" => setup.hydraulics.initial_aperture = value * 1e-6,
+        "hydraulics.ares_um" => setup.hydraulics.residual_aperture = value * 1e-6,
+        _ => unreachable!("parameter names are validated with the targets file"),
+    }
+}
+
+/// Position of a parameter value in [0, 1] of its bounds, on its scale (what optimisers move).
+pub fn to_unit(p: &Parameter, value: f64) -> f64 {
+    let [lo, hi] = p.bounds;
+    match p.scale {
+        Scale::Linear => (value - lo) / (hi - lo),
+        Scale::Log => (value / lo).ln() / (hi / lo).ln(),
+    }
+}
+
+/// Inverse of [`to_unit`], clamped to the bounds.
+pub fn from_unit(p: &Parameter, x: f64) -> f64 {
+    let [lo, hi] = p.bounds;
+    let x = x.clamp(0.0, 1.0);
+    match p.scale {
+        Scale::Linear => lo + x * (hi - lo),
+        Scale::Log => lo * (hi / lo).powf(x),
+    }
+}
+
+/// Runs every test of the targets file (side by side) for `setup` and collects their
+/// properties. A test that panics is reported as missing properties, not as a crash.
+pub fn run_tests(targets: &Targets, setup: &LabSetup) -> TestProperties {
+    use clap::ValueEnum;
+    targets
+        .tests
+        .par_iter()
+        .map(|(name, spec)| {
+            let kind = TestKind::from_str(name, false).expect("validated test name");
+            let cond = Conditions {
+                sigma3: spec.sigma3_mpa.iter().map(|s| s * 1e6).collect(),
+                dp: spec.dp_mpa.map(|d| d * 1e6),
+                pore_pressure: spec.pore_pressure_mpa.unwrap_or(0.0) * 1e6,
+            };
+            let props = std::panic::catch_unwind(|| lab::run(kind, setup, &cond).properties)
+                .unwrap_or_default();
+            (name.clone(), props)
+        })
+        .collect()
+}
+
+/// The setup the targets file describes with every parameter at `values`.
+pub fn setup_for(targets: &Targets, values: &[f64]) -> LabSetup {
+    let mut setup = LabSetup {
+        seed: targets.seed,
+        ..LabSetup::default()
+    };
+    for (p, &v) in targets.parameters.iter().zip(values) {
+        apply(&mut setup, &p.name, v);
+    }
+    setup
+}
+
+/// One full evaluation: the tests at `values` and the residuals of every target.
+pub fn evaluate(targets: &Targets, values: &[f64]) -> (TestProperties, Vec<Residual>, f64) {
+    let setup = setup_for(targets, values);
+    let props = run_tests(targets, &setup);
+    let res: Vec<Residual> = targets
+        .targets
+        .iter()
+        .map(|t| residual(t, &props))
+        .collect();
+    let m = misfit(&res);
+    (props, res, m)
+}

@@ -1,0 +1,302 @@
+//! The targets file: the laboratory values to match, the tests that produce them, and the
+//! micro-parameters free to move. Parsed strictly (unknown fields are errors with their path)
+//! and validated before anything runs.
+
+pub mod misfit;
+
+use crate::error::{parse_json, Error, Result};
+use crate::lab::TestKind;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// A whole targets file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Targets {
+    pub material: String,
+    /// Specimen seed of the calibration.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// The tests to run, by name, with their conditions.
+    pub tests: BTreeMap<String, TestSpec>,
+    pub targets: Vec<Target>,
+    pub parameters: Vec<Parameter>,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+/// Conditions of one test.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TestSpec {
+    /// Confining stresses (MPa): one for biaxial and permeability, a series for envelope.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub sigma3_mpa: Vec<f64>,
+    /// Pressure difference across the specimen (MPa), permeability.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dp_mpa: Option<f64>,
+    /// Joint pore pressure (MPa), biaxial.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pore_pressure_mpa: Option<f64>,
+}
+
+/// One scalar target: a property of a test (optionally over another property of it, or in
+/// log10), its laboratory value with tolerance, or bounds where no value is known.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Target {
+    pub name: String,
+    pub test: String,
+    /// A property key of the test, as `simulate --json` prints it (e.g. `UCS_MPa`).
+    pub property: String,
+    /// Divide by this property of the same test (e.g. CI over UCS).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub over: Option<String>,
+    /// Compare log10 of the (relative) value, as permeabilities are.
+    #[serde(default)]
+    pub log10: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub value: Option<f64>,
+    /// Half-width of acceptance, in the target's unit (log10 units with `log10`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tol: Option<f64>,
+    /// Acceptable range where no value is known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bounds: Option<[f64; 2]>,
+    /// Unit of `value`, `tol` and `bounds`; must agree with the property's own.
+    pub unit: String,
+    pub source: String,
+    #[serde(default = "one")]
+    pub weight: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// A calibratable micro-parameter.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Parameter {
+    /// `contact.<field>` of the params file, or `hydraulics.a0_um` / `hydraulics.ares_um`.
+    pub name: String,
+    pub initial: f64,
+    pub bounds: [f64; 2],
+    #[serde(default)]
+    pub scale: Scale,
+    #[serde(default = "yes")]
+    pub free: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Scale {
+    #[default]
+    Linear,
+    Log,
+}
+
+/// Names of the calibratable parameters and their physically admissible ranges.
+pub const PARAMETERS: [(&str, f64, f64); 9] = [
+    ("contact.stiffness_n", 0.1, 1e4),
+    ("contact.ks_kn", 0.01, 2.0),
+    ("contact.tensile_mpa", 0.1, 500.0),
+    ("contact.cc_tc", 0.1, 20.0),
+    ("contact.phi_c_deg", 0.0, 89.0),
+    ("contact.phi_res_deg", 0.0, 89.0),
+    ("contact.kic_scale", 0.01, 20.0),
+    ("hydraulics.a0_um", 1e-3, 100.0),
+    ("hydraulics.ares_um", 1e-4, 100.0),
+];
+
+/// The tests a targets file may name, by the `simulate` names.
+fn test_kind(name: &str) -> Option<TestKind> {
+    use clap::ValueEnum;
+    TestKind::from_str(name, false).ok()
+}
+
+/// The unit a property key carries as one of its `_`-separated words (`MPa`, `GPa`, `m2`,
+/// `deg`, `MPa_m05`); a key with none is dimensionless, "-".
+fn unit_of(property: &str) -> &'static str {
+    let words: Vec<&str> = property.split('_').collect();
+    let has = |w: &str| words.contains(&w);
+    if has("MPa") && has("m05") {
+        "MPa m^0.5"
+    } else if has("MPa") {
+        "MPa"
+    } else if has("GPa") {
+        "GPa"
+    } else if has("m2") {
+        "m2"
+    } else if has("deg") {
+        "deg"
+    } else {
+        "-"
+    }
+}
+
+impl Targets {
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let src = path.display().to_string();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| Error::bad(&src, "(file)", format!("cannot be read: {e}")))?;
+        let t: Targets = parse_json(&src, &text)?;
+        t.validate(&src)?;
+        Ok(t)
+    }
+
+    /// Checks names, units and ranges, naming the first bad field.
+    pub fn validate(&self, src: &str) -> Result<()> {
+        let bad = |field: String, msg: String| Err(Error::bad(src, field, msg));
+        if self.tests.is_empty() {
+            return bad("tests".into(), "expected at least one test".into());
+        }
+        for (name, spec) in &self.tests {
+            let field = |f: &str| format!("tests.{name}.{f}");
+            if test_kind(name).is_none() {
+                return bad(format!("tests.{name}"), "unknown test; expected one of brazilian, ucs, biaxial, envelope, cscbd-i, cscbd-ii, permeability, undrained, drained, unjacketed, poroelastic".into());
+            }
+            for (k, &s) in spec.sigma3_mpa.iter().enumerate() {
+                if !(s.is_finite() && (0.0..=200.0).contains(&s)) {
+                    return bad(
+                        field(&format!("sigma3_mpa[{k}]")),
+                        format!("expected 0..200 MPa, got {s}"),
+                    );
+                }
+            }
+            if name == "envelope" && spec.sigma3_mpa.len() == 1 {
+                return bad(
+                    field("sigma3_mpa"),
+                    "expected at least two values for envelope".into(),
+                );
+            }
+            if let Some(dp) = spec.dp_mpa {
+                if !(dp.is_finite() && dp > 0.0) {
+                    return bad(
+                        field("dp_mpa"),
+                        format!("expected a pressure > 0 MPa, got {dp}"),
+                    );
+                }
+            }
+            if let Some(p) = spec.pore_pressure_mpa {
+                let s3 = spec.sigma3_mpa.first().copied().unwrap_or(10.0);
+                if !(p.is_finite() && (0.0..=s3).contains(&p)) {
+                    return bad(
+                        field("pore_pressure_mpa"),
+                        format!("expected 0..σ3 = {s3} MPa, got {p}"),
+                    );
+                }
+            }
+        }
+        if self.targets.is_empty() {
+            return bad("targets".into(), "expected at least one target".into());
+        }
+        for (i, t) in self.targets.iter().enumerate() {
+            let field = |f: &str| format!("targets[{i}].{f}");
+            if !self.tests.contains_key(&t.test) {
+                return bad(
+                    field("test"),
+                    format!(
+                        "`{}` is not among the file's tests ({})",
+                        t.test,
+                        self.tests.keys().cloned().collect::<Vec<_>>().join(", ")
+                    ),
+                );
+            }
+            let own = match (&t.over, t.log10) {
+                (Some(_), true) => "log10",
+                (Some(_), false) => "-",
+                (None, true) => "log10",
+                (None, false) => unit_of(&t.property),
+            };
+            if t.unit != own {
+                return bad(
+                    field("unit"),
+                    format!(
+                        "expected \"{own}\" for {}{}{}, got \"{}\"",
+                        if t.log10 { "log10 " } else { "" },
+                        t.property,
+                        t.over
+                            .as_ref()
+                            .map_or(String::new(), |o| format!(" over {o}")),
+                        t.unit
+                    ),
+                );
+            }
+            match (t.value, t.tol, t.bounds) {
+                (Some(v), Some(tol), None) => {
+                    if !v.is_finite() {
+                        return bad(field("value"), format!("expected a finite number, got {v}"));
+                    }
+                    if !(tol.is_finite() && tol > 0.0) {
+                        return bad(field("tol"), format!("expected a tolerance > 0, got {tol}"));
+                    }
+                }
+                (None, None, Some([lo, hi])) => {
+                    if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                        return bad(
+                            field("bounds"),
+                            format!("expected [low, high] with low < high, got [{lo}, {hi}]"),
+                        );
+                    }
+                }
+                _ => {
+                    return bad(
+                        field("value"),
+                        "expected either value and tol, or bounds".into(),
+                    )
+                }
+            }
+            if !(t.weight.is_finite() && t.weight >= 0.0) {
+                return bad(
+                    field("weight"),
+                    format!("expected a weight >= 0, got {}", t.weight),
+                );
+            }
+        }
+        for (i, p) in self.parameters.iter().enumerate() {
+            let field = |f: &str| format!("parameters[{i}].{f}");
+            let Some(&(_, lo_ok, hi_ok)) = PARAMETERS.iter().find(|(n, _, _)| *n == p.name) else {
+                let names: Vec<&str> = PARAMETERS.iter().map(|p| p.0).collect();
+                return bad(
+                    field("name"),
+                    format!(
+                        "unknown parameter `{}`; expected one of {}",
+                        p.name,
+                        names.join(", ")
+                    ),
+                );
+            };
+            let [lo, hi] = p.bounds;
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return bad(
+                    field("bounds"),
+                    format!("expected [low, high] with low < high, got [{lo}, {hi}]"),
+                );
+            }
+            if lo < lo_ok || hi > hi_ok {
+                return bad(
+                    field("bounds"),
+                    format!("expected within the admissible [{lo_ok}, {hi_ok}], got [{lo}, {hi}]"),
+                );
+            }
+            if p.scale == Scale::Log && lo <= 0.0 {
+                return bad(field("bounds"), "expected low > 0 on a log scale".into());
+            }
+            if !(lo..=hi).contains(&p.initial) {
+                return bad(
+                    field("initial"),
+                    format!("expected within bounds [{lo}, {hi}], got {}", p.initial),
+                );
+            }
+        }
+        Ok(())
+    }
+}

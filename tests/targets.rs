@@ -1,0 +1,97 @@
+//! The targets file: the shipped LdB file is valid; malformed files are refused before any
+//! simulation runs, with exit status 2 and the field named.
+
+use std::process::Command;
+
+fn evaluate(path: &str) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_calibrate"))
+        .args(["evaluate", "--targets", path, "--json"])
+        .output()
+        .expect("the binary runs")
+}
+
+#[test]
+fn shipped_ldb_targets_are_valid() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/targets/ldb.json");
+    let t = gbm_calibrate::targets::Targets::from_file(std::path::Path::new(path)).unwrap();
+    assert!(t.targets.len() >= 15 && t.parameters.len() >= 7);
+    assert!(t.targets.iter().all(|x| !x.source.is_empty()));
+}
+
+#[test]
+fn malformed_targets_exit_2_naming_the_field() {
+    let good =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/targets/ldb.json")).unwrap();
+    let dir = std::env::temp_dir().join(format!("gbm-targets-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cases = [
+        (
+            "missing field",
+            good.replacen("\"material\"", "\"materiel\"", 1),
+            "materiel",
+        ),
+        (
+            "wrong type",
+            good.replacen("\"value\": 69.0", "\"value\": \"69\"", 1),
+            "targets[0].value",
+        ),
+        (
+            "unknown field",
+            good.replacen("\"tol\": 6.9,", "\"tol\": 6.9, \"tolerance\": 1,", 1),
+            "tolerance",
+        ),
+        (
+            "negative tolerance",
+            good.replacen("\"tol\": 6.9", "\"tol\": -6.9", 1),
+            "targets[0].tol",
+        ),
+        (
+            "bounds inverted",
+            good.replacen("[0.5, 0.95]", "[0.95, 0.5]", 1),
+            "bounds",
+        ),
+        (
+            "parameter bounds inverted",
+            good.replacen("[1.0, 30.0]", "[30.0, 1.0]", 1),
+            "parameters[0].bounds",
+        ),
+        (
+            "unknown test",
+            good.replacen("\"brazilian\": {}", "\"brasilian\": {}", 1),
+            "tests.brasilian",
+        ),
+        (
+            "wrong unit",
+            good.replacen("\"unit\": \"GPa\"", "\"unit\": \"MPa\"", 1),
+            "targets[0].unit",
+        ),
+        (
+            "unknown parameter",
+            good.replacen("contact.ks_kn", "contact.kskn", 1),
+            "parameters[1].name",
+        ),
+        (
+            "impossible bound",
+            good.replacen("[36.0, 70.0]", "[36.0, 95.0]", 1),
+            "parameters[4].bounds",
+        ),
+    ];
+    for (what, text, field) in cases {
+        assert_ne!(text, good, "{what}: the case changes the file");
+        let path = dir.join("bad.json");
+        std::fs::write(&path, text).unwrap();
+        let start = std::time::Instant::now();
+        let out = evaluate(path.to_str().unwrap());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{what}: {err}");
+        assert!(
+            err.contains(field),
+            "{what}: message names `{field}`: {err}"
+        );
+        assert!(
+            start.elapsed().as_secs_f64() < 2.0,
+            "{what}: refused before any simulation"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
