@@ -167,3 +167,72 @@ pub fn evaluate(targets: &Targets, values: &[f64]) -> (TestProperties, Vec<Resid
     let m = misfit(&res);
     (props, res, m)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn target(value: Option<f64>, tol: Option<f64>, bounds: Option<[f64; 2]>) -> Target {
+        Target {
+            name: "t".into(),
+            test: "ucs".into(),
+            property: "UCS_MPa".into(),
+            over: None,
+            log10: false,
+            value,
+            tol,
+            bounds,
+            unit: "MPa".into(),
+            source: "test".into(),
+            weight: 1.0,
+        }
+    }
+
+    fn props(ucs: f64) -> TestProperties {
+        let mut p = BTreeMap::new();
+        p.insert(
+            "ucs".to_string(),
+            BTreeMap::from([("UCS_MPa".to_string(), ucs)]),
+        );
+        p
+    }
+
+    #[test]
+    fn standardised_residuals() {
+        let r = residual(&target(Some(200.0), Some(20.0), None), &props(230.0));
+        assert!((r.z - 1.5).abs() < 1e-12 && !r.within);
+        let inside = residual(&target(None, None, Some([100.0, 300.0])), &props(250.0));
+        assert!(inside.z == 0.0 && inside.within);
+        // 20 MPa beyond a 200 MPa range: one tenth of the range, z = 1, not within.
+        let outside = residual(&target(None, None, Some([100.0, 300.0])), &props(320.0));
+        assert!((outside.z - 1.0).abs() < 1e-12 && !outside.within);
+        assert!((misfit(&[r, outside]) - (1.5f64.powi(2) + 1.0) / 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_failed_property_costs_a_finite_penalty() {
+        let r = residual(&target(Some(200.0), Some(20.0), None), &props(f64::NAN));
+        assert_eq!(r.z, FAILED_Z);
+        let missing = residual(
+            &target(Some(200.0), Some(20.0), None),
+            &TestProperties::new(),
+        );
+        assert_eq!(missing.z, FAILED_Z);
+        assert!(misfit(&[missing]).is_finite());
+    }
+
+    #[test]
+    fn unit_cube_round_trip() {
+        let p = Parameter {
+            name: "contact.tensile_mpa".into(),
+            initial: 18.0,
+            bounds: [3.0, 50.0],
+            scale: Scale::Log,
+            free: true,
+        };
+        for v in [3.0, 18.0, 50.0] {
+            assert!((from_unit(&p, to_unit(&p, v)) / v - 1.0).abs() < 1e-12);
+        }
+        assert_eq!(from_unit(&p, 2.0), 50.0);
+    }
+}
