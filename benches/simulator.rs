@@ -65,23 +65,24 @@ fn steady_flow_solve(bencher: divan::Bencher) {
     bencher.bench_local(|| meter.measure(&model).unwrap().0.k);
 }
 
-/// The default permeability test (biaxial at σ3 = 10 MPa with flow), to compare with
-/// `biaxial_default`.
-#[divan::bench(sample_count = 1)]
-fn permeability_default() -> f64 {
+/// `kind` at σ3 = 10 MPa with the default setup; the property `key` of its outcome.
+fn at_ten_mpa(kind: TestKind, key: &str) -> f64 {
     let cond = Conditions {
         sigma3: vec![10e6],
         ..Conditions::default()
     };
-    lab::run(TestKind::Permeability, &LabSetup::default(), &cond).properties["kpost_m2"]
+    lab::run(kind, &LabSetup::default(), &cond).properties[key]
+}
+
+/// The default permeability test (biaxial at σ3 = 10 MPa with flow), to compare with
+/// `biaxial_default`.
+#[divan::bench(sample_count = 1)]
+fn permeability_default() -> f64 {
+    at_ten_mpa(TestKind::Permeability, "kpost_m2")
 }
 
 /// The plain biaxial test at σ3 = 10 MPa.
 #[divan::bench(sample_count = 1)]
 fn biaxial_default() -> f64 {
-    let cond = Conditions {
-        sigma3: vec![10e6],
-        ..Conditions::default()
-    };
-    lab::run(TestKind::Biaxial, &LabSetup::default(), &cond).properties["peak_MPa"]
+    at_ten_mpa(TestKind::Biaxial, "peak_MPa")
 }
