@@ -61,6 +61,25 @@ fn same_seed_same_json_on_one_and_two_threads() {
     let one = run("7", "1");
     assert_eq!(one, run("7", "2"));
     assert_ne!(one, run("8", "2"), "another seed gives another specimen");
+    // The flow solves and the three hydrostatic tests side by side, too.
+    for test in ["permeability", "poroelastic"] {
+        let args = |threads| {
+            [
+                "simulate",
+                test,
+                "--grain-size",
+                "6",
+                "--threads",
+                threads,
+                "--json",
+            ]
+        };
+        assert_eq!(
+            json_without_wall(&calibrate(&args("1"))),
+            json_without_wall(&calibrate(&args("2"))),
+            "{test}"
+        );
+    }
 }
 
 fn assert_bad_input(out: &std::process::Output, needle: &str) {
