@@ -259,17 +259,24 @@ fn evaluate(path: &std::path::Path, threads: Option<usize>, json: bool) -> Resul
 }
 
 fn bench(json: bool) -> Result<()> {
-    let b = gbm_calibrate::lab::bench::ucs_throughput(&LabSetup::default());
+    use gbm_calibrate::lab::bench;
+    let setup = LabSetup::default();
+    let b = bench::ucs_throughput(&setup);
+    let sweep = bench::resolution_sweep(&setup, 300);
     if json {
-        println!(
-            "{}",
-            serde_json::to_string(&b).map_err(|e| Error::Internal(e.to_string()))?
-        );
+        let v = serde_json::json!({ "ucs": b, "resolution_sweep": sweep });
+        println!("{v}");
     } else {
         eprintln!(
             "UCS: {} grains, {} contacts, {} steps in {:.2} s: {:.3e} point updates/s (one thread)",
             b.grains, b.contacts, b.steps, b.wall_s, b.point_updates_per_s
         );
+        for c in &sweep {
+            eprintln!(
+                "  x{}: {} grains, {} points, {:.0} µs/step, {:.1} ns/point",
+                c.factor, c.grains, c.points, c.us_per_step, c.ns_per_point
+            );
+        }
     }
     Ok(())
 }

@@ -35,3 +35,54 @@ pub fn ucs_throughput(setup: &LabSetup) -> Throughput {
         ucs_mpa: out.properties["UCS_MPa"],
     }
 }
+
+/// Cost of one explicit step at one resolution.
+#[derive(Clone, Debug, Serialize)]
+pub struct StepCost {
+    /// Grain count relative to the default specimen (1, 2, 4).
+    pub factor: u32,
+    pub grains: usize,
+    pub points: usize,
+    pub us_per_step: f64,
+    /// Cost per step per contact point (ns): flat when the cost grows linearly.
+    pub ns_per_point: f64,
+}
+
+/// Steps the loaded UCS specimen at 1, 2 and 4 times the default grain count (grain size
+/// over √factor) and times a step of each.
+pub fn resolution_sweep(setup: &LabSetup, steps: u32) -> Vec<StepCost> {
+    use crate::lab::loading::platens;
+    use crate::solver::Solver;
+    [1u32, 2, 4]
+        .iter()
+        .map(|&factor| {
+            let s = LabSetup {
+                grain_size: setup.grain_size / (factor as f64).sqrt(),
+                ..setup.clone()
+            };
+            let model = s.model(s.rectangle());
+            let (grains, points) = (model.grain_count(), model.points.contact.len());
+            let platens = platens(&model);
+            let mut solver = Solver::new(model, platens, vec![]);
+            for p in &mut solver.platens {
+                p.advance = 0.5 * 1e-3 * s.rect_height;
+            }
+            // Warm up into the loaded state, then time.
+            for _ in 0..steps {
+                solver.step();
+            }
+            let start = Instant::now();
+            for _ in 0..steps {
+                solver.step();
+            }
+            let per_step = start.elapsed().as_secs_f64() / steps as f64;
+            StepCost {
+                factor,
+                grains,
+                points,
+                us_per_step: per_step * 1e6,
+                ns_per_point: per_step * 1e9 / points as f64,
+            }
+        })
+        .collect()
+}
