@@ -6,6 +6,7 @@
 //! (laboratory tests) → [`analysis`] (properties) → [`output`] (files).
 
 pub mod analysis;
+pub mod calibrate;
 pub mod error;
 pub mod flow;
 pub mod lab;

@@ -1,6 +1,7 @@
 //! `calibrate`: the command line. Parses arguments, calls the library, prints; no physics here.
 
 use clap::{Parser, Subcommand};
+use gbm_calibrate::calibrate::{run as calib_run, Method};
 use gbm_calibrate::error::{Error, Result};
 use gbm_calibrate::lab::{self, Conditions, LabSetup, TestKind};
 use gbm_calibrate::model::params::MicroParams;
@@ -12,11 +13,40 @@ use std::time::Instant;
 #[command(
     name = "calibrate",
     version,
-    about = "Grain-based model of brittle rock: simulate laboratory tests, calibrate micro-parameters"
+    about = "Grain-based model of brittle rock: simulate laboratory tests, calibrate micro-parameters",
+    args_conflicts_with_subcommands = true
 )]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
+    #[command(flatten)]
+    calibrate: CalibrateArgs,
+}
+
+/// `calibrate --targets FILE` / `calibrate --resume runs/NAME`.
+#[derive(clap::Args)]
+struct CalibrateArgs {
+    /// Targets file to calibrate against (starts a run in runs/NAME).
+    #[arg(long, conflicts_with = "resume")]
+    targets: Option<PathBuf>,
+    /// Run name (default: a time stamp).
+    #[arg(long)]
+    run: Option<String>,
+    /// Search strategy.
+    #[arg(long, value_enum, default_value = "staged")]
+    method: Method,
+    /// Evaluations in all stages together.
+    #[arg(long, default_value_t = 40)]
+    max_evals: usize,
+    /// Continue the run in this directory from its log.
+    #[arg(long)]
+    resume: Option<PathBuf>,
+    /// Worker threads (the tests of an evaluation run side by side).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress on stderr.
+    #[arg(long)]
+    quiet: bool,
 }
 
 #[derive(Subcommand)]
@@ -32,6 +62,14 @@ enum Command {
         /// Worker threads (the file's tests run side by side).
         #[arg(long)]
         threads: Option<usize>,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The fitted micro-parameters and every target of a finished run.
+    Report {
+        /// The run directory.
+        run: PathBuf,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -90,13 +128,15 @@ struct SimulateArgs {
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Simulate(args) => simulate(args),
-        Command::Evaluate {
+        None => run_calibration(&cli.calibrate),
+        Some(Command::Report { run, json }) => report(&run, json),
+        Some(Command::Simulate(args)) => simulate(args),
+        Some(Command::Evaluate {
             targets,
             threads,
             json,
-        } => evaluate(&targets, threads, json),
-        Command::Bench { json } => bench(json),
+        }) => evaluate(&targets, threads, json),
+        Some(Command::Bench { json }) => bench(json),
     };
     if let Err(e) = result {
         eprintln!("error: {e}");
@@ -206,6 +246,70 @@ fn simulate(args: SimulateArgs) -> Result<()> {
         println!("{report}");
     } else {
         eprintln!("{}", output::json::summary(&outcome, wall));
+    }
+    Ok(())
+}
+
+fn run_calibration(args: &CalibrateArgs) -> Result<()> {
+    let dir = match (&args.targets, &args.resume) {
+        (_, Some(dir)) => dir.clone(),
+        (Some(targets), None) => {
+            if args.max_evals < 4 {
+                return Err(Error::bad(
+                    "command line",
+                    "--max-evals",
+                    "expected at least 4",
+                ));
+            }
+            let name = args.run.clone().unwrap_or_else(|| {
+                let t = std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0, |d| d.as_secs());
+                format!("run-{t}")
+            });
+            calib_run::start(
+                targets,
+                &PathBuf::from("runs").join(name),
+                args.method,
+                args.max_evals,
+            )?
+        }
+        (None, None) => {
+            return Err(Error::bad(
+                "command line",
+                "--targets",
+                "expected --targets FILE, --resume runs/NAME or a subcommand (see --help)",
+            ))
+        }
+    };
+    let best = thread_pool(args.threads)?.install(|| calib_run::execute(&dir, args.quiet))?;
+    let within = best.targets.iter().filter(|r| r.within).count();
+    eprintln!(
+        "{}: misfit {:.4}, {within}/{} targets within tolerance, {} evaluations, {:.0} s; report in {}",
+        dir.display(),
+        best.misfit,
+        best.targets.len(),
+        best.evaluations,
+        best.wall_s,
+        dir.join("report.md").display()
+    );
+    Ok(())
+}
+
+fn report(dir: &std::path::Path, json: bool) -> Result<()> {
+    let best = calib_run::load_best(dir)?;
+    if json {
+        let v = serde_json::json!({
+            "params": best.params.iter().cloned().collect::<std::collections::BTreeMap<_, _>>(),
+            "physics": Vec::<String>::new(),
+            "targets": best.targets,
+            "misfit": best.misfit,
+            "evaluations": best.evaluations,
+        });
+        println!("{v}");
+    } else {
+        let text = std::fs::read_to_string(dir.join("report.md")).map_err(|e| Error::io(dir, e))?;
+        println!("{text}");
     }
     Ok(())
 }

@@ -3,7 +3,7 @@
 use super::{Parameter, Scale, Target, Targets};
 use crate::lab::{self, Conditions, LabSetup, TestKind};
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Deserializer, Serialize};
 use std::collections::BTreeMap;
 
 /// Standardised residual charged for a property the simulation could not produce (NaN,
@@ -16,19 +16,26 @@ const BOUNDS_TOL_FRACTION: f64 = 0.1;
 pub type TestProperties = BTreeMap<String, BTreeMap<String, f64>>;
 
 /// One target compared.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Residual {
     pub name: String,
     /// The laboratory value, or the middle of the bounds.
     pub target: f64,
     /// The tolerance, or the half-width of the bounds.
     pub tol: f64,
+    /// NaN (JSON null) when the simulation could not produce it.
+    #[serde(deserialize_with = "nullable")]
     pub achieved: f64,
     /// (achieved − target)/tol; for bounds 0 inside, outside the excess over a tenth of
     /// the range.
     pub z: f64,
     pub within: bool,
     pub weight: f64,
+}
+
+/// Reads a number that JSON may hold as null (serde_json writes NaN so) as NaN.
+fn nullable<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// The value a target looks at, from its test's properties (NaN when unavailable).
@@ -147,6 +154,7 @@ pub fn run_tests(targets: &Targets, setup: &LabSetup) -> TestProperties {
 pub fn setup_for(targets: &Targets, values: &[f64]) -> LabSetup {
     let mut setup = LabSetup {
         seed: targets.seed,
+        grain_size: targets.grain_size_mm * 1e-3,
         ..LabSetup::default()
     };
     for (p, &v) in targets.parameters.iter().zip(values) {

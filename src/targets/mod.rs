@@ -18,6 +18,9 @@ pub struct Targets {
     /// Specimen seed of the calibration.
     #[serde(default = "default_seed")]
     pub seed: u64,
+    /// Mean grain size of the specimens (mm); coarser grains give a fast first pass.
+    #[serde(default = "default_grain_size")]
+    pub grain_size_mm: f64,
     /// The tests to run, by name, with their conditions.
     pub tests: BTreeMap<String, TestSpec>,
     pub targets: Vec<Target>,
@@ -26,6 +29,10 @@ pub struct Targets {
 
 fn default_seed() -> u64 {
     1
+}
+
+fn default_grain_size() -> f64 {
+    3.2
 }
 
 /// Conditions of one test.
@@ -155,6 +162,12 @@ impl Targets {
     /// Checks names, units and ranges, naming the first bad field.
     pub fn validate(&self, src: &str) -> Result<()> {
         let bad = |field: String, msg: String| Err(Error::bad(src, field, msg));
+        if !(self.grain_size_mm.is_finite() && (0.5..=12.0).contains(&self.grain_size_mm)) {
+            return bad(
+                "grain_size_mm".into(),
+                format!("expected 0.5..12 mm, got {}", self.grain_size_mm),
+            );
+        }
         if self.tests.is_empty() {
             return bad("tests".into(), "expected at least one test".into());
         }

@@ -1,0 +1,193 @@
+//! Evaluations of the targets' tests at given parameters: cached per (parameters, test, seed,
+//! code version), logged one line per test result to `evaluations.jsonl` (fsync'd, so a killed
+//! run loses at most the evaluation in flight), and run side by side.
+
+use crate::lab::{self, Conditions, TestKind};
+use crate::targets::misfit::{residual, setup_for, TestProperties};
+use crate::targets::{Target, Targets};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, HashMap};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// One test's result at one parameter vector: a line of the evaluation log.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct TestRecord {
+    pub key: String,
+    pub test: String,
+    pub params: Vec<f64>,
+    pub properties: BTreeMap<String, f64>,
+    pub wall_s: f64,
+    /// Set when the simulation failed (its properties are then empty).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub failure: Option<String>,
+}
+
+/// Cache key: the exact bits of the parameters, the test, the seed and the code version.
+pub fn key(params: &[f64], test: &str, seed: u64) -> String {
+    let bits: Vec<String> = params
+        .iter()
+        .map(|p| format!("{:016x}", p.to_bits()))
+        .collect();
+    format!(
+        "{}|{test}|{seed}|{}",
+        bits.join(","),
+        env!("CARGO_PKG_VERSION")
+    )
+}
+
+pub struct Evaluator<'a> {
+    pub targets: &'a Targets,
+    cache: Mutex<HashMap<String, TestRecord>>,
+    log: Option<Mutex<std::fs::File>>,
+    /// Simulations actually run (cache misses) and test results served.
+    pub runs: Mutex<usize>,
+    pub history: Mutex<Vec<(String, f64)>>,
+}
+
+impl<'a> Evaluator<'a> {
+    /// An evaluator logging to `log` (appending), its cache filled from `previous`.
+    pub fn new(
+        targets: &'a Targets,
+        log: Option<&Path>,
+        previous: Vec<TestRecord>,
+    ) -> crate::error::Result<Self> {
+        let file = match log {
+            Some(p) => Some(Mutex::new(
+                std::fs::OpenOptions::new()
+                    .create(true)
+                    .append(true)
+                    .open(p)
+                    .map_err(|e| crate::error::Error::io(p, e))?,
+            )),
+            None => None,
+        };
+        Ok(Self {
+            targets,
+            cache: Mutex::new(previous.into_iter().map(|r| (r.key.clone(), r)).collect()),
+            log: file,
+            runs: Mutex::new(0),
+            history: Mutex::new(Vec::new()),
+        })
+    }
+
+    /// Properties of `tests` at full parameter vector `params`, simulating what the cache
+    /// lacks (side by side).
+    pub fn properties(&self, params: &[f64], tests: &[String]) -> TestProperties {
+        let seed = self.targets.seed;
+        let missing: Vec<&String> = {
+            let cache = self.cache.lock().expect("cache lock");
+            tests
+                .iter()
+                .filter(|t| !cache.contains_key(&key(params, t, seed)))
+                .collect()
+        };
+        let fresh: Vec<TestRecord> = missing
+            .par_iter()
+            .map(|t| self.simulate(params, t))
+            .collect();
+        {
+            let mut cache = self.cache.lock().expect("cache lock");
+            *self.runs.lock().expect("runs lock") += fresh.len();
+            for r in fresh {
+                if let Some(log) = &self.log {
+                    let mut f = log.lock().expect("log lock");
+                    // One line per result, synced: the log is the run's checkpoint.
+                    let line = serde_json::to_string(&r).expect("records serialise");
+                    let _ = writeln!(f, "{line}").and_then(|_| f.sync_data());
+                }
+                cache.insert(r.key.clone(), r);
+            }
+        }
+        let cache = self.cache.lock().expect("cache lock");
+        tests
+            .iter()
+            .map(|t| (t.clone(), cache[&key(params, t, seed)].properties.clone()))
+            .collect()
+    }
+
+    fn simulate(&self, params: &[f64], test: &str) -> TestRecord {
+        use clap::ValueEnum;
+        let spec = &self.targets.tests[test];
+        let kind = TestKind::from_str(test, false).expect("validated test name");
+        let cond = Conditions {
+            sigma3: spec.sigma3_mpa.iter().map(|s| s * 1e6).collect(),
+            dp: spec.dp_mpa.map(|d| d * 1e6),
+            pore_pressure: spec.pore_pressure_mpa.unwrap_or(0.0) * 1e6,
+        };
+        let setup = setup_for(self.targets, params);
+        let start = std::time::Instant::now();
+        let invalid = setup
+            .params
+            .validate("parameters")
+            .err()
+            .map(|e| e.to_string());
+        let outcome = match invalid {
+            Some(e) => Err(e),
+            None => std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                lab::run(kind, &setup, &cond).properties
+            }))
+            .map_err(|_| "the simulation failed".to_string()),
+        };
+        let (properties, failure) = match outcome {
+            Ok(p) => (p, None),
+            Err(e) => (BTreeMap::new(), Some(e)),
+        };
+        TestRecord {
+            key: key(params, test, self.targets.seed),
+            test: test.to_string(),
+            params: params.to_vec(),
+            properties,
+            wall_s: start.elapsed().as_secs_f64(),
+            failure,
+        }
+    }
+
+    /// Misfit of `targets` (a subset of the file's) at `params`, always finite.
+    pub fn misfit(&self, params: &[f64], targets: &[&Target], stage: &str) -> f64 {
+        let mut tests: Vec<String> = targets.iter().map(|t| t.test.clone()).collect();
+        tests.sort();
+        tests.dedup();
+        let props = self.properties(params, &tests);
+        let res: Vec<_> = targets.iter().map(|t| residual(t, &props)).collect();
+        let m = crate::targets::misfit::misfit(&res);
+        self.history
+            .lock()
+            .expect("history lock")
+            .push((stage.to_string(), m));
+        m
+    }
+}
+
+/// Reads an evaluation log, keeping every complete line: a line cut short by a kill is
+/// dropped (and reported), as is anything after it.
+pub fn read_log(path: &Path) -> (Vec<TestRecord>, Option<String>) {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return (Vec::new(), None);
+    };
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        match serde_json::from_str::<TestRecord>(line) {
+            Ok(r) => out.push(r),
+            Err(e) => {
+                return (
+                    out,
+                    Some(format!(
+                        "{}: line {} unreadable ({e}); resuming from the {} records before it",
+                        path.display(),
+                        i + 1,
+                        i
+                    )),
+                );
+            }
+        }
+    }
+    (out, None)
+}
+
+/// Where a run's evaluation log lives.
+pub fn log_path(run: &Path) -> PathBuf {
+    run.join("evaluations.jsonl")
+}

@@ -1,0 +1,131 @@
+//! The calibrator on a synthetic targets file made by the model itself: it recovers the known
+//! parameters, and a run killed with SIGKILL mid-evaluation and resumed ends exactly as an
+//! uninterrupted one.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const SYNTHETIC: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/synthetic-ucs.json");
+
+fn calibrate(cwd: &Path, args: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_calibrate"));
+    c.current_dir(cwd).args(args);
+    c
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gbm-calib-{name}-{}", std::process::id()));
+    std::fs::remove_dir_all(&d).ok();
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn best(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("best.json")).expect("best.json written");
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let o = v.as_object_mut().unwrap();
+    // What legitimately differs between an interrupted and an uninterrupted run.
+    o.remove("wall_s");
+    o.remove("simulations_run");
+    v
+}
+
+#[test]
+fn synthetic_targets_recover_the_known_parameters() {
+    let cwd = scratch("recover");
+    let out = calibrate(
+        &cwd,
+        &[
+            "--targets",
+            SYNTHETIC,
+            "--run",
+            "r",
+            "--max-evals",
+            "24",
+            "--quiet",
+        ],
+    )
+    .output()
+    .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let b = best(&cwd.join("runs/r"));
+    let params = b["params"].as_array().unwrap();
+    let value = |name: &str| {
+        params
+            .iter()
+            .find(|p| p[0] == name)
+            .map(|p| p[1].as_f64().unwrap())
+            .unwrap()
+    };
+    for (name, truth) in [("contact.stiffness_n", 8.0), ("contact.tensile_mpa", 12.0)] {
+        let v = value(name);
+        assert!(
+            (v / truth - 1.0).abs() < 0.10,
+            "{name}: {v} vs truth {truth}"
+        );
+    }
+    assert!(b["misfit"].as_f64().unwrap() < 0.5);
+    assert!(b["targets"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|t| t["within"] == true));
+    let report = std::fs::read_to_string(cwd.join("runs/r/report.md")).unwrap();
+    assert!(report.contains("contact.tensile_mpa"));
+    std::fs::remove_dir_all(&cwd).ok();
+}
+
+#[test]
+fn a_killed_run_resumes_to_the_identical_result() {
+    let args = [
+        "--targets",
+        SYNTHETIC,
+        "--run",
+        "r",
+        "--max-evals",
+        "12",
+        "--quiet",
+    ];
+    let whole = scratch("whole");
+    assert!(calibrate(&whole, &args).status().unwrap().success());
+
+    let cut = scratch("cut");
+    let mut child = calibrate(&cut, &args).spawn().unwrap();
+    // Kill once a few results are in the log, mid-way through the run.
+    let log = cut.join("runs/r/evaluations.jsonl");
+    let start = std::time::Instant::now();
+    while std::fs::read_to_string(&log).map_or(0, |t| t.lines().count()) < 6 {
+        assert!(start.elapsed().as_secs() < 120, "the run makes progress");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert!(
+        !cut.join("runs/r/best.json").exists(),
+        "killed before the end"
+    );
+    // A torn last line, as a kill during a write leaves it.
+    let mut f = std::fs::OpenOptions::new().append(true).open(&log).unwrap();
+    std::io::Write::write_all(&mut f, b"{\"key\": \"half a rec").unwrap();
+    drop(f);
+
+    let resumed = calibrate(&cut, &["--resume", "runs/r", "--quiet"])
+        .output()
+        .unwrap();
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    assert!(
+        String::from_utf8_lossy(&resumed.stderr).contains("unreadable"),
+        "the torn record is reported"
+    );
+    assert_eq!(best(&whole.join("runs/r")), best(&cut.join("runs/r")));
+    std::fs::remove_dir_all(&whole).ok();
+    std::fs::remove_dir_all(&cut).ok();
+}
