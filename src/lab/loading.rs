@@ -247,7 +247,8 @@ pub fn run_observed(
         let peak_strain = samples[peak.0].axial_strain;
         // Nothing counts as a peak while the platens accelerate and the servo settles.
         let loaded = samples[peak.0].step as f64 > solver_start + SETTLE_STEPS;
-        let dropped = loaded && stress < loading.stop_fraction * peak.1;
+        // The drop counts in deviatoric stress: a confined residual keeps most of σ3.
+        let dropped = loaded && stress - confinement < loading.stop_fraction * (peak.1 - confinement);
         let plateau = loaded && axial > loading.post_peak_strain * peak_strain;
         if dropped || plateau || axial > loading.max_strain {
             stop = if dropped {
