@@ -248,7 +248,8 @@ pub fn run_observed(
         // Nothing counts as a peak while the platens accelerate and the servo settles.
         let loaded = samples[peak.0].step as f64 > solver_start + SETTLE_STEPS;
         // The drop counts in deviatoric stress: a confined residual keeps most of σ3.
-        let dropped = loaded && stress - confinement < loading.stop_fraction * (peak.1 - confinement);
+        let dropped =
+            loaded && stress - confinement < loading.stop_fraction * (peak.1 - confinement);
         let plateau = loaded && axial > loading.post_peak_strain * peak_strain;
         if dropped || plateau || axial > loading.max_strain {
             stop = if dropped {
