@@ -2,8 +2,7 @@
 //! code version), logged one line per test result to `evaluations.jsonl` (fsync'd, so a killed
 //! run loses at most the evaluation in flight), and run side by side.
 
-use crate::lab::{self, Conditions, TestKind};
-use crate::targets::misfit::{residual, setup_for, TestProperties};
+use crate::targets::misfit::{residual, run_test, setup_for, TestProperties};
 use crate::targets::{Target, Targets};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -109,29 +108,9 @@ impl<'a> Evaluator<'a> {
     }
 
     fn simulate(&self, params: &[f64], test: &str) -> TestRecord {
-        use clap::ValueEnum;
-        let spec = &self.targets.tests[test];
-        let kind = TestKind::from_str(test, false).expect("validated test name");
-        let cond = Conditions {
-            sigma3: spec.sigma3_mpa.iter().map(|s| s * 1e6).collect(),
-            dp: spec.dp_mpa.map(|d| d * 1e6),
-            pore_pressure: spec.pore_pressure_mpa.unwrap_or(0.0) * 1e6,
-        };
         let setup = setup_for(self.targets, params);
         let start = std::time::Instant::now();
-        let invalid = setup
-            .params
-            .validate("parameters")
-            .err()
-            .map(|e| e.to_string());
-        let outcome = match invalid {
-            Some(e) => Err(e),
-            None => std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                lab::run(kind, &setup, &cond).properties
-            }))
-            .map_err(|_| "the simulation failed".to_string()),
-        };
-        let (properties, failure) = match outcome {
+        let (properties, failure) = match run_test(self.targets, &setup, test) {
             Ok(p) => (p, None),
             Err(e) => (BTreeMap::new(), Some(e)),
         };

@@ -1,7 +1,7 @@
 //! From simulated properties to standardised residuals and one finite misfit.
 
 use super::{Parameter, Scale, Target, Targets};
-use crate::lab::{self, Conditions, LabSetup, TestKind};
+use crate::lab::{self, LabSetup, TestKind};
 use rayon::prelude::*;
 use serde::{Deserialize, Deserializer, Serialize};
 use std::collections::BTreeMap;
@@ -129,23 +129,37 @@ pub fn from_unit(p: &Parameter, x: f64) -> f64 {
     }
 }
 
-/// Runs every test of the targets file (side by side) for `setup` and collects their
-/// properties. A test that panics is reported as missing properties, not as a crash.
-pub fn run_tests(targets: &Targets, setup: &LabSetup) -> TestProperties {
+/// Runs the file's test `name` for `setup`: its properties, or why there are none (invalid
+/// parameters, or a simulation that failed — reported, never a crash of the caller).
+pub fn run_test(
+    targets: &Targets,
+    setup: &LabSetup,
+    name: &str,
+) -> Result<BTreeMap<String, f64>, String> {
     use clap::ValueEnum;
+    setup
+        .params
+        .validate("parameters")
+        .map_err(|e| e.to_string())?;
+    let kind = TestKind::from_str(name, false).map_err(|e| e.to_string())?;
+    let cond = targets.tests[name].conditions();
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        lab::run(kind, setup, &cond).properties
+    }))
+    .map_err(|_| format!("the {name} simulation failed"))
+}
+
+/// Runs every test of the targets file (side by side) for `setup` and collects their
+/// properties; a failed test has none.
+pub fn run_tests(targets: &Targets, setup: &LabSetup) -> TestProperties {
     targets
         .tests
         .par_iter()
-        .map(|(name, spec)| {
-            let kind = TestKind::from_str(name, false).expect("validated test name");
-            let cond = Conditions {
-                sigma3: spec.sigma3_mpa.iter().map(|s| s * 1e6).collect(),
-                dp: spec.dp_mpa.map(|d| d * 1e6),
-                pore_pressure: spec.pore_pressure_mpa.unwrap_or(0.0) * 1e6,
-            };
-            let props = std::panic::catch_unwind(|| lab::run(kind, setup, &cond).properties)
-                .unwrap_or_default();
-            (name.clone(), props)
+        .map(|(name, _)| {
+            (
+                name.clone(),
+                run_test(targets, setup, name).unwrap_or_default(),
+            )
         })
         .collect()
 }

@@ -50,6 +50,17 @@ pub struct TestSpec {
     pub pore_pressure_mpa: Option<f64>,
 }
 
+impl TestSpec {
+    /// The lab conditions these settings give (SI units).
+    pub fn conditions(&self) -> crate::lab::Conditions {
+        crate::lab::Conditions {
+            sigma3: self.sigma3_mpa.iter().map(|s| s * 1e6).collect(),
+            dp: self.dp_mpa.map(|d| d * 1e6),
+            pore_pressure: self.pore_pressure_mpa.unwrap_or(0.0) * 1e6,
+        }
+    }
+}
+
 /// One scalar target: a property of a test (optionally over another property of it, or in
 /// log10), its laboratory value with tolerance, or bounds where no value is known.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
