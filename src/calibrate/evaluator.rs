@@ -3,7 +3,7 @@
 //! run loses at most the evaluation in flight), and run side by side.
 
 use crate::targets::misfit::{residual, run_test, setup_for, TestProperties};
-use crate::targets::{Target, Targets};
+use crate::targets::{tests_of, Target, Targets};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
@@ -126,9 +126,7 @@ impl<'a> Evaluator<'a> {
 
     /// Misfit of `targets` (a subset of the file's) at `params`, always finite.
     pub fn misfit(&self, params: &[f64], targets: &[&Target], stage: &str) -> f64 {
-        let mut tests: Vec<String> = targets.iter().map(|t| t.test.clone()).collect();
-        tests.sort();
-        tests.dedup();
+        let tests = tests_of(targets.iter().copied());
         let props = self.properties(params, &tests);
         let res: Vec<_> = targets.iter().map(|t| residual(t, &props)).collect();
         let m = crate::targets::misfit::misfit(&res);

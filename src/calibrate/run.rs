@@ -8,7 +8,7 @@ use super::{calibrate, stages, Fit, Method};
 use crate::error::{parse_json, Error, Result};
 use crate::output::write_atomic;
 use crate::targets::misfit::{residual, Residual};
-use crate::targets::{Target, Targets};
+use crate::targets::{tests_of, Targets};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -133,7 +133,7 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         ));
     }
     let fit: Fit = calibrate(&eval, &plan, say).map_err(|e| Error::Internal(e.to_string()))?;
-    let props = eval.properties(&fit.params, &test_names(&targets));
+    let props = eval.properties(&fit.params, &tests_of(&targets.targets));
     let residuals: Vec<Residual> = targets
         .targets
         .iter()
@@ -160,17 +160,6 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         report_md(&targets, &best).as_bytes(),
     )?;
     Ok(best)
-}
-
-fn test_names(targets: &Targets) -> Vec<String> {
-    let mut t: Vec<String> = targets
-        .targets
-        .iter()
-        .map(|t: &Target| t.test.clone())
-        .collect();
-    t.sort();
-    t.dedup();
-    t
 }
 
 /// Reads a finished run's `best.json`.

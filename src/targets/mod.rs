@@ -95,6 +95,14 @@ fn one() -> f64 {
     1.0
 }
 
+/// The tests `targets` need, each once, in name order.
+pub fn tests_of<'a>(targets: impl IntoIterator<Item = &'a Target>) -> Vec<String> {
+    let mut tests: Vec<String> = targets.into_iter().map(|t| t.test.clone()).collect();
+    tests.sort();
+    tests.dedup();
+    tests
+}
+
 /// A calibratable micro-parameter.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
