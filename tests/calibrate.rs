@@ -75,8 +75,68 @@ fn synthetic_targets_recover_the_known_parameters() {
         .iter()
         .all(|t| t["within"] == true));
     let report = std::fs::read_to_string(cwd.join("runs/r/report.md")).unwrap();
-    assert!(report.contains("contact.tensile_mpa"));
+    for section in [
+        "contact.tensile_mpa",
+        "Contact laws per contact type",
+        "Seed-to-seed spread",
+        "Identifiability",
+    ] {
+        assert!(report.contains(section), "report lacks {section}");
+    }
+    // Both parameters act on the targets: the data must pin them down.
+    let std_unit = b["sensitivity"]["std_unit"].as_array().unwrap();
+    assert!(
+        std_unit.iter().all(|e| e.as_f64().unwrap() < 0.1),
+        "{std_unit:?}"
+    );
+    assert_eq!(b["spread"].as_array().unwrap().len(), 3);
+    for plot in [
+        "ucs-stress-strain.svg",
+        "ucs-crack-counts.svg",
+        "poroelastic.svg",
+        "misfit-history.svg",
+    ] {
+        let svg = std::fs::read_to_string(cwd.join("runs/r/plots").join(plot)).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{plot}");
+    }
     std::fs::remove_dir_all(&cwd).ok();
+}
+
+#[test]
+fn a_particle_swarm_gives_the_same_result_on_any_thread_count() {
+    let run = |threads: &str| {
+        let cwd = scratch(&format!("pso{threads}"));
+        let out = calibrate(
+            &cwd,
+            &[
+                "--targets",
+                SYNTHETIC,
+                "--run",
+                "r",
+                "--method",
+                "pso",
+                "--max-evals",
+                "16",
+                "--threads",
+                threads,
+                "--quiet",
+            ],
+        )
+        .output()
+        .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let b = best(&cwd.join("runs/r"));
+        std::fs::remove_dir_all(&cwd).ok();
+        b
+    };
+    let one = run("1");
+    assert_eq!(one, run("2"));
+    // The swarm moved the parameters off their start towards the truth.
+    assert!(one["misfit"].as_f64().unwrap() < 20.0, "{}", one["misfit"]);
 }
 
 #[test]

@@ -2,8 +2,10 @@
 //! code version), logged one line per test result to `evaluations.jsonl` (fsync'd, so a killed
 //! run loses at most the evaluation in flight), and run side by side.
 
+use crate::lab::LabSetup;
 use crate::targets::misfit::{residual, run_test, setup_for, TestProperties};
 use crate::targets::{tests_of, Target, Targets};
+use indicatif::ProgressBar;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
@@ -43,7 +45,12 @@ pub struct Evaluator<'a> {
     log: Option<Mutex<std::fs::File>>,
     /// Simulations actually run (cache misses) and test results served.
     pub runs: Mutex<usize>,
+    /// (stage, misfit of the stage's targets) of every evaluation, in the optimiser's order.
     pub history: Mutex<Vec<(String, f64)>>,
+    /// Shows evaluations done, the stage, its best misfit and its targets within tolerance;
+    /// hidden unless a caller sets a visible one.
+    pub progress: ProgressBar,
+    best: Mutex<(String, f64)>,
 }
 
 impl<'a> Evaluator<'a> {
@@ -69,13 +76,19 @@ impl<'a> Evaluator<'a> {
             log: file,
             runs: Mutex::new(0),
             history: Mutex::new(Vec::new()),
+            progress: ProgressBar::hidden(),
+            best: Mutex::new((String::new(), f64::INFINITY)),
         })
     }
 
     /// Properties of `tests` at full parameter vector `params`, simulating what the cache
     /// lacks (side by side).
     pub fn properties(&self, params: &[f64], tests: &[String]) -> TestProperties {
-        let seed = self.targets.seed;
+        self.properties_on(params, tests, self.targets.seed)
+    }
+
+    /// [`Evaluator::properties`] on the specimens of another `seed`.
+    pub fn properties_on(&self, params: &[f64], tests: &[String], seed: u64) -> TestProperties {
         let missing: Vec<&String> = {
             let cache = self.cache.lock().expect("cache lock");
             tests
@@ -85,7 +98,7 @@ impl<'a> Evaluator<'a> {
         };
         let fresh: Vec<TestRecord> = missing
             .par_iter()
-            .map(|t| self.simulate(params, t))
+            .map(|t| self.simulate(params, t, seed))
             .collect();
         {
             let mut cache = self.cache.lock().expect("cache lock");
@@ -107,15 +120,18 @@ impl<'a> Evaluator<'a> {
             .collect()
     }
 
-    fn simulate(&self, params: &[f64], test: &str) -> TestRecord {
-        let setup = setup_for(self.targets, params);
+    fn simulate(&self, params: &[f64], test: &str, seed: u64) -> TestRecord {
+        let setup = LabSetup {
+            seed,
+            ..setup_for(self.targets, params)
+        };
         let start = std::time::Instant::now();
         let (properties, failure) = match run_test(self.targets, &setup, test) {
             Ok(p) => (p, None),
             Err(e) => (BTreeMap::new(), Some(e)),
         };
         TestRecord {
-            key: key(params, test, self.targets.seed),
+            key: key(params, test, seed),
             test: test.to_string(),
             params: params.to_vec(),
             properties,
@@ -124,17 +140,58 @@ impl<'a> Evaluator<'a> {
         }
     }
 
-    /// Misfit of `targets` (a subset of the file's) at `params`, always finite.
-    pub fn misfit(&self, params: &[f64], targets: &[&Target], stage: &str) -> f64 {
+    /// Misfit of `targets` (a subset of the file's) at `params`, always finite, and how many
+    /// of them are within tolerance. Not recorded in the history.
+    pub fn score(&self, params: &[f64], targets: &[&Target]) -> (f64, usize) {
         let tests = tests_of(targets.iter().copied());
         let props = self.properties(params, &tests);
         let res: Vec<_> = targets.iter().map(|t| residual(t, &props)).collect();
-        let m = crate::targets::misfit::misfit(&res);
+        let within = res.iter().filter(|r| r.within).count();
+        (crate::targets::misfit::misfit(&res), within)
+    }
+
+    /// Misfit of `targets` at `params`, recorded as one evaluation of `stage`.
+    pub fn misfit(&self, params: &[f64], targets: &[&Target], stage: &str) -> f64 {
+        let (m, within) = self.score(params, targets);
+        self.record(stage, m, within, targets.len());
+        m
+    }
+
+    /// Misfits at several points, evaluated side by side and recorded in the points' order
+    /// (so the history does not depend on the thread count).
+    pub fn misfits(&self, points: &[Vec<f64>], targets: &[&Target], stage: &str) -> Vec<f64> {
+        let scores: Vec<(f64, usize)> = points.par_iter().map(|p| self.score(p, targets)).collect();
+        scores
+            .into_iter()
+            .map(|(m, within)| {
+                self.record(stage, m, within, targets.len());
+                m
+            })
+            .collect()
+    }
+
+    /// Simulates what the cache lacks for `targets` at each point, side by side, recording
+    /// nothing: a later [`Evaluator::misfit`] there is then free.
+    pub fn prefetch(&self, points: &[Vec<f64>], targets: &[&Target]) {
+        let tests = tests_of(targets.iter().copied());
+        points.par_iter().for_each(|p| {
+            self.properties(p, &tests);
+        });
+    }
+
+    fn record(&self, stage: &str, m: f64, within: usize, of: usize) {
         self.history
             .lock()
             .expect("history lock")
             .push((stage.to_string(), m));
-        m
+        let mut best = self.best.lock().expect("best lock");
+        if best.0 != stage || m < best.1 {
+            *best = (stage.to_string(), m);
+            self.progress.set_message(format!(
+                "{stage}: best misfit {m:.3}, {within}/{of} targets within"
+            ));
+        }
+        self.progress.inc(1);
     }
 }
 

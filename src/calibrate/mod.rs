@@ -1,7 +1,8 @@
 //! The calibrator: staged Nelder–Mead (argmin) over the free micro-parameters against the
 //! targets, following the paper's Fig. 9 — elastic parameters against E and ν, strengths
 //! against the strength targets, apertures against the hydraulic ones, then all together —
-//! each stage warm-started from the last.
+//! each stage warm-started from the last. Or one Nelder–Mead, or one particle swarm (its
+//! particles evaluated side by side), over everything.
 //!
 //! Resume without optimiser state: the optimisation is deterministic and every simulation is
 //! cached in the run's evaluation log, so a resumed run replays the same path from its log
@@ -9,13 +10,18 @@
 //! run would.
 
 pub mod evaluator;
+pub mod evidence;
+pub mod plots;
 pub mod run;
 
 use crate::targets::misfit::{from_unit, to_unit};
 use crate::targets::{Target, Targets};
 use argmin::core::{CostFunction, Error as ArgminError, Executor, State};
 use argmin::solver::neldermead::NelderMead;
+use argmin::solver::particleswarm::ParticleSwarm;
 use evaluator::Evaluator;
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
 /// How to search.
@@ -26,6 +32,8 @@ pub enum Method {
     Staged,
     /// One Nelder–Mead over everything.
     Nm,
+    /// One particle swarm over everything (global, needs more evaluations).
+    Pso,
 }
 
 /// One stage: which free parameters move against which targets, with an evaluation budget.
@@ -60,7 +68,7 @@ pub fn stages<'a>(targets: &'a Targets, method: Method, max_evals: usize) -> Vec
         .filter(|&i| targets.parameters[i].free)
         .collect();
     let all: Vec<&Target> = targets.targets.iter().collect();
-    if method == Method::Nm {
+    if method != Method::Staged {
         return vec![Stage {
             name: "all",
             params: free,
@@ -116,17 +124,39 @@ impl StageProblem<'_, '_> {
     }
 }
 
+/// Leaving the unit cube costs its squared distance on top: clamping alone would make the
+/// simplex collapse onto a face.
+fn outside_penalty(x: &[f64]) -> f64 {
+    1e3 * x
+        .iter()
+        .map(|&xi| (xi.clamp(0.0, 1.0) - xi).powi(2))
+        .sum::<f64>()
+}
+
 impl CostFunction for StageProblem<'_, '_> {
     type Param = Vec<f64>;
     type Output = f64;
     fn cost(&self, x: &Self::Param) -> Result<f64, ArgminError> {
-        // Leaving the unit cube costs its distance on top: clamping alone would make the
-        // simplex collapse onto a face.
-        let outside: f64 = x.iter().map(|&xi| (xi.clamp(0.0, 1.0) - xi).powi(2)).sum();
         Ok(self
             .eval
             .misfit(&self.full(x), &self.stage.targets, self.stage.name)
-            + 1e3 * outside)
+            + outside_penalty(x))
+    }
+
+    /// A swarm's particles side by side, recorded in order.
+    fn bulk_cost<P>(&self, params: &[P]) -> Result<Vec<f64>, ArgminError>
+    where
+        P: std::borrow::Borrow<Self::Param> + argmin::core::SyncAlias,
+    {
+        let points: Vec<Vec<f64>> = params.iter().map(|x| self.full(x.borrow())).collect();
+        let costs = self
+            .eval
+            .misfits(&points, &self.stage.targets, self.stage.name);
+        Ok(costs
+            .into_iter()
+            .zip(params)
+            .map(|(c, x)| c + outside_penalty(x.borrow()))
+            .collect())
     }
 }
 
@@ -139,12 +169,64 @@ pub struct Fit {
     pub stages: Vec<(String, f64)>,
 }
 
+/// Nelder–Mead from `x0` within `budget` evaluations: the best point (unit cube) and cost.
+fn simplex(
+    problem: StageProblem,
+    x0: Vec<f64>,
+    budget: usize,
+) -> Result<(Vec<f64>, f64), ArgminError> {
+    // Initial simplex: the start and a step of 0.15 of the range along each parameter; its
+    // vertices are simulated side by side before argmin visits them one by one.
+    let mut vertices = vec![x0.clone()];
+    for k in 0..x0.len() {
+        let mut v = x0.clone();
+        v[k] += if v[k] > 0.8 { -0.15 } else { 0.15 };
+        vertices.push(v);
+    }
+    let points: Vec<Vec<f64>> = vertices.iter().map(|v| problem.full(v)).collect();
+    problem.eval.prefetch(&points, &problem.stage.targets);
+    // The simplex costs n + 1 evaluations; each iteration about 1.5 more.
+    let iters = ((budget.saturating_sub(vertices.len()) as f64 / 1.5) as u64).max(1);
+    let solver = NelderMead::new(vertices).with_sd_tolerance(1e-4)?;
+    let res = Executor::new(problem, solver)
+        .configure(|s| s.max_iters(iters))
+        .run()?;
+    let state = res.state();
+    let x = state.get_best_param().cloned().unwrap_or(x0);
+    Ok((x, state.get_best_cost()))
+}
+
+/// Particle swarm over the unit cube within `budget` evaluations, seeded (xoshiro) so the
+/// same seed gives the same swarm.
+fn swarm(
+    problem: StageProblem,
+    dim: usize,
+    budget: usize,
+    seed: u64,
+) -> Result<(Vec<f64>, f64), ArgminError> {
+    let particles = (2 * dim).max(8).min(budget.max(2));
+    let iters = (budget / particles).saturating_sub(1).max(1) as u64;
+    let solver = ParticleSwarm::new((vec![0.0; dim], vec![1.0; dim]), particles)
+        .with_rng_generator(Xoshiro256PlusPlus::seed_from_u64(seed));
+    let res = Executor::new(problem, solver)
+        .configure(|s| s.max_iters(iters))
+        .run()?;
+    let state = res.state();
+    let best = state
+        .get_best_param()
+        .map(|p| p.position.clone())
+        .unwrap_or_else(|| vec![0.5; dim]);
+    Ok((best, state.get_best_cost()))
+}
+
 /// Runs the stages in order, each starting at the previous one's best.
 pub fn calibrate(
     eval: &Evaluator,
     stages: &[Stage],
+    method: Method,
     mut progress: impl FnMut(&str),
 ) -> Result<Fit, ArgminError> {
+    let seed = eval.targets.seed;
     let targets = eval.targets;
     let mut best: Vec<f64> = targets.parameters.iter().map(|p| p.initial).collect();
     let mut summary = Vec::new();
@@ -154,33 +236,22 @@ pub fn calibrate(
             .iter()
             .map(|&i| to_unit(&targets.parameters[i], best[i]))
             .collect();
-        // Initial simplex: the start and a step of 0.15 of the range along each parameter.
-        let mut simplex = vec![x0.clone()];
-        for k in 0..x0.len() {
-            let mut v = x0.clone();
-            v[k] += if v[k] > 0.8 { -0.15 } else { 0.15 };
-            simplex.push(v);
-        }
         let problem = StageProblem {
             eval,
             stage,
             base: best.clone(),
         };
-        // The simplex costs n + 1 evaluations; each iteration about 1.5 more.
-        let iters = ((stage.budget.saturating_sub(simplex.len()) as f64 / 1.5) as u64).max(1);
-        let solver = NelderMead::new(simplex).with_sd_tolerance(1e-4)?;
-        let res = Executor::new(problem, solver)
-            .configure(|s| s.max_iters(iters))
-            .run()?;
-        let state = res.state();
-        let x = state.get_best_param().cloned().unwrap_or(x0);
-        let problem = res
-            .problem
-            .problem
-            .as_ref()
-            .expect("the problem comes back");
-        best = problem.full(&x);
-        let cost = state.get_best_cost();
+        let (x, cost) = if method == Method::Pso {
+            swarm(problem, x0.len(), stage.budget, seed)?
+        } else {
+            simplex(problem, x0, stage.budget)?
+        };
+        best = StageProblem {
+            eval,
+            stage,
+            base: best.clone(),
+        }
+        .full(&x);
         summary.push((stage.name.to_string(), cost));
         progress(&format!("stage {}: best misfit {cost:.4}", stage.name));
     }

@@ -4,11 +4,15 @@
 //! atomically.
 
 use super::evaluator::{log_path, read_log, Evaluator};
-use super::{calibrate, stages, Fit, Method};
+use super::evidence::{self, Sensitivity, Spread};
+use super::{calibrate, plots, stages, Fit, Method};
 use crate::error::{parse_json, Error, Result};
 use crate::output::write_atomic;
-use crate::targets::misfit::{residual, Residual};
+use crate::specimen::mineral::{contact_type_name, CONTACT_TYPES};
+use crate::targets::misfit::{residual, run_outcome, setup_for, Residual};
 use crate::targets::{tests_of, Targets};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -35,6 +39,9 @@ pub struct Best {
     pub evaluations: usize,
     pub simulations_run: usize,
     pub wall_s: f64,
+    /// Each target at the best parameters on several specimen seeds.
+    pub spread: Vec<Spread>,
+    pub sensitivity: Sensitivity,
 }
 
 fn fnv1a(bytes: &[u8]) -> String {
@@ -119,12 +126,15 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         write_atomic(&log, clean.as_bytes())?;
     }
     let resumed = previous.len();
-    let eval = Evaluator::new(&targets, Some(&log), previous)?;
+    let mut eval = Evaluator::new(&targets, Some(&log), previous)?;
     let start = std::time::Instant::now();
     let plan = stages(&targets, manifest.method, manifest.max_evals);
+    let free = targets.parameters.iter().filter(|p| p.free).count();
+    eval.progress = progress_bar(quiet, (manifest.max_evals + free + 2) as u64);
+    let bar = eval.progress.clone();
     let say = |m: &str| {
         if !quiet {
-            eprintln!("{m}");
+            bar.suspend(|| eprintln!("{m}"));
         }
     };
     if resumed > 0 {
@@ -132,7 +142,12 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
             "resuming: {resumed} simulation results in the log"
         ));
     }
-    let fit: Fit = calibrate(&eval, &plan, say).map_err(|e| Error::Internal(e.to_string()))?;
+    let fit: Fit = calibrate(&eval, &plan, manifest.method, say)
+        .map_err(|e| Error::Internal(e.to_string()))?;
+    say("evidence: the best parameters on more specimen seeds, and their sensitivities");
+    let spread = evidence::spread(&eval, &fit.params);
+    let sensitivity = evidence::sensitivity(&eval, &fit.params);
+    bar.finish_and_clear();
     let props = eval.properties(&fit.params, &tests_of(&targets.targets));
     let residuals: Vec<Residual> = targets
         .targets
@@ -152,7 +167,16 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         evaluations: eval.history.lock().expect("history").len(),
         simulations_run: *eval.runs.lock().expect("runs"),
         wall_s: start.elapsed().as_secs_f64(),
+        spread,
+        sensitivity,
     };
+    write_plots(
+        dir,
+        &targets,
+        &fit.params,
+        &props,
+        &eval.history.lock().expect("history"),
+    )?;
     let json = serde_json::to_string_pretty(&best).map_err(|e| Error::Internal(e.to_string()))?;
     write_atomic(&dir.join("best.json"), json.as_bytes())?;
     write_atomic(
@@ -160,6 +184,68 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         report_md(&targets, &best).as_bytes(),
     )?;
     Ok(best)
+}
+
+/// Evaluations done of the budget, the stage, its best misfit, elapsed and ETA; hidden with
+/// `--quiet` (indicatif also hides it when stderr is not a terminal).
+fn progress_bar(quiet: bool, len: u64) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::stderr());
+    if let Ok(style) = ProgressStyle::with_template(
+        "[{elapsed_precise}] {bar:30} {pos}/{len} evaluations, ETA {eta} | {msg}",
+    ) {
+        bar.set_style(style);
+    }
+    bar
+}
+
+/// The report's figures in `dir/plots/`: the UCS and permeability tests are re-run at the best
+/// parameters for their curves (the log keeps properties only).
+fn write_plots(
+    dir: &Path,
+    targets: &Targets,
+    params: &[f64],
+    props: &crate::targets::misfit::TestProperties,
+    history: &[(String, f64)],
+) -> Result<()> {
+    let plots_dir = dir.join("plots");
+    std::fs::create_dir_all(&plots_dir).map_err(io(&plots_dir))?;
+    let setup = setup_for(targets, params);
+    let curves: Vec<(&str, Option<crate::lab::Outcome>)> = ["ucs", "permeability"]
+        .par_iter()
+        .map(|&t| {
+            let o = targets
+                .tests
+                .contains_key(t)
+                .then(|| run_outcome(targets, &setup, t).ok())
+                .flatten();
+            (t, o)
+        })
+        .collect();
+    let mut files: Vec<(&str, String)> = Vec::new();
+    for (test, outcome) in &curves {
+        match (*test, outcome) {
+            ("ucs", Some(o)) => {
+                files.push(("ucs-stress-strain.svg", plots::ucs_curves(o, targets)));
+                files.push(("ucs-crack-counts.svg", plots::crack_counts(o, targets)));
+            }
+            ("permeability", Some(o)) => {
+                files.push(("permeability-k-stress.svg", plots::permeability(o, targets)));
+            }
+            _ => {}
+        }
+    }
+    if targets.tests.contains_key("envelope") {
+        files.push(("envelope.svg", plots::envelope(props, targets)));
+    }
+    files.push(("poroelastic.svg", plots::poroelastic(props, targets)));
+    files.push(("misfit-history.svg", plots::misfit_history(history)));
+    for (name, svg) in files {
+        write_atomic(&plots_dir.join(name), svg.as_bytes())?;
+    }
+    Ok(())
 }
 
 /// Reads a finished run's `best.json`.
@@ -173,6 +259,83 @@ pub fn load_best(dir: &Path) -> Result<Best> {
         )
     })?;
     parse_json(&p.display().to_string(), &text)
+}
+
+/// The contact laws the fitted scalars give each contact type, in engineering units.
+fn per_type_table(s: &mut String, targets: &Targets, best: &Best) {
+    let values: Vec<f64> = best.params.iter().map(|p| p.1).collect();
+    let setup = setup_for(targets, &values);
+    let _ = writeln!(s, "\n## Contact laws per contact type\n\n| contact type | kn (GPa/mm) | ks (GPa/mm) | Tc (MPa) | cc (MPa) | φc (°) | φres (°) | GIc (J/m²) |\n|---|---|---|---|---|---|---|---|");
+    for t in 0..CONTACT_TYPES {
+        let l = setup.params.law(t, setup.grain_size);
+        let _ = writeln!(
+            s,
+            "| {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",
+            contact_type_name(t),
+            l.kn * 1e-12,
+            l.ks * 1e-12,
+            l.tc / 1e6,
+            l.cc / 1e6,
+            l.tan_phi.atan().to_degrees(),
+            l.tan_phi_res.atan().to_degrees(),
+            l.gic
+        );
+    }
+}
+
+/// What is noise: each target on several specimen seeds.
+fn spread_table(s: &mut String, best: &Best) {
+    let seeds = best.spread.first().map_or(0, |r| r.values.len());
+    let _ = writeln!(s, "\n## Seed-to-seed spread\n\nThe best parameters re-run on {seeds} specimen seeds (the run's first). A spread near or above the tolerance means the target cannot be met more closely than the specimen's grain pattern allows.\n\n| target | values | mean | std | std / tol |\n|---|---|---|---|---|");
+    for r in &best.spread {
+        let v: Vec<String> = r.values.iter().map(|v| format!("{v:.4}")).collect();
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.4} | {:.4} | {:.2} |",
+            r.name,
+            v.join(", "),
+            r.mean,
+            r.std,
+            r.std_over_tol
+        );
+    }
+}
+
+/// What the data pin down: standard errors and strong correlations of the parameters, and
+/// the sensitivity of every target to every parameter.
+fn sensitivity_table(s: &mut String, sens: &Sensitivity) {
+    let _ = writeln!(s, "\n## Identifiability\n\nStandard error of each free parameter as a fraction of its (log) range, from the local sensitivities (Gauss–Newton, tolerance-weighted): below 0.1 the data pin it down; above 0.3 they hardly constrain it.\n\n| parameter | std error (fraction of range) | verdict | most correlated with |\n|---|---|---|---|");
+    for (a, name) in sens.params.iter().enumerate() {
+        let e = sens.std_unit[a];
+        let verdict = if e < 0.1 {
+            "pinned"
+        } else if e < 0.3 {
+            "loosely constrained"
+        } else {
+            "not identifiable from these targets"
+        };
+        let partner = (0..sens.params.len())
+            .filter(|&b| b != a && sens.correlation[a][b].is_finite())
+            .max_by(|&x, &y| {
+                sens.correlation[a][x]
+                    .abs()
+                    .total_cmp(&sens.correlation[a][y].abs())
+            })
+            .map_or("-".to_string(), |b| {
+                format!("{} (ρ = {:.2})", sens.params[b], sens.correlation[a][b])
+            });
+        let _ = writeln!(s, "| {name} | {e:.3} | {verdict} | {partner} |");
+    }
+    let _ = writeln!(
+        s,
+        "\n### Sensitivity: change of each standardised residual for 10 % of a parameter's range\n\n| target | {} |\n|---|{}",
+        sens.params.join(" | "),
+        "---|".repeat(sens.params.len())
+    );
+    for (row, t) in sens.jacobian.iter().zip(&sens.targets) {
+        let cells: Vec<String> = row.iter().map(|d| format!("{:.2}", 0.1 * d)).collect();
+        let _ = writeln!(s, "| {t} | {} |", cells.join(" | "));
+    }
 }
 
 /// The report an engineer reads: fitted parameters, every target against its value.
@@ -191,7 +354,7 @@ pub fn report_md(targets: &Targets, best: &Best) -> String {
     );
     let _ = writeln!(
         s,
-        "## Fitted micro-parameters (all contact types)\n\n| parameter | value |\n|---|---|"
+        "## Fitted micro-parameters (scalars of all contact types)\n\n| parameter | value |\n|---|---|"
     );
     for (n, v) in &best.params {
         let _ = writeln!(s, "| {n} | {v:.5} |");
@@ -210,6 +373,9 @@ pub fn report_md(targets: &Targets, best: &Best) -> String {
             t.source
         );
     }
+    per_type_table(&mut s, targets, best);
+    spread_table(&mut s, best);
+    sensitivity_table(&mut s, &best.sensitivity);
     let _ = writeln!(
         s,
         "\n## Stages\n\n| stage | best misfit of its targets |\n|---|---|"

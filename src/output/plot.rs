@@ -14,9 +14,42 @@ const COLOURS: [&str; 6] = [
     "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#555555",
 ];
 
+/// How a series is drawn.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub enum Style {
+    Line,
+    /// Targets and reference lines.
+    Dashed,
+    /// Laboratory points.
+    Markers,
+}
+
 pub struct Series {
     pub name: String,
     pub points: Vec<(f64, f64)>,
+    pub style: Style,
+}
+
+impl Series {
+    pub fn line(name: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+        Self {
+            name: name.into(),
+            points,
+            style: Style::Line,
+        }
+    }
+    pub fn dashed(name: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+        Self {
+            style: Style::Dashed,
+            ..Self::line(name, points)
+        }
+    }
+    pub fn markers(name: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+        Self {
+            style: Style::Markers,
+            ..Self::line(name, points)
+        }
+    }
 }
 
 pub struct LinePlot {
@@ -102,20 +135,90 @@ impl LinePlot {
         );
         for (k, series) in self.series.iter().enumerate() {
             let colour = COLOURS[k % COLOURS.len()];
-            let pts: Vec<String> = series
+            let pts: Vec<(f64, f64)> = series
                 .points
                 .iter()
                 .filter(|p| p.0.is_finite() && p.1.is_finite())
-                .map(|&(x, y)| format!("{:.1},{:.1}", px(x), py(y)))
+                .map(|&(x, y)| (px(x), py(y)))
                 .collect();
-            let _ = writeln!(
-                s,
-                "<polyline points=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\"/>",
-                pts.join(" ")
-            );
+            if series.style == Style::Markers {
+                for (x, y) in &pts {
+                    let _ = writeln!(s, "<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"4\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\"/>");
+                }
+            } else {
+                let dash = if series.style == Style::Dashed {
+                    " stroke-dasharray=\"6 4\""
+                } else {
+                    ""
+                };
+                let line: Vec<String> = pts.iter().map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
+                let _ = writeln!(
+                    s,
+                    "<polyline points=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\"{dash}/>",
+                    line.join(" ")
+                );
+            }
+            if series.name.is_empty() {
+                continue;
+            }
             let ly = TOP + 15.0 + 15.0 * k as f64;
             let _ = writeln!(s, "<line x1=\"{0}\" y1=\"{1}\" x2=\"{2}\" y2=\"{1}\" stroke=\"{colour}\" stroke-width=\"2\"/><text x=\"{3}\" y=\"{4}\">{5}</text>", LEFT + 10.0, ly, LEFT + 30.0, LEFT + 35.0, ly + 4.0, escape(&series.name));
         }
+        s.push_str("</svg>\n");
+        s
+    }
+}
+
+/// Model values against laboratory ranges, each as a ratio to the laboratory value, so that
+/// quantities of different units share one axis.
+pub struct RatioBars {
+    pub title: String,
+    /// (label, model ÷ lab, lab range low ÷ lab, lab range high ÷ lab).
+    pub bars: Vec<(String, f64, f64, f64)>,
+}
+
+impl RatioBars {
+    pub fn to_svg(&self) -> String {
+        let top = self
+            .bars
+            .iter()
+            .flat_map(|b| [b.1, b.3])
+            .filter(|v| v.is_finite())
+            .fold(1.5f64, f64::max)
+            .min(10.0);
+        let ys = tick_step(top);
+        let top = (top / ys).ceil() * ys;
+        let py = |y: f64| H - BOTTOM - y.clamp(0.0, top) / top * (H - TOP - BOTTOM);
+        let slot = (W - LEFT - RIGHT) / self.bars.len().max(1) as f64;
+        let mut s = String::new();
+        let _ = writeln!(s, "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" viewBox=\"0 0 {W} {H}\" font-family=\"sans-serif\" font-size=\"11\">");
+        let _ = writeln!(s, "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>");
+        let _ = writeln!(
+            s,
+            "<text x=\"{}\" y=\"22\" font-size=\"13\" text-anchor=\"middle\">{}</text>",
+            W / 2.0,
+            escape(&self.title)
+        );
+        let mut y = 0.0;
+        while y <= top + 0.5 * ys {
+            let _ = writeln!(s, "<line x1=\"{LEFT}\" y1=\"{0:.1}\" x2=\"{1}\" y2=\"{0:.1}\" stroke=\"#dddddd\"/><text x=\"{2}\" y=\"{3:.1}\" text-anchor=\"end\">{4}</text>", py(y), W - RIGHT, LEFT - 5.0, py(y) + 4.0, fmt_tick(y, ys));
+            y += ys;
+        }
+        let _ = writeln!(
+            s,
+            "<text transform=\"translate(18,{}) rotate(-90)\" text-anchor=\"middle\">model ÷ laboratory</text>",
+            (TOP + H - BOTTOM) / 2.0
+        );
+        for (k, (label, model, lo, hi)) in self.bars.iter().enumerate() {
+            let x = LEFT + slot * (k as f64 + 0.5);
+            let within = (lo..=hi).contains(&model);
+            let colour = if within { COLOURS[2] } else { COLOURS[1] };
+            let _ = writeln!(s, "<rect x=\"{:.1}\" y=\"{lo_y:.1}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"#cccccc\"/>", x - slot * 0.3, slot * 0.6, py(*lo) - py(*hi), lo_y = py(*hi));
+            let _ = writeln!(s, "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"{colour}\"/>", x - slot * 0.12, py(*model), slot * 0.24, py(0.0) - py(*model));
+            let _ = writeln!(s, "<text x=\"{x:.1}\" y=\"{}\" text-anchor=\"middle\">{}</text><text x=\"{x:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{model:.2}</text>", H - BOTTOM + 15.0, escape(label), py(*model) - 4.0);
+        }
+        let _ = writeln!(s, "<line x1=\"{LEFT}\" y1=\"{0:.1}\" x2=\"{1}\" y2=\"{0:.1}\" stroke=\"black\" stroke-dasharray=\"6 4\"/>", py(1.0), W - RIGHT);
+        let _ = writeln!(s, "<text x=\"{}\" y=\"{}\">grey: laboratory value ± tolerance (or range); bar: model (green within)</text>", LEFT, H - 15.0);
         s.push_str("</svg>\n");
         s
     }
@@ -138,24 +241,18 @@ pub fn stress_strain(outcome: &Outcome) -> String {
             .collect::<Vec<_>>()
     };
     if let [r] = outcome.records.as_slice() {
-        series.push(Series {
-            name: "axial".into(),
-            points: curve(&|s| s.axial_strain, r),
-        });
-        series.push(Series {
-            name: "lateral".into(),
-            points: curve(&|s| s.lateral_strain, r),
-        });
-        series.push(Series {
-            name: "volumetric".into(),
-            points: curve(&|s| s.volumetric_strain, r),
-        });
+        series.push(Series::line("axial", curve(&|s| s.axial_strain, r)));
+        series.push(Series::line("lateral", curve(&|s| s.lateral_strain, r)));
+        series.push(Series::line(
+            "volumetric",
+            curve(&|s| s.volumetric_strain, r),
+        ));
     } else {
         for (k, r) in outcome.records.iter().enumerate() {
-            series.push(Series {
-                name: format!("test {}", k + 1),
-                points: curve(&|s| s.axial_strain, r),
-            });
+            series.push(Series::line(
+                format!("test {}", k + 1),
+                curve(&|s| s.axial_strain, r),
+            ));
         }
     }
     LinePlot {
@@ -174,10 +271,10 @@ pub fn stress_strain(outcome: &Outcome) -> String {
 pub fn permeability(outcome: &Outcome) -> String {
     let mut series = Vec::new();
     if let Some(c) = outcome.curves.iter().find(|c| c.name == "permeability") {
-        series.push(Series {
-            name: "axial k (steady flow)".into(),
-            points: c.rows.iter().map(|r| (r[2], r[4])).collect(),
-        });
+        series.push(Series::line(
+            "axial k (steady flow)",
+            c.rows.iter().map(|r| (r[2], r[4])).collect(),
+        ));
     }
     let s3 = outcome.properties.get("sigma3_MPa").copied().unwrap_or(0.0);
     for key in ["CI_MPa", "CD_MPa", "peak_MPa"] {
@@ -188,10 +285,10 @@ pub fn permeability(outcome: &Outcome) -> String {
                 .fold((f64::MAX, f64::MIN), |(lo, hi), p| {
                     (lo.min(p.1), hi.max(p.1))
                 });
-            series.push(Series {
-                name: key.trim_end_matches("_MPa").to_string(),
-                points: vec![(v - s3, lo), (v - s3, hi)],
-            });
+            series.push(Series::line(
+                key.trim_end_matches("_MPa").to_string(),
+                vec![(v - s3, lo), (v - s3, hi)],
+            ));
         }
     }
     LinePlot {
@@ -208,15 +305,15 @@ pub fn permeability(outcome: &Outcome) -> String {
 pub fn hydrostatic(outcome: &Outcome) -> String {
     let mut series = Vec::new();
     for c in &outcome.curves {
-        series.push(Series {
-            name: format!("{}: σ", c.name),
-            points: c.rows.iter().map(|r| (r[1] * 1e3, r[0])).collect(),
-        });
+        series.push(Series::line(
+            format!("{}: σ", c.name),
+            c.rows.iter().map(|r| (r[1] * 1e3, r[0])).collect(),
+        ));
         if c.name == "undrained" {
-            series.push(Series {
-                name: "undrained: pore pressure".into(),
-                points: c.rows.iter().map(|r| (r[1] * 1e3, r[2])).collect(),
-            });
+            series.push(Series::line(
+                "undrained: pore pressure",
+                c.rows.iter().map(|r| (r[1] * 1e3, r[2])).collect(),
+            ));
         }
     }
     LinePlot {

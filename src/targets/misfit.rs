@@ -1,7 +1,7 @@
 //! From simulated properties to standardised residuals and one finite misfit.
 
 use super::{Parameter, Scale, Target, Targets};
-use crate::lab::{self, LabSetup, TestKind};
+use crate::lab::{self, LabSetup, Outcome, TestKind};
 use rayon::prelude::*;
 use serde::{Deserialize, Deserializer, Serialize};
 use std::collections::BTreeMap;
@@ -136,6 +136,11 @@ pub fn run_test(
     setup: &LabSetup,
     name: &str,
 ) -> Result<BTreeMap<String, f64>, String> {
+    run_outcome(targets, setup, name).map(|o| o.properties)
+}
+
+/// [`run_test`] with everything the test recorded (curves for plots).
+pub fn run_outcome(targets: &Targets, setup: &LabSetup, name: &str) -> Result<Outcome, String> {
     use clap::ValueEnum;
     setup
         .params
@@ -144,7 +149,7 @@ pub fn run_test(
     let kind = TestKind::from_str(name, false).map_err(|e| e.to_string())?;
     let cond = targets.tests[name].conditions();
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        lab::run(kind, setup, &cond).properties
+        lab::run(kind, setup, &cond)
     }))
     .map_err(|_| format!("the {name} simulation failed"))
 }

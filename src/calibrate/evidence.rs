@@ -1,0 +1,222 @@
+//! The evidence behind a fit: how much each achieved property moves from one specimen seed
+//! to the next (what is noise, what is misfit), and the local sensitivity of every target to
+//! every free parameter (which parameters the data pin down, which trade off).
+
+use super::evaluator::Evaluator;
+use crate::targets::misfit::{from_unit, residual, to_unit, TestProperties};
+use crate::targets::{tests_of, Target};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Extra specimen seeds the best parameters are re-run on.
+pub const SPREAD_SEEDS: u64 = 2;
+/// Finite-difference step in the unit cube of a parameter's range.
+pub const STEP: f64 = 0.05;
+
+/// One target's achieved value over specimen seeds.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Spread {
+    pub name: String,
+    /// Achieved on the run's seed, then on each extra seed.
+    pub values: Vec<f64>,
+    pub mean: f64,
+    /// Sample standard deviation over the seeds.
+    pub std: f64,
+    /// The standard deviation in units of the target's tolerance.
+    pub std_over_tol: f64,
+}
+
+/// Local sensitivity of the standardised residuals at the best parameters.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Sensitivity {
+    /// The free parameters (columns).
+    pub params: Vec<String>,
+    /// The targets (rows).
+    pub targets: Vec<String>,
+    /// dz / dx: change of each standardised residual per unit of each parameter's range
+    /// (log range for log-scaled parameters).
+    pub jacobian: Vec<Vec<f64>>,
+    /// Standard error of each parameter, as a fraction of its range, from the weighted
+    /// Gauss–Newton information (JᵀWJ)⁻¹; infinite where the data do not constrain it.
+    pub std_unit: Vec<f64>,
+    /// Correlation of the parameters' estimates.
+    pub correlation: Vec<Vec<f64>>,
+}
+
+/// Is `test` one that parameter `name` can change? Apertures only matter where fluid is.
+pub fn affects(name: &str, test: &str) -> bool {
+    !name.starts_with("hydraulics.")
+        || matches!(
+            test,
+            "permeability" | "undrained" | "drained" | "unjacketed" | "poroelastic"
+        )
+}
+
+fn residuals(targets: &[Target], props: &TestProperties) -> Vec<f64> {
+    targets.iter().map(|t| residual(t, props).z).collect()
+}
+
+/// Every target's achieved value at `params` on the run's seed and [`SPREAD_SEEDS`] more.
+pub fn spread(eval: &Evaluator, params: &[f64]) -> Vec<Spread> {
+    let targets = &eval.targets.targets;
+    let tests = tests_of(targets);
+    let base = eval.targets.seed;
+    let props: Vec<TestProperties> = (0..=SPREAD_SEEDS)
+        .into_par_iter()
+        .map(|k| eval.properties_on(params, &tests, base + k))
+        .collect();
+    targets
+        .iter()
+        .map(|t| {
+            let values: Vec<f64> = props.iter().map(|p| residual(t, p).achieved).collect();
+            let n = values.len() as f64;
+            let mean = values.iter().sum::<f64>() / n;
+            let std = (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+            let tol = residual(t, &props[0]).tol;
+            Spread {
+                name: t.name.clone(),
+                values,
+                mean,
+                std,
+                std_over_tol: std / tol,
+            }
+        })
+        .collect()
+}
+
+/// The residual Jacobian over `columns` (indices into the targets file's parameters) at
+/// `params`, by forward differences of [`STEP`] (backward at the top of a range); each column
+/// simulates only the tests its parameter can change.
+pub fn jacobian(eval: &Evaluator, params: &[f64], columns: &[usize]) -> Vec<Vec<f64>> {
+    let file = eval.targets;
+    let tests = tests_of(&file.targets);
+    let base_props = eval.properties(params, &tests);
+    let z0 = residuals(&file.targets, &base_props);
+    let cols: Vec<Vec<f64>> = columns
+        .par_iter()
+        .map(|&i| {
+            let p = &file.parameters[i];
+            let u = to_unit(p, params[i]);
+            let h = if u + STEP > 1.0 { -STEP } else { STEP };
+            let mut moved = params.to_vec();
+            moved[i] = from_unit(p, u + h);
+            let touched: Vec<String> = tests
+                .iter()
+                .filter(|t| affects(&p.name, t))
+                .cloned()
+                .collect();
+            let mut props = base_props.clone();
+            props.extend(eval.properties(&moved, &touched));
+            residuals(&file.targets, &props)
+                .iter()
+                .zip(&z0)
+                .map(|(z, z0)| (z - z0) / h)
+                .collect()
+        })
+        .collect();
+    (0..z0.len())
+        .map(|j| cols.iter().map(|c| c[j]).collect())
+        .collect()
+}
+
+/// Sensitivity and identifiability of the free parameters at `params`.
+pub fn sensitivity(eval: &Evaluator, params: &[f64]) -> Sensitivity {
+    let file = eval.targets;
+    let free: Vec<usize> = (0..file.parameters.len())
+        .filter(|&i| file.parameters[i].free)
+        .collect();
+    let jacobian = jacobian(eval, params, &free);
+    let n = free.len();
+    let mut info = vec![vec![0.0; n]; n];
+    for (row, t) in jacobian.iter().zip(&file.targets) {
+        for a in 0..n {
+            for b in 0..n {
+                info[a][b] += t.weight * row[a] * row[b];
+            }
+        }
+    }
+    let cov = invert(&info);
+    let std_unit: Vec<f64> = (0..n)
+        .map(|a| {
+            cov.as_ref()
+                .map_or(f64::INFINITY, |c| c[a][a].max(0.0).sqrt())
+        })
+        .collect();
+    let correlation = (0..n)
+        .map(|a| {
+            (0..n)
+                .map(|b| match &cov {
+                    Some(c) if std_unit[a] > 0.0 && std_unit[b] > 0.0 => {
+                        c[a][b] / (std_unit[a] * std_unit[b])
+                    }
+                    _ => f64::NAN,
+                })
+                .collect()
+        })
+        .collect();
+    Sensitivity {
+        params: free
+            .iter()
+            .map(|&i| file.parameters[i].name.clone())
+            .collect(),
+        targets: file.targets.iter().map(|t| t.name.clone()).collect(),
+        jacobian,
+        std_unit,
+        correlation,
+    }
+}
+
+/// Inverse of a small symmetric matrix by Gauss–Jordan with partial pivoting; `None` when it
+/// is singular to working precision (a parameter the data cannot see).
+pub fn invert(m: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
+    let n = m.len();
+    let scale = (0..n).map(|i| m[i][i].abs()).fold(0.0, f64::max);
+    let mut a: Vec<Vec<f64>> = m
+        .iter()
+        .enumerate()
+        .map(|(i, row)| {
+            let mut r = row.clone();
+            r.extend((0..n).map(|j| if i == j { 1.0 } else { 0.0 }));
+            r
+        })
+        .collect();
+    for c in 0..n {
+        let p = (c..n).max_by(|&x, &y| a[x][c].abs().total_cmp(&a[y][c].abs()))?;
+        if a[p][c].abs() <= 1e-12 * scale.max(f64::MIN_POSITIVE) {
+            return None;
+        }
+        a.swap(c, p);
+        let d = a[c][c];
+        a[c].iter_mut().for_each(|v| *v /= d);
+        for r in 0..n {
+            if r != c {
+                let f = a[r][c];
+                let pivot = a[c].clone();
+                a[r].iter_mut().zip(&pivot).for_each(|(v, pv)| *v -= f * pv);
+            }
+        }
+    }
+    Some(a.into_iter().map(|r| r[n..].to_vec()).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::invert;
+
+    #[test]
+    fn inverse_of_a_spd_matrix() {
+        let m = vec![
+            vec![4.0, 1.0, 0.5],
+            vec![1.0, 3.0, 0.2],
+            vec![0.5, 0.2, 2.0],
+        ];
+        let inv = invert(&m).unwrap();
+        for (i, row) in m.iter().enumerate() {
+            for j in 0..3 {
+                let e: f64 = row.iter().zip(&inv).map(|(a, b)| a * b[j]).sum();
+                assert!((e - f64::from(u8::from(i == j))).abs() < 1e-12);
+            }
+        }
+        assert!(invert(&[vec![1.0, 2.0], vec![2.0, 4.0]]).is_none());
+    }
+}
