@@ -7,11 +7,14 @@
 
 pub mod analysis;
 pub mod calibrate;
+pub mod diagnosis;
 pub mod error;
 pub mod flow;
 pub mod lab;
 pub mod model;
 pub mod output;
+pub mod random;
 pub mod solver;
 pub mod specimen;
+pub mod synth;
 pub mod targets;

@@ -2,9 +2,11 @@
 
 use clap::{Parser, Subcommand};
 use gbm_calibrate::calibrate::{run as calib_run, Method};
+use gbm_calibrate::diagnosis;
 use gbm_calibrate::error::{Error, Result};
 use gbm_calibrate::lab::{self, Conditions, LabSetup, TestKind};
 use gbm_calibrate::model::params::MicroParams;
+use gbm_calibrate::model::physics;
 use gbm_calibrate::output;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -47,6 +49,9 @@ struct CalibrateArgs {
     /// No progress on stderr.
     #[arg(long)]
     quiet: bool,
+    /// Do not diagnose a fit that leaves targets outside tolerance.
+    #[arg(long)]
+    no_diagnose: bool,
 }
 
 #[derive(Subcommand)]
@@ -74,12 +79,67 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Locate where a calibrated run misses, name the physics it leaves out, switch it on,
+    /// refit and compare (writes runs/NAME/diagnosis.json and a report section).
+    Diagnose {
+        /// The run directory.
+        run: PathBuf,
+        /// Evaluations of each refit.
+        #[arg(long, default_value_t = 24)]
+        max_evals: usize,
+        /// Mechanisms to add at most.
+        #[arg(long, default_value_t = 2)]
+        max_mechanisms: usize,
+        /// Worker threads.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// No progress on stderr.
+        #[arg(long)]
+        quiet: bool,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Recordings made by the model (with any mechanisms on), with noise, in the targets
+    /// format; the file does not say which physics made it, the truth goes to --truth.
+    Synth(SynthArgs),
     /// Throughput of the simulator on the default UCS test.
     Bench {
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
     },
+}
+
+#[derive(clap::Args)]
+struct SynthArgs {
+    /// Micro-parameters file (JSON) of the model that makes the recordings.
+    #[arg(long)]
+    params: Option<PathBuf>,
+    /// Mechanisms to switch on (as for simulate).
+    #[arg(long, value_delimiter = ',')]
+    physics: Vec<String>,
+    /// Relative noise (standard deviation; decades for permeabilities).
+    #[arg(long, default_value_t = 0.02)]
+    noise: f64,
+    /// Specimen and noise seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Mean grain size (mm).
+    #[arg(long, default_value_t = 3.2)]
+    grain_size: f64,
+    /// Tests to record (default: ucs, brazilian, envelope, permeability, poroelastic).
+    #[arg(long, value_delimiter = ',')]
+    tests: Vec<String>,
+    /// The targets file to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// Where to write the truth (parameters and physics).
+    #[arg(long)]
+    truth: Option<PathBuf>,
+    /// Worker threads.
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
 #[derive(clap::Args)]
@@ -90,6 +150,11 @@ struct SimulateArgs {
     /// Micro-parameters file (JSON); defaults are used for anything it leaves out.
     #[arg(long)]
     params: Option<PathBuf>,
+    /// Mechanisms beyond the base model, comma-separated: `id` (its typical value) or
+    /// `id=value`; ids: crack_closure, bilinear_envelope, shear_dilation, matrix_storage,
+    /// heterogeneity, platen_friction.
+    #[arg(long, value_delimiter = ',')]
+    physics: Vec<String>,
     /// Confining stress σ3 (MPa); a comma-separated series for `envelope`.
     #[arg(long, value_delimiter = ',')]
     sigma3: Vec<f64>,
@@ -137,6 +202,21 @@ fn main() {
             json,
         }) => evaluate(&targets, threads, json),
         Some(Command::Bench { json }) => bench(json),
+        Some(Command::Synth(args)) => synth(args),
+        Some(Command::Diagnose {
+            run,
+            max_evals,
+            max_mechanisms,
+            threads,
+            quiet,
+            json,
+        }) => {
+            let opts = diagnosis::Options {
+                refit_evals: max_evals,
+                max_mechanisms,
+            };
+            diagnose(&run, opts, threads, quiet, json)
+        }
     };
     if let Err(e) = result {
         eprintln!("error: {e}");
@@ -183,6 +263,7 @@ fn setup_from(args: &SimulateArgs) -> Result<LabSetup> {
     if let Some(path) = &args.params {
         setup.params = MicroParams::from_file(path)?;
     }
+    physics::parse_list(&args.physics, &mut setup.params.physics)?;
     if let Some(r) = args.strain_per_step {
         setup.loading.strain_per_step = positive("--strain-per-step", r)?;
     }
@@ -272,6 +353,7 @@ fn run_calibration(args: &CalibrateArgs) -> Result<()> {
                 &PathBuf::from("runs").join(name),
                 args.method,
                 args.max_evals,
+                !args.no_diagnose,
             )?
         }
         (None, None) => {
@@ -311,6 +393,70 @@ fn report(dir: &std::path::Path, json: bool) -> Result<()> {
         let text = std::fs::read_to_string(dir.join("report.md")).map_err(|e| Error::io(dir, e))?;
         println!("{text}");
     }
+    Ok(())
+}
+
+fn diagnose(
+    dir: &std::path::Path,
+    opts: diagnosis::Options,
+    threads: Option<usize>,
+    quiet: bool,
+    json: bool,
+) -> Result<()> {
+    if opts.refit_evals < 4 {
+        return Err(Error::bad(
+            "command line",
+            "--max-evals",
+            "expected at least 4",
+        ));
+    }
+    let say = |m: &str| {
+        if !quiet {
+            eprintln!("{m}");
+        }
+    };
+    let d = thread_pool(threads)?.install(|| calib_run::diagnose_run(dir, opts, say))?;
+    if json {
+        println!("{}", diagnosis::report::contract_json(&d));
+    } else {
+        eprintln!("{}", d.verdict);
+    }
+    Ok(())
+}
+
+fn synth(args: SynthArgs) -> Result<()> {
+    let mut params = match &args.params {
+        Some(p) => MicroParams::from_file(p)?,
+        None => MicroParams::default(),
+    };
+    physics::parse_list(&args.physics, &mut params.physics)?;
+    if !(args.grain_size.is_finite() && (0.5..=12.0).contains(&args.grain_size)) {
+        return Err(Error::bad(
+            "command line",
+            "--grain-size",
+            "expected 0.5..12 mm",
+        ));
+    }
+    let recipe = gbm_calibrate::synth::Recipe {
+        params,
+        noise: args.noise,
+        seed: args.seed,
+        grain_size_mm: args.grain_size,
+        tests: if args.tests.is_empty() {
+            gbm_calibrate::synth::default_tests()
+        } else {
+            args.tests.clone()
+        },
+    };
+    let (file, truth) =
+        thread_pool(args.threads)?.install(|| gbm_calibrate::synth::synthesise(&recipe))?;
+    let pretty =
+        |v: &serde_json::Value| serde_json::to_string_pretty(v).expect("JSON values print");
+    output::write_atomic(&args.out, pretty(&file).as_bytes())?;
+    if let Some(t) = &args.truth {
+        output::write_atomic(t, pretty(&truth).as_bytes())?;
+    }
+    eprintln!("wrote {}", args.out.display());
     Ok(())
 }
 

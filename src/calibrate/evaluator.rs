@@ -4,7 +4,7 @@
 
 use crate::lab::LabSetup;
 use crate::targets::misfit::{residual, run_test, setup_for, TestProperties};
-use crate::targets::{tests_of, Target, Targets};
+use crate::targets::{tests_of, Parameter, Target, Targets};
 use indicatif::ProgressBar;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -27,10 +27,21 @@ pub struct TestRecord {
 }
 
 /// Cache key: the exact bits of the parameters, the test, the seed and the code version.
-pub fn key(params: &[f64], test: &str, seed: u64) -> String {
-    let bits: Vec<String> = params
+/// Mechanism parameters (`physics.*`) enter by name and only when on, so the base model
+/// has one key whichever mechanisms a parameter space lists (the diagnosis extends the
+/// calibration's space and reuses its simulations).
+pub fn key(space: &[Parameter], params: &[f64], test: &str, seed: u64) -> String {
+    let bits: Vec<String> = space
         .iter()
-        .map(|p| format!("{:016x}", p.to_bits()))
+        .zip(params)
+        .filter_map(|(p, v)| {
+            let b = format!("{:016x}", v.to_bits());
+            match p.name.strip_prefix("physics.") {
+                Some(_) if *v == 0.0 => None,
+                Some(m) => Some(format!("{m}={b}")),
+                None => Some(b),
+            }
+        })
         .collect();
     format!(
         "{}|{test}|{seed}|{}",
@@ -93,7 +104,7 @@ impl<'a> Evaluator<'a> {
             let cache = self.cache.lock().expect("cache lock");
             tests
                 .iter()
-                .filter(|t| !cache.contains_key(&key(params, t, seed)))
+                .filter(|t| !cache.contains_key(&key(&self.targets.parameters, params, t, seed)))
                 .collect()
         };
         let fresh: Vec<TestRecord> = missing
@@ -116,7 +127,14 @@ impl<'a> Evaluator<'a> {
         let cache = self.cache.lock().expect("cache lock");
         tests
             .iter()
-            .map(|t| (t.clone(), cache[&key(params, t, seed)].properties.clone()))
+            .map(|t| {
+                (
+                    t.clone(),
+                    cache[&key(&self.targets.parameters, params, t, seed)]
+                        .properties
+                        .clone(),
+                )
+            })
             .collect()
     }
 
@@ -131,7 +149,7 @@ impl<'a> Evaluator<'a> {
             Err(e) => (BTreeMap::new(), Some(e)),
         };
         TestRecord {
-            key: key(params, test, seed),
+            key: key(&self.targets.parameters, params, test, seed),
             test: test.to_string(),
             params: params.to_vec(),
             properties,

@@ -3,6 +3,7 @@
 //! every free parameter (which parameters the data pin down, which trade off).
 
 use super::evaluator::Evaluator;
+use crate::model::physics::{hydraulic_test, mechanism};
 use crate::targets::misfit::{from_unit, residual, to_unit, TestProperties};
 use crate::targets::{tests_of, Target};
 use rayon::prelude::*;
@@ -43,13 +44,16 @@ pub struct Sensitivity {
     pub correlation: Vec<Vec<f64>>,
 }
 
-/// Is `test` one that parameter `name` can change? Apertures only matter where fluid is.
+/// Is `test` one that parameter `name` can change? Apertures only matter where fluid is;
+/// each mechanism says where it acts.
 pub fn affects(name: &str, test: &str) -> bool {
-    !name.starts_with("hydraulics.")
-        || matches!(
-            test,
-            "permeability" | "undrained" | "drained" | "unjacketed" | "poroelastic"
-        )
+    if name.starts_with("hydraulics.") {
+        return hydraulic_test(test);
+    }
+    match name.strip_prefix("physics.").and_then(mechanism) {
+        Some(m) => (m.acts_on)(test),
+        None => true,
+    }
 }
 
 fn residuals(targets: &[Target], props: &TestProperties) -> Vec<f64> {

@@ -219,16 +219,18 @@ fn swarm(
     Ok((best, state.get_best_cost()))
 }
 
-/// Runs the stages in order, each starting at the previous one's best.
+/// Runs the stages in order from `start` (every parameter's value), each stage starting at
+/// the previous one's best.
 pub fn calibrate(
     eval: &Evaluator,
     stages: &[Stage],
     method: Method,
+    start: Vec<f64>,
     mut progress: impl FnMut(&str),
 ) -> Result<Fit, ArgminError> {
     let seed = eval.targets.seed;
     let targets = eval.targets;
-    let mut best: Vec<f64> = targets.parameters.iter().map(|p| p.initial).collect();
+    let mut best = start;
     let mut summary = Vec::new();
     for stage in stages {
         let x0: Vec<f64> = stage

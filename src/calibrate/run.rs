@@ -27,7 +27,17 @@ pub struct Manifest {
     /// FNV-1a of the targets file as run.
     pub targets_hash: String,
     pub targets_source: String,
+    /// Diagnose the fit at the end when it leaves targets outside tolerance.
+    #[serde(default = "yes")]
+    pub diagnose: bool,
 }
+
+fn yes() -> bool {
+    true
+}
+
+/// Evaluations of each refit of the diagnosis that ends a calibration.
+pub const DIAGNOSIS_REFIT_EVALS: usize = 24;
 
 /// What `best.json` holds.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -58,7 +68,13 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
 }
 
 /// Starts a new run in `dir` (which must not hold one already).
-pub fn start(targets_path: &Path, dir: &Path, method: Method, max_evals: usize) -> Result<PathBuf> {
+pub fn start(
+    targets_path: &Path,
+    dir: &Path,
+    method: Method,
+    max_evals: usize,
+    diagnose: bool,
+) -> Result<PathBuf> {
     let text = std::fs::read_to_string(targets_path).map_err(|e| {
         Error::bad(
             targets_path.display().to_string(),
@@ -75,6 +91,7 @@ pub fn start(targets_path: &Path, dir: &Path, method: Method, max_evals: usize) 
         ));
     }
     std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let text = self_contained(&text, &targets)?;
     let manifest = Manifest {
         version: env!("CARGO_PKG_VERSION").into(),
         method,
@@ -82,6 +99,7 @@ pub fn start(targets_path: &Path, dir: &Path, method: Method, max_evals: usize) 
         seed: targets.seed,
         targets_hash: fnv1a(text.as_bytes()),
         targets_source: targets_path.display().to_string(),
+        diagnose,
     };
     write_atomic(&dir.join("targets.json"), text.as_bytes())?;
     let m = serde_json::to_string_pretty(&manifest).map_err(|e| Error::Internal(e.to_string()))?;
@@ -89,8 +107,8 @@ pub fn start(targets_path: &Path, dir: &Path, method: Method, max_evals: usize) 
     Ok(dir.to_path_buf())
 }
 
-/// Runs (or resumes) the calibration of the run in `dir`.
-pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
+/// The manifest and targets of the run in `dir`, refusing targets changed since it started.
+pub fn load_run(dir: &Path) -> Result<(Manifest, Targets)> {
     let src = dir.join("manifest.json");
     let text = std::fs::read_to_string(&src).map_err(|e| {
         Error::bad(
@@ -109,6 +127,41 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         ));
     }
     let targets = Targets::from_file(&dir.join("targets.json"))?;
+    Ok((manifest, targets))
+}
+
+/// The targets file's text with every curve's CSV read into inline points, so the run
+/// directory holds all it needs.
+fn self_contained(text: &str, targets: &Targets) -> Result<String> {
+    if targets.curves.iter().all(|c| c.csv.is_none()) {
+        return Ok(text.to_string());
+    }
+    let mut v: serde_json::Value =
+        serde_json::from_str(text).map_err(|e| Error::Internal(e.to_string()))?;
+    if let Some(curves) = v.get_mut("curves").and_then(|c| c.as_array_mut()) {
+        for (c, spec) in curves.iter_mut().zip(&targets.curves) {
+            if let (Some(obj), Some(_)) = (c.as_object_mut(), &spec.csv) {
+                let points: Vec<[f64; 2]> = targets
+                    .targets
+                    .iter()
+                    .filter_map(|t| {
+                        t.curve
+                            .as_ref()
+                            .filter(|p| p.curve == spec.name)
+                            .map(|p| [p.x, t.value.unwrap_or(f64::NAN)])
+                    })
+                    .collect();
+                obj.remove("csv");
+                obj.insert("points".into(), serde_json::json!(points));
+            }
+        }
+    }
+    serde_json::to_string_pretty(&v).map_err(|e| Error::Internal(e.to_string()))
+}
+
+/// Runs (or resumes) the calibration of the run in `dir`.
+pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
+    let (manifest, targets) = load_run(dir)?;
 
     // The log is the checkpoint: keep its complete records, rewrite it without a torn tail.
     let log = log_path(dir);
@@ -142,7 +195,8 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
             "resuming: {resumed} simulation results in the log"
         ));
     }
-    let fit: Fit = calibrate(&eval, &plan, manifest.method, say)
+    let start_at = targets.parameters.iter().map(|p| p.initial).collect();
+    let fit: Fit = calibrate(&eval, &plan, manifest.method, start_at, say)
         .map_err(|e| Error::Internal(e.to_string()))?;
     say("evidence: the best parameters on more specimen seeds, and their sensitivities");
     let spread = evidence::spread(&eval, &fit.params);
@@ -183,7 +237,35 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         &dir.join("report.md"),
         report_md(&targets, &best).as_bytes(),
     )?;
+    if manifest.diagnose && best.targets.iter().any(|r| !r.within) {
+        let opts = crate::diagnosis::Options {
+            refit_evals: DIAGNOSIS_REFIT_EVALS,
+            max_mechanisms: 2,
+        };
+        diagnose_run(dir, opts, |m| say(m))?;
+    }
     Ok(best)
+}
+
+/// Diagnoses the finished run in `dir`: `diagnosis.json`, the report's diagnosis section and
+/// the before/after figures.
+pub fn diagnose_run(
+    dir: &Path,
+    opts: crate::diagnosis::Options,
+    say: impl FnMut(&str),
+) -> Result<crate::diagnosis::Diagnosis> {
+    let (_, targets) = load_run(dir)?;
+    let best = load_best(dir)?;
+    let d = crate::diagnosis::diagnose(dir, opts, say)?;
+    let mut report = report_md(&targets, &best);
+    report.push_str(&crate::diagnosis::report::markdown(&d));
+    write_atomic(&dir.join("report.md"), report.as_bytes())?;
+    let plots_dir = dir.join("plots");
+    std::fs::create_dir_all(&plots_dir).map_err(io(&plots_dir))?;
+    for (name, svg) in crate::diagnosis::report::plots(&d, &targets) {
+        write_atomic(&plots_dir.join(name), svg.as_bytes())?;
+    }
+    Ok(d)
 }
 
 /// Evaluations done of the budget, the stage, its best misfit, elapsed and ETA; hidden with

@@ -3,6 +3,7 @@
 //! fill-reducing ordering).
 
 use super::network::FlowNetwork;
+use crate::model::contact_law::CrackMode;
 use crate::model::Model;
 use faer::prelude::*;
 use faer::sparse::{SparseColMat, Triplet};
@@ -33,20 +34,28 @@ impl Default for Hydraulics {
     }
 }
 
-/// Hydraulic aperture of every pipe, a = max(ares, a0 + u) (at most `max_aperture`), from its
-/// contact's mean normal opening u at the last force evaluation (closure negative).
+/// Hydraulic aperture of every pipe, a = max(ares, a0 + u + |s|·tan ψ) (at most
+/// `max_aperture`), from its contact's mean normal opening u at the last force evaluation
+/// (closure negative) and, on cracked contacts under shear dilation ψ, its mean slip s.
 pub fn apertures(net: &FlowNetwork, model: &Model, h: &Hydraulics) -> Vec<f64> {
     let mut opening = vec![0.0; model.contacts.len()];
+    let mut slip = vec![0.0; model.contacts.len()];
     let mut count = vec![0u32; model.contacts.len()];
     for (k, &c) in model.points.contact.iter().enumerate() {
         opening[c as usize] += model.points.opening[k];
+        slip[c as usize] += model.points.slip[k];
         count[c as usize] += 1;
     }
+    let tan_psi = model.physics.shear_dilation.to_radians().tan();
     net.pipes
         .iter()
         .map(|p| {
-            let u = opening[p.contact] / count[p.contact].max(1) as f64;
-            (h.initial_aperture + u).clamp(h.residual_aperture, h.max_aperture)
+            let n = count[p.contact].max(1) as f64;
+            let mut a = h.initial_aperture + opening[p.contact] / n;
+            if tan_psi > 0.0 && model.contacts[p.contact].mode != CrackMode::Intact {
+                a += (slip[p.contact] / n).abs() * tan_psi;
+            }
+            a.clamp(h.residual_aperture, h.max_aperture)
         })
         .collect()
 }

@@ -87,6 +87,9 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> (Vec<State>, Solver) {
             .sum()
     };
     let v0 = volume(&solver.model);
+    // Fluid in the grains' own (rigid) pores shares the joints' pressure: more fluid for the
+    // same joint closure, a smaller pressure rise.
+    let stored = solver.model.physics.matrix_storage * area;
     let strain = |s: &Solver| -> f64 {
         let g = |k: usize| gauge(&faces[k].0, &s.q, faces[k].1);
         -(g(0) + g(1)) / side - (g(2) + g(3)) / side
@@ -116,7 +119,7 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> (Vec<State>, Solver) {
                 // equilibrium at each trial pressure.
                 let residual = |solver: &mut Solver, p: f64| {
                     settle(solver, p);
-                    p - WATER_BULK_MODULUS * (v0 / volume(&solver.model)).ln()
+                    p - WATER_BULK_MODULUS * ((v0 + stored) / (volume(&solver.model) + stored)).ln()
                 };
                 let (mut pa, mut pb) = (pore, pore + 0.5 * (stress - pore));
                 let (mut ra, mut rb) = (residual(&mut solver, pa), residual(&mut solver, pb));

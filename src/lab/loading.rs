@@ -122,12 +122,14 @@ impl Record {
     }
 }
 
-/// The machine's two platens on `model`, as stiff as steel against the stiffest contact.
+/// The machine's two platens on `model`, as stiff as steel against the stiffest contact,
+/// with the model's platen friction.
 pub fn platens(model: &Model) -> Vec<Platen> {
     let k = PLATEN_STIFFNESS_FACTOR * model.laws.iter().map(|l| l.kn).fold(0.0, f64::max);
+    let mu = model.physics.platen_friction;
     vec![
-        Platen::new(model, End::Top, k),
-        Platen::new(model, End::Bottom, k),
+        Platen::new(model, End::Top, k, mu),
+        Platen::new(model, End::Bottom, k, mu),
     ]
 }
 

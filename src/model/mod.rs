@@ -10,12 +10,14 @@
 
 pub mod contact_law;
 pub mod params;
+pub mod physics;
 
 use crate::specimen::geometry::Vec2;
 use crate::specimen::mineral::{contact_type, CONTACT_TYPES};
 use crate::specimen::Specimen;
 use contact_law::{CrackMode, PointState, PreparedLaw};
 use params::{ContactLaw, MicroParams};
+use physics::Physics;
 
 /// Degrees of freedom per grain.
 pub const DOF: usize = 6;
@@ -75,7 +77,9 @@ pub struct Points {
     pub normal: Vec<Vec2>,
     /// Tributary length (m).
     pub weight: Vec<f64>,
-    pub law: Vec<u8>,
+    /// Index into [`Model::laws`]: the contact type, or the contact itself when strengths
+    /// scatter within a type.
+    pub law: Vec<u32>,
     pub state: Vec<PointState>,
     /// Last opening, slip and tractions (for output).
     pub opening: Vec<f64>,
@@ -120,13 +124,42 @@ impl GrainElasticity {
     }
 }
 
+/// One law per contact: its type's with Tc and cc scaled by a mean-one lognormal factor of
+/// coefficient of variation `cv`, drawn in contact order from a stream of the specimen seed
+/// (same specimen, same strengths).
+fn strength_scatter(
+    types: &[ContactLaw],
+    contacts: &[Contact],
+    cv: f64,
+    seed: u64,
+) -> Vec<ContactLaw> {
+    use rand::SeedableRng;
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x5eed_5ca7_7e40_0001);
+    let s2 = (1.0 + cv * cv).ln();
+    contacts
+        .iter()
+        .map(|c| {
+            let z = crate::random::normal(&mut rng);
+            let factor = (s2.sqrt() * z - 0.5 * s2).exp();
+            let mut law = types[c.ctype];
+            law.tc *= factor;
+            law.cc *= factor;
+            law
+        })
+        .collect()
+}
+
 /// Grains, contacts and contact points of one specimen with one set of micro-parameters.
 #[derive(Clone, Debug)]
 pub struct Model {
     pub specimen: Specimen,
-    pub laws: [ContactLaw; CONTACT_TYPES],
+    /// One law per contact type, or per contact under `heterogeneity`.
+    pub laws: Vec<ContactLaw>,
     /// `laws` with their derived constants, for the hot loop.
-    prepared: [PreparedLaw; CONTACT_TYPES],
+    prepared: Vec<PreparedLaw>,
+    /// The mechanisms beyond the base model that the tests apply (platen friction, dilation,
+    /// matrix storage); the contact laws already include theirs.
+    pub physics: Physics,
     pub elasticity: Vec<GrainElasticity>,
     pub contacts: Vec<Contact>,
     pub points: Points,
@@ -138,7 +171,8 @@ pub struct Model {
 impl Model {
     pub fn new(specimen: Specimen, params: &MicroParams) -> Model {
         let d = specimen.spec.grain_size;
-        let laws = std::array::from_fn(|t| params.law(t, d));
+        let type_laws: Vec<ContactLaw> = (0..CONTACT_TYPES).map(|t| params.law(t, d)).collect();
+        let scatter = params.physics.heterogeneity;
         let elasticity = specimen
             .grains
             .iter()
@@ -165,7 +199,9 @@ impl Model {
                 points.offset_b.push(x - gb.centroid);
                 points.normal.push(e.normal);
                 points.weight.push(0.5 * len);
-                points.law.push(ctype as u8);
+                points
+                    .law
+                    .push(if scatter > 0.0 { ci } else { ctype } as u32);
             }
             contacts.push(Contact {
                 a: e.a,
@@ -183,10 +219,16 @@ impl Model {
         points.slip = vec![0.0; n];
         points.sigma = vec![0.0; n];
         points.tau = vec![0.0; n];
+        let laws = if scatter > 0.0 {
+            strength_scatter(&type_laws, &contacts, scatter, specimen.spec.seed)
+        } else {
+            type_laws
+        };
         Model {
             specimen,
+            prepared: laws.iter().copied().map(PreparedLaw::from).collect(),
             laws,
-            prepared: laws.map(PreparedLaw::from),
+            physics: params.physics,
             elasticity,
             joint_pressure: vec![0.0; contacts.len()],
             contacts,

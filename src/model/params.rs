@@ -4,6 +4,7 @@
 //! toughness, stiffness through the minerals' moduli) spread them over the ten contact types,
 //! and any type may override any scalar. Units in the file are engineering units (MPa, °).
 
+use super::physics::{Physics, TRANSITION_STRESS};
 use crate::error::{parse_json, Error, Result};
 use crate::specimen::mineral::{contact_type_minerals, contact_type_name, CONTACT_TYPES};
 use serde::{Deserialize, Serialize};
@@ -76,6 +77,9 @@ pub struct MicroParams {
     /// Overrides keyed by contact type name, e.g. `"quartz-biotite"`.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub types: BTreeMap<String, ContactOverride>,
+    /// Mechanisms beyond the base model (all off by default).
+    #[serde(default, skip_serializing_if = "Physics::is_base")]
+    pub physics: Physics,
 }
 
 /// Contact law constants of one contact type, SI units.
@@ -172,6 +176,7 @@ impl MicroParams {
     /// Checks every value, naming the field of the first bad one.
     pub fn validate(&self, src: &str) -> Result<()> {
         self.contact.validate(src, "contact.")?;
+        self.physics.validate(src, "physics.")?;
         let names: Vec<String> = (0..CONTACT_TYPES).map(contact_type_name).collect();
         for (name, o) in &self.types {
             if !names.contains(name) {
@@ -210,6 +215,21 @@ impl MicroParams {
         let young = 2.0 * ma.young * mb.young / (ma.young + mb.young);
         let nu = 0.5 * (ma.poisson + mb.poisson);
         let gic = kic * kic * (1.0 - nu * nu) / young;
+        let physics = &self.physics;
+        // Closure: σ* = 1 MPa / intensity, umax = σ*/kn0 (tangent stiffness 4·kn0 at σ*).
+        let max_closure = if physics.crack_closure > 0.0 {
+            1e6 / (physics.crack_closure * kn)
+        } else {
+            f64::INFINITY
+        };
+        let (sigma_transition, phi_2nd) = if physics.bilinear_envelope > 0.0 {
+            (
+                TRANSITION_STRESS,
+                (s.phi_c_deg - physics.bilinear_envelope).max(0.0),
+            )
+        } else {
+            (f64::INFINITY, s.phi_c_deg)
+        };
         ContactLaw {
             kn,
             ks: s.ks_kn * kn,
@@ -219,9 +239,9 @@ impl MicroParams {
             tan_phi_res: s.phi_res_deg.to_radians().tan(),
             gic,
             giic: 2.0 * gic,
-            max_closure: f64::INFINITY,
-            sigma_transition: f64::INFINITY,
-            tan_phi_2nd: s.phi_c_deg.to_radians().tan(),
+            max_closure,
+            sigma_transition,
+            tan_phi_2nd: phi_2nd.to_radians().tan(),
         }
     }
 }

@@ -56,8 +56,9 @@ impl End {
     }
 }
 
-/// A rigid, frictionless, flat platen normal to the y axis that pushes on the outline points
-/// facing it (unilateral contact: it never pulls).
+/// A rigid, flat platen normal to the y axis that pushes on the outline points facing it
+/// (unilateral contact: it never pulls); frictionless unless `friction` > 0, then each point
+/// in contact sticks with a tangential spring until Coulomb's limit μ·N lets it slide.
 #[derive(Clone, Debug)]
 pub struct Platen {
     pub end: End,
@@ -68,10 +69,15 @@ pub struct Platen {
     pub points: Vec<OutlinePoint>,
     /// Compressive force transmitted at the last evaluation (N per m of thickness).
     pub force: f64,
+    /// Coulomb friction coefficient μ against the specimen's end.
+    pub friction: f64,
+    /// Per point: tangential force (N/m) and the tangential displacement it was updated at.
+    shear: Vec<f64>,
+    slide_prev: Vec<f64>,
 }
 
 impl Platen {
-    pub fn new(model: &Model, end: End, stiffness: f64) -> Self {
+    pub fn new(model: &Model, end: End, stiffness: f64, friction: f64) -> Self {
         let dir = end.outward();
         let points = outline_points(model, |_, n| n.dot(dir) > 0.3);
         let face0 = points
@@ -83,8 +89,11 @@ impl Platen {
             advance: 0.0,
             face0,
             stiffness,
+            shear: vec![0.0; points.len()],
+            slide_prev: vec![0.0; points.len()],
             points,
             force: 0.0,
+            friction,
         }
     }
 
@@ -92,15 +101,28 @@ impl Platen {
     pub fn add_forces(&mut self, q: &[f64], f: &mut [f64]) {
         let dir = self.end.outward();
         let face = self.face0 - self.advance;
+        let along = dir.perp();
         let mut total = 0.0;
-        for p in &self.points {
+        for (i, p) in self.points.iter().enumerate() {
             let o = p.grain * DOF;
-            let x = p.position + point_displacement(&q[o..o + DOF], p.offset);
-            let penetration = x.dot(dir) - face;
-            if penetration > 0.0 {
+            let moved = point_displacement(&q[o..o + DOF], p.offset);
+            let penetration = (p.position + moved).dot(dir) - face;
+            let push = if penetration > 0.0 {
                 let push = self.stiffness * penetration * p.weight;
                 total += push;
                 add_point_force(&mut f[o..o + DOF], p.offset, dir * -push);
+                push
+            } else {
+                0.0
+            };
+            if self.friction > 0.0 {
+                let slide = moved.dot(along);
+                let limit = self.friction * push;
+                let trial =
+                    self.shear[i] + self.stiffness * p.weight * (slide - self.slide_prev[i]);
+                self.shear[i] = trial.clamp(-limit, limit);
+                self.slide_prev[i] = slide;
+                add_point_force(&mut f[o..o + DOF], p.offset, along * -self.shear[i]);
             }
         }
         self.force = total;
@@ -109,10 +131,18 @@ impl Platen {
     /// Visits the platen's contact springs as rank-1 stiffness pieces (see
     /// [`Model::for_each_stiffness_block`]).
     pub fn for_each_stiffness_block(&self, mut visit: impl FnMut(&[usize], &[f64], f64)) {
+        let dir = self.end.outward();
         for p in &self.points {
-            let g = point_gradient(p.offset, self.end.outward());
             let dofs: [usize; DOF] = std::array::from_fn(|i| p.grain * DOF + i);
-            visit(&dofs, &g, self.stiffness * p.weight);
+            visit(
+                &dofs,
+                &point_gradient(p.offset, dir),
+                self.stiffness * p.weight,
+            );
+            if self.friction > 0.0 {
+                let g = point_gradient(p.offset, dir.perp());
+                visit(&dofs, &g, self.stiffness * p.weight);
+            }
         }
     }
 }

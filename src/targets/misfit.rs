@@ -1,7 +1,8 @@
 //! From simulated properties to standardised residuals and one finite misfit.
 
-use super::{Parameter, Scale, Target, Targets};
+use super::{curves, Parameter, Scale, Target, Targets};
 use crate::lab::{self, LabSetup, Outcome, TestKind};
+use crate::model::physics::mechanism;
 use rayon::prelude::*;
 use serde::{Deserialize, Deserializer, Serialize};
 use std::collections::BTreeMap;
@@ -106,7 +107,10 @@ pub fn apply(setup: &mut LabSetup, name: &str, value: f64) {
         "contact.kic_scale" => c.kic_scale = value,
         "hydraulics.a0_um" => setup.hydraulics.initial_aperture = value * 1e-6,
         "hydraulics.ares_um" => setup.hydraulics.residual_aperture = value * 1e-6,
-        _ => unreachable!("parameter names are validated with the targets file"),
+        _ => match name.strip_prefix("physics.").and_then(mechanism) {
+            Some(m) => *(m.field)(&mut setup.params.physics) = value,
+            None => unreachable!("parameter names are validated with the targets file"),
+        },
     }
 }
 
@@ -149,7 +153,12 @@ pub fn run_outcome(targets: &Targets, setup: &LabSetup, name: &str) -> Result<Ou
     let kind = TestKind::from_str(name, false).map_err(|e| e.to_string())?;
     let cond = targets.tests[name].conditions();
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        lab::run(kind, setup, &cond)
+        let mut outcome = lab::run(kind, setup, &cond);
+        curves::annotate(
+            &mut outcome,
+            targets.targets.iter().filter(|t| t.test == name),
+        );
+        outcome
     }))
     .map_err(|_| format!("the {name} simulation failed"))
 }
@@ -212,6 +221,7 @@ mod tests {
             unit: "MPa".into(),
             source: "test".into(),
             weight: 1.0,
+            curve: None,
         }
     }
 

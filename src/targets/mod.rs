@@ -2,6 +2,7 @@
 //! micro-parameters free to move. Parsed strictly (unknown fields are errors with their path)
 //! and validated before anything runs.
 
+pub mod curves;
 pub mod misfit;
 
 use crate::error::{parse_json, Error, Result};
@@ -24,6 +25,9 @@ pub struct Targets {
     /// The tests to run, by name, with their conditions.
     pub tests: BTreeMap<String, TestSpec>,
     pub targets: Vec<Target>,
+    /// Laboratory curves; on reading, each becomes point targets appended to `targets`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub curves: Vec<curves::CurveTarget>,
     pub parameters: Vec<Parameter>,
 }
 
@@ -89,6 +93,9 @@ pub struct Target {
     pub source: String,
     #[serde(default = "one")]
     pub weight: f64,
+    /// Set on the point targets a curve expands into.
+    #[serde(skip)]
+    pub curve: Option<curves::CurvePoint>,
 }
 
 fn one() -> f64 {
@@ -129,8 +136,9 @@ pub enum Scale {
     Log,
 }
 
-/// Names of the calibratable parameters and their physically admissible ranges.
-pub const PARAMETERS: [(&str, f64, f64); 9] = [
+/// Names of the calibratable parameters and their physically admissible ranges; the
+/// `physics.*` ones are the mechanisms of the diagnosis's catalogue (0 = off).
+pub const PARAMETERS: [(&str, f64, f64); 15] = [
     ("contact.stiffness_n", 0.1, 1e4),
     ("contact.ks_kn", 0.01, 2.0),
     ("contact.tensile_mpa", 0.1, 500.0),
@@ -140,6 +148,12 @@ pub const PARAMETERS: [(&str, f64, f64); 9] = [
     ("contact.kic_scale", 0.01, 20.0),
     ("hydraulics.a0_um", 1e-3, 100.0),
     ("hydraulics.ares_um", 1e-4, 100.0),
+    ("physics.crack_closure", 0.0, 10.0),
+    ("physics.bilinear_envelope", 0.0, 60.0),
+    ("physics.shear_dilation", 0.0, 45.0),
+    ("physics.matrix_storage", 0.0, 0.3),
+    ("physics.heterogeneity", 0.0, 2.0),
+    ("physics.platen_friction", 0.0, 1.0),
 ];
 
 /// The tests a targets file may name, by the `simulate` names.
@@ -173,8 +187,11 @@ impl Targets {
         let src = path.display().to_string();
         let text = std::fs::read_to_string(path)
             .map_err(|e| Error::bad(&src, "(file)", format!("cannot be read: {e}")))?;
-        let t: Targets = parse_json(&src, &text)?;
+        let mut t: Targets = parse_json(&src, &text)?;
         t.validate(&src)?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let points = curves::expand(&t.curves, &t.tests, dir, &src)?;
+        t.targets.extend(points);
         Ok(t)
     }
 

@@ -1,0 +1,569 @@
+//! Discrepancy diagnosis of a calibrated run (architecture.md §6): locate where the model
+//! misses, score every mechanism of the catalogue by what its parameter can explain beyond
+//! the fitted ones (a score test at its null value), switch the best-supported one on, refit
+//! (warm start), and accept it only when BIC improves and a held-out test is predicted no
+//! worse; then look again for a second one.
+//!
+//! Noise scale: each residual is divided by √(1 + s²), s the seed-to-seed spread of its
+//! property in tolerance units (from the calibration's evidence), so what the specimen's
+//! grain pattern makes uncertain counts for less. Every simulation goes through the run's
+//! evaluator and log: re-running a diagnosis is free.
+
+pub mod locate;
+pub mod report;
+pub mod score;
+
+use crate::calibrate::evaluator::{log_path, read_log, Evaluator};
+use crate::calibrate::evidence::{affects, jacobian};
+use crate::calibrate::run::{load_best, load_run};
+use crate::calibrate::{calibrate, Method, Stage};
+use crate::error::{Error, Result};
+use crate::model::physics::{mechanism, MECHANISMS};
+use crate::targets::misfit::{from_unit, misfit, residual, Residual};
+use crate::targets::{tests_of, Parameter, Scale, Target, Targets};
+use locate::Mismatch;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Significance a mechanism's score must reach before it is tried.
+pub const ALPHA: f64 = 0.01;
+/// Share of the remaining χ² a mechanism must explain before it is tried.
+pub const MIN_EXPLAINED: f64 = 0.1;
+/// Share of a mechanism's evidence a second test must carry to be held out and predicted.
+pub const HELD_OUT_SHARE: f64 = 0.2;
+/// The unseen specimen of the held-out check, past the evidence's spread seeds.
+pub const FRESH_SEED_OFFSET: u64 = crate::calibrate::evidence::SPREAD_SEEDS + 1;
+
+/// How far to look.
+#[derive(Clone, Copy, Debug)]
+pub struct Options {
+    /// Evaluations of each refit (the polish with all targets gets half as many more).
+    pub refit_evals: usize,
+    /// Mechanisms to add at most, one per round.
+    pub max_mechanisms: usize,
+}
+
+/// One mechanism's standing in a round.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Candidate {
+    pub mechanism: String,
+    /// The LM statistic: first-order fall of χ².
+    pub score: f64,
+    pub p_value: f64,
+    /// Share of the remaining χ² it explains.
+    pub explained: f64,
+    /// Tests whose residuals carry its evidence, largest share first.
+    pub evidence: Vec<(String, f64)>,
+    pub words: String,
+}
+
+/// A fit's standing: χ² of the noise-scaled residuals, the calibration misfit, BIC.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Standing {
+    pub chi2: f64,
+    pub misfit: f64,
+    pub bic: f64,
+    pub free: usize,
+    pub within: usize,
+}
+
+/// The held-out check of a refit: a test left out of it, predicted before and after.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct HeldOut {
+    pub test: String,
+    pub chi2_before: f64,
+    pub chi2_after: f64,
+    pub passed: bool,
+}
+
+/// One round: the ranking, the candidate tried, and what its refit gave.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Round {
+    pub candidates: Vec<Candidate>,
+    pub tried: Option<String>,
+    pub before: Standing,
+    pub after: Option<Standing>,
+    pub held_out: Option<HeldOut>,
+    /// The mechanism's fitted value, in its unit.
+    pub value: Option<f64>,
+    pub accepted: bool,
+    pub verdict: String,
+}
+
+/// `diagnosis.json`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Diagnosis {
+    pub mismatches: Vec<Mismatch>,
+    /// The first round's ranking.
+    pub candidates: Vec<Candidate>,
+    /// The first mechanism accepted, if any.
+    pub chosen: Option<String>,
+    /// Every mechanism accepted, in order.
+    pub accepted: Vec<String>,
+    pub misfit_before: f64,
+    pub misfit_after: f64,
+    pub bic_before: f64,
+    pub bic_after: f64,
+    pub rounds: Vec<Round>,
+    /// All parameters (mechanisms included) of the final model.
+    pub params: Vec<(String, f64)>,
+    pub targets_before: Vec<Residual>,
+    pub targets_after: Vec<Residual>,
+    /// Mismatches left by the final model.
+    pub mismatches_after: Vec<Mismatch>,
+    pub verdict: String,
+    pub simulations_run: usize,
+    pub wall_s: f64,
+}
+
+/// The run's targets with every mechanism's parameter appended, off and fixed.
+fn extended(targets: &Targets) -> Targets {
+    let mut ext = targets.clone();
+    for m in &MECHANISMS {
+        let name = format!("physics.{}", m.id);
+        if !ext.parameters.iter().any(|p| p.name == name) {
+            ext.parameters.push(Parameter {
+                name,
+                initial: 0.0,
+                bounds: m.bounds,
+                scale: Scale::Linear,
+                free: false,
+            });
+        }
+    }
+    ext
+}
+
+/// Residual noise scales and weights: e_j = √w_j·z_j/√(1 + s_j²).
+struct Scales {
+    weight: Vec<f64>,
+    noise: Vec<f64>,
+}
+
+impl Scales {
+    fn e(&self, res: &[Residual]) -> Vec<f64> {
+        res.iter()
+            .enumerate()
+            .map(|(j, r)| self.weight[j].sqrt() * r.z / self.noise[j])
+            .collect()
+    }
+    fn unweighted(&self, res: &[Residual]) -> Vec<f64> {
+        res.iter()
+            .enumerate()
+            .map(|(j, r)| r.z / self.noise[j])
+            .collect()
+    }
+    fn rows(&self, jac: Vec<Vec<f64>>) -> Vec<Vec<f64>> {
+        jac.into_iter()
+            .enumerate()
+            .map(|(j, row)| {
+                let f = self.weight[j].sqrt() / self.noise[j];
+                row.into_iter().map(|v| v * f).collect()
+            })
+            .collect()
+    }
+    fn effective_n(&self) -> f64 {
+        self.weight.iter().sum::<f64>().max(1.0)
+    }
+}
+
+struct Context<'a> {
+    eval: Evaluator<'a>,
+    targets: &'a Targets,
+    scales: Scales,
+    base_free: Vec<usize>,
+}
+
+impl Context<'_> {
+    fn residuals(&self, x: &[f64]) -> Vec<Residual> {
+        let props = self.eval.properties(x, &tests_of(&self.targets.targets));
+        self.targets
+            .targets
+            .iter()
+            .map(|t| residual(t, &props))
+            .collect()
+    }
+
+    fn standing(&self, x: &[f64], free: usize) -> (Standing, Vec<Residual>) {
+        let res = self.residuals(x);
+        let chi2: f64 = self.scales.e(&res).iter().map(|v| v * v).sum();
+        let s = Standing {
+            chi2,
+            misfit: misfit(&res),
+            bic: chi2 + free as f64 * self.scales.effective_n().ln(),
+            free,
+            within: res.iter().filter(|r| r.within).count(),
+        };
+        (s, res)
+    }
+
+    /// χ² of every target at `x` on the specimens of `seed`.
+    fn chi2_on(&self, x: &[f64], seed: u64) -> f64 {
+        let props = self
+            .eval
+            .properties_on(x, &tests_of(&self.targets.targets), seed);
+        let res: Vec<Residual> = self
+            .targets
+            .targets
+            .iter()
+            .map(|t| residual(t, &props))
+            .collect();
+        self.scales.e(&res).iter().map(|v| v * v).sum()
+    }
+
+    /// χ² of one test's residuals at `x`.
+    fn test_chi2(&self, x: &[f64], test: &str) -> f64 {
+        let res = self.residuals(x);
+        self.scales
+            .e(&res)
+            .iter()
+            .zip(&self.targets.targets)
+            .filter(|(_, t)| t.test == test)
+            .map(|(v, _)| v * v)
+            .sum()
+    }
+}
+
+/// The laboratory CI and CD (MPa) where the targets give them, to cut the UCS curves.
+fn lab_ci_cd(targets: &Targets) -> Option<(f64, f64)> {
+    let find = |p: &str| {
+        targets
+            .targets
+            .iter()
+            .find(|t| t.test == "ucs" && t.property == p && t.curve.is_none())
+    };
+    let ucs = find("UCS_MPa")?.value?;
+    let level = |p: &str| -> Option<f64> {
+        let t = find(p)?;
+        Some(if t.over.is_some() {
+            t.value? * ucs
+        } else {
+            t.value?
+        })
+    };
+    Some((level("CI_MPa")?, level("CD_MPa")?))
+}
+
+fn candidate_words(id: &str, s: &score::Score, evidence: &[(String, f64)]) -> String {
+    let m = mechanism(id).expect("catalogue ids");
+    let tests: Vec<String> = evidence
+        .iter()
+        .take(3)
+        .map(|(t, f)| format!("{t} {:.0} %", 100.0 * f))
+        .collect();
+    format!(
+        "{}: explains {:.0} % of the remaining misfit (LM = {:.1}, p = {:.2e}); signature: {}; evidence from {}",
+        m.what,
+        100.0 * s.explained,
+        s.lm,
+        s.p_value,
+        m.signature,
+        if tests.is_empty() { "none".into() } else { tests.join(", ") }
+    )
+}
+
+/// Diagnoses the finished run in `dir`, writing `diagnosis.json`.
+pub fn diagnose(dir: &Path, opts: Options, mut say: impl FnMut(&str)) -> Result<Diagnosis> {
+    let start = std::time::Instant::now();
+    let (_, base_targets) = load_run(dir)?;
+    let best = load_best(dir)?;
+    let targets = extended(&base_targets);
+    let (previous, torn) = read_log(&log_path(dir));
+    if let Some(msg) = torn {
+        say(&format!("warning: {msg}"));
+    }
+    let eval = Evaluator::new(&targets, Some(&log_path(dir)), previous)?;
+    let noise: Vec<f64> = (0..targets.targets.len())
+        .map(|j| {
+            let s = best.spread.get(j).map_or(0.0, |r| r.std_over_tol);
+            (1.0 + if s.is_finite() { s * s } else { 0.0 }).sqrt()
+        })
+        .collect();
+    let ctx = Context {
+        eval,
+        targets: &targets,
+        scales: Scales {
+            weight: targets.targets.iter().map(|t| t.weight).collect(),
+            noise,
+        },
+        base_free: (0..base_targets.parameters.len())
+            .filter(|&i| base_targets.parameters[i].free)
+            .collect(),
+    };
+    let mut x: Vec<f64> = targets
+        .parameters
+        .iter()
+        .map(|p| {
+            best.params
+                .iter()
+                .find(|(n, _)| n == &p.name)
+                .map_or(p.initial, |(_, v)| *v)
+        })
+        .collect();
+    let ci_cd = lab_ci_cd(&targets);
+    let (first, res0) = ctx.standing(&x, ctx.base_free.len());
+    let mismatches = locate::locate(&targets.targets, &ctx.scales.unweighted(&res0), ci_cd);
+    let systematic = mismatches.iter().filter(|m| m.systematic).count();
+    say(&format!(
+        "diagnosis: χ² {:.1}, {systematic} systematic mismatches",
+        first.chi2
+    ));
+    let mut active: Vec<usize> = Vec::new();
+    let mut rounds: Vec<Round> = Vec::new();
+    let mut current = first.clone();
+    let mut current_res = res0.clone();
+    for _ in 0..opts.max_mechanisms {
+        let free: Vec<usize> = ctx.base_free.iter().chain(&active).copied().collect();
+        let idle: Vec<usize> = (base_targets.parameters.len()..targets.parameters.len())
+            .filter(|i| !active.contains(i))
+            .collect();
+        let e = ctx.scales.e(&current_res);
+        let jac = ctx.scales.rows(jacobian(&ctx.eval, &x, &free));
+        let sens = ctx.scales.rows(jacobian(&ctx.eval, &x, &idle));
+        let mut candidates: Vec<(usize, Candidate, score::Score)> = idle
+            .iter()
+            .enumerate()
+            .map(|(c, &i)| {
+                let g: Vec<f64> = sens.iter().map(|row| row[c]).collect();
+                let s = score::score(&e, &jac, &g);
+                let mut evidence: Vec<(String, f64)> = Vec::new();
+                for (share, t) in s.shares.iter().zip(&targets.targets) {
+                    match evidence.iter_mut().find(|(n, _)| *n == t.test) {
+                        Some(entry) => entry.1 += share,
+                        None => evidence.push((t.test.clone(), *share)),
+                    }
+                }
+                evidence.retain(|(_, f)| *f > 0.0);
+                evidence.sort_by(|a, b| b.1.total_cmp(&a.1));
+                let id = targets.parameters[i]
+                    .name
+                    .trim_start_matches("physics.")
+                    .to_string();
+                let words = candidate_words(&id, &s, &evidence);
+                let cand = Candidate {
+                    mechanism: id,
+                    score: s.lm,
+                    p_value: s.p_value,
+                    explained: s.explained,
+                    evidence,
+                    words,
+                };
+                (i, cand, s)
+            })
+            .collect();
+        candidates.sort_by(|a, b| b.1.score.total_cmp(&a.1.score));
+        let listed: Vec<Candidate> = candidates.iter().map(|c| c.1.clone()).collect();
+        let Some((m_idx, top, top_score)) = candidates
+            .iter()
+            .find(|c| c.2.p_value < ALPHA && c.2.explained >= MIN_EXPLAINED)
+            .cloned()
+        else {
+            rounds.push(Round {
+                candidates: listed,
+                tried: None,
+                before: current.clone(),
+                after: None,
+                held_out: None,
+                value: None,
+                accepted: false,
+                verdict: format!(
+                    "nothing missing: no mechanism explains at least {:.0} % of the remaining misfit at p < {ALPHA}",
+                    100.0 * MIN_EXPLAINED
+                ),
+            });
+            break;
+        };
+        say(&format!("trying {}", top.words));
+        let (value, after, held_out, x_after, res_after) =
+            refit(&ctx, &x, &free, m_idx, &top, &top_score, opts)?;
+        let accepted = after.bic < current.bic && held_out.passed;
+        let verdict = if accepted {
+            format!(
+                "{} accepted: BIC {:.1} → {:.1}, held-out {} χ² {:.1} → {:.1}",
+                top.mechanism,
+                current.bic,
+                after.bic,
+                held_out.test,
+                held_out.chi2_before,
+                held_out.chi2_after
+            )
+        } else {
+            format!(
+                "{} rejected: BIC {:.1} → {:.1}, held-out {} χ² {:.1} → {:.1}",
+                top.mechanism,
+                current.bic,
+                after.bic,
+                held_out.test,
+                held_out.chi2_before,
+                held_out.chi2_after
+            )
+        };
+        say(&verdict);
+        rounds.push(Round {
+            candidates: listed,
+            tried: Some(top.mechanism.clone()),
+            before: current.clone(),
+            after: Some(after.clone()),
+            held_out: Some(held_out),
+            value: Some(value),
+            accepted,
+            verdict,
+        });
+        if !accepted {
+            break;
+        }
+        active.push(m_idx);
+        x = x_after;
+        current = after;
+        current_res = res_after;
+        if current_res.iter().all(|r| r.within) {
+            break;
+        }
+    }
+    let accepted: Vec<String> = active
+        .iter()
+        .map(|&i| {
+            targets.parameters[i]
+                .name
+                .trim_start_matches("physics.")
+                .to_string()
+        })
+        .collect();
+    let mismatches_after = locate::locate(
+        &targets.targets,
+        &ctx.scales.unweighted(&current_res),
+        ci_cd,
+    );
+    let verdict = match accepted.as_slice() {
+        [] => rounds
+            .last()
+            .map_or("nothing to diagnose".to_string(), |r| r.verdict.clone()),
+        ids => format!(
+            "the model lacked {}; with it the misfit falls {:.3} → {:.3} and BIC {:.1} → {:.1}",
+            ids.join(" and "),
+            first.misfit,
+            current.misfit,
+            first.bic,
+            current.bic
+        ),
+    };
+    let d = Diagnosis {
+        mismatches,
+        candidates: rounds
+            .first()
+            .map_or_else(Vec::new, |r| r.candidates.clone()),
+        chosen: accepted.first().cloned(),
+        accepted,
+        misfit_before: first.misfit,
+        misfit_after: current.misfit,
+        bic_before: first.bic,
+        bic_after: current.bic,
+        rounds,
+        params: targets
+            .parameters
+            .iter()
+            .map(|p| p.name.clone())
+            .zip(x.iter().copied())
+            .collect(),
+        targets_before: res0,
+        targets_after: current_res,
+        mismatches_after,
+        verdict,
+        simulations_run: *ctx.eval.runs.lock().expect("runs"),
+        wall_s: start.elapsed().as_secs_f64(),
+    };
+    let json = serde_json::to_string_pretty(&d).map_err(|e| Error::Internal(e.to_string()))?;
+    crate::output::write_atomic(&dir.join("diagnosis.json"), json.as_bytes())?;
+    Ok(d)
+}
+
+/// Refits with mechanism `m` free, warm-started at the score's first-order step: first
+/// without a held-out test (its prediction is the check), then a polish with every target.
+#[allow(clippy::type_complexity)]
+fn refit(
+    ctx: &Context,
+    x: &[f64],
+    free: &[usize],
+    m: usize,
+    top: &Candidate,
+    s: &score::Score,
+    opts: Options,
+) -> Result<(f64, Standing, HeldOut, Vec<f64>, Vec<Residual>)> {
+    let targets = ctx.targets;
+    let p = &targets.parameters[m];
+    let mut start = x.to_vec();
+    start[m] = from_unit(p, s.step.clamp(0.05, 1.0));
+    let mut all_free: Vec<usize> = free.to_vec();
+    all_free.push(m);
+    // A simplex needs n + 1 evaluations before it moves.
+    let budget = opts.refit_evals.max(3 * (all_free.len() + 1));
+    let stage = |name: &'static str, exclude: Option<&String>, budget: usize| {
+        let kept: Vec<&Target> = targets
+            .targets
+            .iter()
+            .filter(|t| Some(&t.test) != exclude)
+            .collect();
+        // Parameters only the held-out test can see stay where they are.
+        let params: Vec<usize> = all_free
+            .iter()
+            .copied()
+            .filter(|&i| {
+                kept.iter()
+                    .any(|t| affects(&targets.parameters[i].name, &t.test))
+            })
+            .collect();
+        Stage {
+            name,
+            params,
+            targets: kept,
+            budget,
+        }
+    };
+    let fit = |stages: &[Stage], from: Vec<f64>| {
+        calibrate(&ctx.eval, stages, Method::Nm, from, |_| {})
+            .map(|f| f.params)
+            .map_err(|e| Error::Internal(e.to_string()))
+    };
+    // A second test that carries a real share of the evidence is held out of the refit and
+    // predicted: the mechanism, fitted on the other tests, must explain it too. Otherwise
+    // the evidence sits in one test, and the check is a specimen the fit has not seen.
+    let held = top
+        .evidence
+        .get(1)
+        .filter(|e| e.1 >= HELD_OUT_SHARE)
+        .map(|e| e.0.clone());
+    let (polished, held_out) = match held {
+        Some(t) => {
+            let first = fit(&[stage("refit", Some(&t), budget)], start)?;
+            let before = ctx.test_chi2(x, &t);
+            let after = ctx.test_chi2(&first, &t);
+            let polished = fit(&[stage("polish", None, (budget / 2).max(4))], first)?;
+            (
+                polished,
+                HeldOut {
+                    test: t,
+                    chi2_before: before,
+                    chi2_after: after,
+                    passed: after < before,
+                },
+            )
+        }
+        None => {
+            let polished = fit(&[stage("refit", None, budget)], start)?;
+            let fresh = targets.seed + FRESH_SEED_OFFSET;
+            let before = ctx.chi2_on(x, fresh);
+            let after = ctx.chi2_on(&polished, fresh);
+            (
+                polished,
+                HeldOut {
+                    test: format!("all tests on an unseen specimen (seed {fresh})"),
+                    chi2_before: before,
+                    chi2_after: after,
+                    passed: after < before,
+                },
+            )
+        }
+    };
+    let (after, res) = ctx.standing(&polished, all_free.len());
+    Ok((polished[m], after, held_out, polished, res))
+}

@@ -1,0 +1,177 @@
+//! The diagnosis in words, in the contract's JSON, and in before/after figures.
+
+use super::Diagnosis;
+use crate::output::plot::{LinePlot, Series};
+use crate::targets::Targets;
+use serde_json::{json, Value};
+use std::fmt::Write as _;
+
+/// `diagnose --json` (architecture.md §3), with the rounds and final parameters added.
+pub fn contract_json(d: &Diagnosis) -> Value {
+    json!({
+        "mismatches": d.mismatches.iter().map(|m| json!({
+            "test": m.test, "quantity": m.quantity, "range": m.range, "z": m.z,
+            "points": m.points, "run": m.run, "systematic": m.systematic, "words": m.words,
+        })).collect::<Vec<_>>(),
+        "candidates": d.candidates.iter().map(|c| json!({
+            "mechanism": c.mechanism, "score": c.score, "p_value": c.p_value,
+            "explained": c.explained, "words": c.words,
+        })).collect::<Vec<_>>(),
+        "chosen": d.chosen,
+        "accepted": d.accepted,
+        "misfit_before": d.misfit_before,
+        "misfit_after": d.misfit_after,
+        "bic_before": d.bic_before,
+        "bic_after": d.bic_after,
+        "rounds": d.rounds,
+        "params": d.params.iter().cloned().collect::<std::collections::BTreeMap<_, _>>(),
+        "verdict": d.verdict,
+        "wall_s": d.wall_s,
+    })
+}
+
+/// The report's diagnosis section.
+pub fn markdown(d: &Diagnosis) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "\n## Diagnosis\n\n**{}.**\n", d.verdict);
+    let _ = writeln!(
+        s,
+        "Misfit {:.4} → {:.4}; BIC {:.1} → {:.1}; {} simulations, {:.0} s.\n",
+        d.misfit_before, d.misfit_after, d.bic_before, d.bic_after, d.simulations_run, d.wall_s
+    );
+    let _ = writeln!(s, "### Where the calibrated base model misses\n\nz: sum of the noise-scaled residuals (tolerance and seed-to-seed spread) over √n; systematic beyond |z| > {}.\n\n| test | quantity | range | z | points | run | reading |\n|---|---|---|---|---|---|---|", super::locate::SYSTEMATIC_Z);
+    for m in d.mismatches.iter().filter(|m| m.z.abs() > 1.0).take(15) {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.1}{} | {} | {} | {} |",
+            m.test,
+            m.quantity,
+            m.range,
+            m.z,
+            if m.systematic { " **systematic**" } else { "" },
+            m.points,
+            m.run,
+            m.words
+        );
+    }
+    for (k, r) in d.rounds.iter().enumerate() {
+        let _ = writeln!(s, "\n### Round {}: which physics is missing\n\n| rank | mechanism | LM score | p | explains | evidence |\n|---|---|---|---|---|---|", k + 1);
+        for (i, c) in r.candidates.iter().enumerate() {
+            let ev: Vec<String> = c
+                .evidence
+                .iter()
+                .take(3)
+                .map(|(t, f)| format!("{t} {:.0} %", 100.0 * f))
+                .collect();
+            let _ = writeln!(
+                s,
+                "| {} | {} | {:.2} | {:.2e} | {:.0} % | {} |",
+                i + 1,
+                c.mechanism,
+                c.score,
+                c.p_value,
+                100.0 * c.explained,
+                ev.join(", ")
+            );
+        }
+        if let Some(c) = r.candidates.first() {
+            let _ = writeln!(s, "\nTop: {}.", c.words);
+        }
+        let _ = writeln!(s, "\n{}.", r.verdict);
+        if let (Some(v), Some(t)) = (r.value, &r.tried) {
+            let _ = writeln!(s, "Refitted {t} = {v:.4}.");
+        }
+    }
+    let _ = writeln!(s, "\n### Targets before and after\n\n| target | value | base model z | extended model z |\n|---|---|---|---|");
+    for (b, a) in d.targets_before.iter().zip(&d.targets_after) {
+        let _ = writeln!(
+            s,
+            "| {} | {:.4} | {:.2} | {:.2} |",
+            b.name, b.target, b.z, a.z
+        );
+    }
+    let _ = writeln!(s, "\nFigures: plots/diagnosis-*.svg (each laboratory curve against the base and the extended model; every target's z before and after).");
+    s
+}
+
+/// Before/after figures: each laboratory curve with the base and extended models at its
+/// points, and every target's standardised residual.
+pub fn plots(d: &Diagnosis, targets: &Targets) -> Vec<(String, String)> {
+    let mut out = Vec::new();
+    for c in &targets.curves {
+        let pick = |res: &[crate::targets::misfit::Residual], lab: bool| -> Vec<(f64, f64)> {
+            targets
+                .targets
+                .iter()
+                .zip(res)
+                .filter_map(|(t, r)| {
+                    let p = t.curve.as_ref().filter(|p| p.curve == c.name)?;
+                    Some(if lab {
+                        (p.x, r.target)
+                    } else {
+                        (p.x, r.achieved)
+                    })
+                })
+                .collect()
+        };
+        let plot = LinePlot {
+            title: format!(
+                "{} ({}): laboratory against base and extended model",
+                c.name, c.test
+            ),
+            x_label: crate::targets::curves::KINDS
+                .iter()
+                .find(|k| k.1 == c.curve)
+                .map_or("x", |k| k.2)
+                .into(),
+            y_label: format!("{} ({})", c.curve, c.unit),
+            series: vec![
+                Series::markers("laboratory", pick(&d.targets_before, true)),
+                Series::dashed("base model (calibrated)", pick(&d.targets_before, false)),
+                Series::line(
+                    format!(
+                        "extended: {}",
+                        if d.accepted.is_empty() {
+                            "none".into()
+                        } else {
+                            d.accepted.join(" + ")
+                        }
+                    ),
+                    pick(&d.targets_after, false),
+                ),
+            ],
+        };
+        let file: String = c
+            .name
+            .chars()
+            .map(|ch| {
+                if ch.is_ascii_alphanumeric() {
+                    ch.to_ascii_lowercase()
+                } else {
+                    '-'
+                }
+            })
+            .collect();
+        out.push((format!("diagnosis-{file}.svg"), plot.to_svg()));
+    }
+    let z = |res: &[crate::targets::misfit::Residual]| -> Vec<(f64, f64)> {
+        res.iter()
+            .enumerate()
+            .map(|(k, r)| (k as f64 + 1.0, r.z))
+            .collect()
+    };
+    out.push((
+        "diagnosis-residuals.svg".into(),
+        LinePlot {
+            title: "standardised residual of every target, before and after".into(),
+            x_label: "target (file order; curve points after the scalars)".into(),
+            y_label: "z = (model − laboratory) / tolerance".into(),
+            series: vec![
+                Series::markers("base model", z(&d.targets_before)),
+                Series::markers("extended model", z(&d.targets_after)),
+            ],
+        }
+        .to_svg(),
+    ));
+    out
+}

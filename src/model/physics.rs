@@ -1,0 +1,203 @@
+//! Physics the base model leaves out, each behind one parameter whose null value (zero) gives
+//! exactly the base model: the base model is one point of every extended one (the
+//! diagnosis's catalogue, architecture.md §6).
+
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+
+/// Normal stress above which the bilinear envelope takes its second friction angle (the
+/// paper's σT ≈ 30 MPa, after Backers 2005).
+pub const TRANSITION_STRESS: f64 = 30e6;
+
+/// Mechanism parameters; zero is off.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Physics {
+    /// Pre-existing microcrack closure (Bandis hyperbola): 1 MPa / σ*, σ* the normal stress
+    /// at which the closing microcracks have made a contact four times stiffer
+    /// (umax = σ*/kn0). Low-stress compliance: concave-up stress–strain, low hydrostatic K.
+    pub crack_closure: f64,
+    /// Bilinear peak envelope: φc − φc,2nd (degrees) above [`TRANSITION_STRESS`]. Flattens the
+    /// strength envelope at high confinement.
+    pub bilinear_envelope: f64,
+    /// Shear dilation of cracked contacts: the hydraulic aperture gains |slip|·tan ψ (ψ in
+    /// degrees). Permeability rise past CD and post-peak.
+    pub shear_dilation: f64,
+    /// Fluid stored in the grains' own pores: matrix porosity (fraction of the grain area,
+    /// rigid pores). Lowers Skempton's B.
+    pub matrix_storage: f64,
+    /// Scatter of contact strengths within a contact type: coefficient of variation of a
+    /// mean-one lognormal factor on Tc and cc, drawn per contact from the specimen seed.
+    /// Earlier, more gradual cracking: lower CI, rounder peak.
+    pub heterogeneity: f64,
+    /// Coulomb friction coefficient between the platens and the specimen ends. End
+    /// restraint: higher peak, lateral strain held back near the platens.
+    pub platen_friction: f64,
+}
+
+impl Physics {
+    /// The base model: every mechanism off.
+    pub fn is_base(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// Refuses values outside each mechanism's physical range; `prefix` is the field path.
+    pub fn validate(&self, src: &str, prefix: &str) -> Result<()> {
+        for (name, v, hi) in [
+            ("crack_closure", self.crack_closure, 10.0),
+            ("bilinear_envelope", self.bilinear_envelope, 60.0),
+            ("shear_dilation", self.shear_dilation, 45.0),
+            ("matrix_storage", self.matrix_storage, 0.3),
+            ("heterogeneity", self.heterogeneity, 2.0),
+            ("platen_friction", self.platen_friction, 1.0),
+        ] {
+            if !(v.is_finite() && (0.0..=hi).contains(&v)) {
+                return Err(Error::bad(
+                    src,
+                    format!("{prefix}{name}"),
+                    format!("expected 0 <= value <= {hi}, got {v}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One mechanism of the catalogue: its parameter (`physics.<id>` in a targets file), the
+/// range a refit searches, the value `--physics <id>` switches on, and what it looks like.
+pub struct Mechanism {
+    pub id: &'static str,
+    /// What it is, in a rock engineer's words.
+    pub what: &'static str,
+    /// Where in the recordings it shows.
+    pub signature: &'static str,
+    pub unit: &'static str,
+    pub bounds: [f64; 2],
+    pub typical: f64,
+    pub field: fn(&mut Physics) -> &mut f64,
+    /// The tests it can change (the others give exactly the base model's results).
+    pub acts_on: fn(&str) -> bool,
+}
+
+fn any_test(_: &str) -> bool {
+    true
+}
+
+/// Tests whose results depend on the joints' fluid.
+pub fn hydraulic_test(test: &str) -> bool {
+    matches!(
+        test,
+        "permeability" | "undrained" | "drained" | "unjacketed" | "poroelastic"
+    )
+}
+
+fn undrained_test(test: &str) -> bool {
+    matches!(test, "undrained" | "poroelastic")
+}
+
+fn platen_test(test: &str) -> bool {
+    !matches!(test, "undrained" | "drained" | "unjacketed" | "poroelastic")
+}
+
+/// The catalogue.
+pub const MECHANISMS: [Mechanism; 6] = [
+    Mechanism {
+        id: "crack_closure",
+        what: "pre-existing microcrack closure (Bandis hyperbolic normal closure of the grain boundaries)",
+        signature: "low-stress compliance: concave-up start of the UCS curves, low hydrostatic K, E too high against K",
+        unit: "1/MPa",
+        bounds: [0.0, 0.5],
+        typical: 0.05,
+        field: |p| &mut p.crack_closure,
+        acts_on: any_test,
+    },
+    Mechanism {
+        id: "bilinear_envelope",
+        what: "bilinear peak-strength envelope (lower friction above a transition normal stress of 30 MPa)",
+        signature: "strength rising less with confinement than the linear envelope allows; UCS matched but high-σ3 peaks too high",
+        unit: "deg",
+        bounds: [0.0, 30.0],
+        typical: 15.0,
+        field: |p| &mut p.bilinear_envelope,
+        acts_on: any_test,
+    },
+    Mechanism {
+        id: "shear_dilation",
+        what: "shear dilation of cracked grain boundaries (hydraulic aperture grows with slip)",
+        signature: "permeability rising too little past CD and post-peak",
+        unit: "deg",
+        bounds: [0.0, 30.0],
+        typical: 10.0,
+        field: |p| &mut p.shear_dilation,
+        acts_on: hydraulic_test,
+    },
+    Mechanism {
+        id: "matrix_storage",
+        what: "fluid storage in the grains' own pores (matrix porosity)",
+        signature: "Skempton B too high; undrained pore pressure rising too fast",
+        unit: "-",
+        bounds: [0.0, 0.02],
+        typical: 0.004,
+        field: |p| &mut p.matrix_storage,
+        acts_on: undrained_test,
+    },
+    Mechanism {
+        id: "heterogeneity",
+        what: "scatter of grain-boundary strengths within each contact type",
+        signature: "cracking starting earlier (low CI/UCS) and more gradually than the model's; Ti and UCS not both met",
+        unit: "-",
+        bounds: [0.0, 0.8],
+        typical: 0.3,
+        field: |p| &mut p.heterogeneity,
+        acts_on: any_test,
+    },
+    Mechanism {
+        id: "platen_friction",
+        what: "end friction between the loading platens and the specimen",
+        signature: "peak strength and post-peak of platen tests higher than the envelope suggests; lateral strain held back",
+        unit: "-",
+        bounds: [0.0, 0.5],
+        typical: 0.2,
+        field: |p| &mut p.platen_friction,
+        acts_on: platen_test,
+    },
+];
+
+/// The mechanism of `id`.
+pub fn mechanism(id: &str) -> Option<&'static Mechanism> {
+    MECHANISMS.iter().find(|m| m.id == id)
+}
+
+/// Switches on the mechanisms of a `--physics` list: `id` at its typical value, or
+/// `id=value`.
+pub fn parse_list(list: &[String], physics: &mut Physics) -> Result<()> {
+    for item in list {
+        let (id, value) = match item.split_once('=') {
+            Some((id, v)) => (id, Some(v)),
+            None => (item.as_str(), None),
+        };
+        let Some(m) = mechanism(id) else {
+            let ids: Vec<&str> = MECHANISMS.iter().map(|m| m.id).collect();
+            return Err(Error::bad(
+                "command line",
+                "--physics",
+                format!(
+                    "unknown mechanism `{id}`; expected one of {}",
+                    ids.join(", ")
+                ),
+            ));
+        };
+        let v = match value {
+            None => m.typical,
+            Some(v) => v.parse::<f64>().map_err(|_| {
+                Error::bad(
+                    "command line",
+                    "--physics",
+                    format!("expected {id}=NUMBER, got `{item}`"),
+                )
+            })?,
+        };
+        *(m.field)(physics) = v;
+    }
+    physics.validate("command line", "--physics ")
+}

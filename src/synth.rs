@@ -1,0 +1,302 @@
+//! Synthetic recordings: the model's own laboratory results (with any mechanisms switched
+//! on), with noise, written in the targets format. The file says nothing of the physics that
+//! made it; the truth goes to a separate file.
+
+use crate::error::{Error, Result};
+use crate::lab::{self, LabSetup, Outcome, TestKind};
+use crate::model::params::MicroParams;
+use crate::random::normal;
+use crate::targets::curves::{resample, series};
+use crate::targets::TestSpec;
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use rayon::prelude::*;
+use serde_json::{json, Value};
+use std::collections::BTreeMap;
+
+/// What to synthesise.
+pub struct Recipe {
+    pub params: MicroParams,
+    /// Relative noise (standard deviation over the value; decades for log10 quantities).
+    pub noise: f64,
+    pub seed: u64,
+    pub grain_size_mm: f64,
+    /// Tests to record (default: all that the diagnosis reads).
+    pub tests: Vec<String>,
+}
+
+/// The tests recorded by default, with their conditions.
+pub fn default_tests() -> Vec<String> {
+    [
+        "ucs",
+        "brazilian",
+        "envelope",
+        "permeability",
+        "poroelastic",
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
+fn spec(test: &str) -> TestSpec {
+    match test {
+        "envelope" => TestSpec {
+            sigma3_mpa: vec![5.0, 10.0, 20.0],
+            ..TestSpec::default()
+        },
+        "permeability" => TestSpec {
+            sigma3_mpa: vec![10.0],
+            dp_mpa: Some(5.0),
+            ..TestSpec::default()
+        },
+        _ => TestSpec::default(),
+    }
+}
+
+/// Scalar recordings: (name, test, property, over, log10, unit).
+const SCALARS: [(&str, &str, &str, Option<&str>, bool, &str); 17] = [
+    ("E", "ucs", "E_GPa", None, false, "GPa"),
+    ("nu", "ucs", "nu", None, false, "-"),
+    ("UCS", "ucs", "UCS_MPa", None, false, "MPa"),
+    ("CI/UCS", "ucs", "CI_MPa", Some("UCS_MPa"), false, "-"),
+    ("CD/UCS", "ucs", "CD_MPa", Some("UCS_MPa"), false, "-"),
+    ("Ti", "brazilian", "Ti_MPa", None, false, "MPa"),
+    (
+        "peak at sigma3 = 5",
+        "envelope",
+        "peak_MPa_at_sigma3_5",
+        None,
+        false,
+        "MPa",
+    ),
+    (
+        "peak at sigma3 = 10",
+        "envelope",
+        "peak_MPa_at_sigma3_10",
+        None,
+        false,
+        "MPa",
+    ),
+    (
+        "peak at sigma3 = 20",
+        "envelope",
+        "peak_MPa_at_sigma3_20",
+        None,
+        false,
+        "MPa",
+    ),
+    ("k0", "permeability", "k0_m2", None, true, "log10"),
+    (
+        "kmin/k0",
+        "permeability",
+        "kmin_m2",
+        Some("k0_m2"),
+        true,
+        "log10",
+    ),
+    (
+        "kpost/k0",
+        "permeability",
+        "kpost_m2",
+        Some("k0_m2"),
+        true,
+        "log10",
+    ),
+    ("K (drained)", "poroelastic", "K_GPa", None, false, "GPa"),
+    (
+        "Ku (undrained)",
+        "poroelastic",
+        "Ku_GPa",
+        None,
+        false,
+        "GPa",
+    ),
+    ("Ks", "poroelastic", "Ks_GPa", None, false, "GPa"),
+    ("B", "poroelastic", "B", None, false, "-"),
+    ("alpha", "poroelastic", "alpha", None, false, "-"),
+];
+
+/// Curve recordings: (name, test, curve kind, unit).
+const CURVES: [(&str, &str, &str, &str); 5] = [
+    ("UCS axial strain", "ucs", "axial_strain", "1e-3"),
+    ("UCS lateral strain", "ucs", "lateral_strain", "1e-3"),
+    ("k under load", "permeability", "log10_k", "log10"),
+    (
+        "drained volumetric strain",
+        "poroelastic",
+        "drained_volumetric_strain",
+        "1e-3",
+    ),
+    (
+        "undrained pore pressure",
+        "poroelastic",
+        "undrained_pore_pressure",
+        "MPa",
+    ),
+];
+
+/// Smallest tolerance, relative (absolute decades for log10 values).
+const MIN_TOL: f64 = 0.05;
+const MIN_TOL_DECADES: f64 = 0.25;
+
+/// The default parameter space of a synthesised file: every contact scalar and both
+/// apertures free over LdB-wide bounds, starting at the defaults.
+fn parameter_space() -> Value {
+    json!([
+        { "name": "contact.stiffness_n", "initial": 5.0, "bounds": [1.0, 30.0], "scale": "log" },
+        { "name": "contact.ks_kn", "initial": 0.5, "bounds": [0.1, 1.0] },
+        { "name": "contact.tensile_mpa", "initial": 18.0, "bounds": [3.0, 50.0], "scale": "log" },
+        { "name": "contact.cc_tc", "initial": 1.6, "bounds": [0.5, 5.0], "scale": "log" },
+        { "name": "contact.phi_c_deg", "initial": 40.0, "bounds": [30.0, 70.0] },
+        { "name": "contact.phi_res_deg", "initial": 25.0, "bounds": [10.0, 30.0] },
+        { "name": "contact.kic_scale", "initial": 2.0, "bounds": [0.5, 5.0], "scale": "log" },
+        { "name": "hydraulics.a0_um", "initial": 0.2, "bounds": [0.05, 1.0], "scale": "log" },
+        { "name": "hydraulics.ares_um", "initial": 0.05, "bounds": [0.01, 0.2], "scale": "log" }
+    ])
+}
+
+/// Stress levels of a curve's recorded points: 10 % … 90 % of its largest abscissa.
+fn levels(pts: &[(f64, f64)]) -> Vec<f64> {
+    let top = pts.iter().map(|p| p.0).fold(0.0, f64::max);
+    (1..=9)
+        .map(|k| (top * k as f64 / 10.0 * 10.0).round() / 10.0)
+        .collect()
+}
+
+/// Runs the recipe's tests and writes (targets file, truth file) as JSON.
+pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
+    recipe.params.validate("--params")?;
+    if !(recipe.noise.is_finite() && (0.0..=0.5).contains(&recipe.noise)) {
+        return Err(Error::bad(
+            "command line",
+            "--noise",
+            format!("expected 0..0.5, got {}", recipe.noise),
+        ));
+    }
+    let mut kinds = Vec::new();
+    for t in &recipe.tests {
+        use clap::ValueEnum;
+        let k = TestKind::from_str(t, false)
+            .map_err(|_| Error::bad("command line", "--tests", format!("unknown test `{t}`")))?;
+        kinds.push((t.clone(), k));
+    }
+    let setup = LabSetup {
+        params: recipe.params.clone(),
+        seed: recipe.seed,
+        grain_size: recipe.grain_size_mm * 1e-3,
+        ..LabSetup::default()
+    };
+    let outcomes: BTreeMap<String, Outcome> = kinds
+        .par_iter()
+        .map(|(name, kind)| {
+            (
+                name.clone(),
+                lab::run(*kind, &setup, &spec(name).conditions()),
+            )
+        })
+        .collect();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(recipe.seed ^ 0x0005_1a7e_u64);
+    let noise = recipe.noise;
+    let mut targets = Vec::new();
+    for (name, test, property, over, log10, unit) in SCALARS {
+        let Some(o) = outcomes.get(test) else {
+            continue;
+        };
+        let Some(&v) = o.properties.get(property) else {
+            continue;
+        };
+        let v = match over {
+            Some(d) => v / o.properties.get(d).copied().unwrap_or(f64::NAN),
+            None => v,
+        };
+        let v = if log10 { v.log10() } else { v };
+        if !v.is_finite() {
+            continue;
+        }
+        let (value, tol) = if log10 {
+            (
+                v + noise * normal(&mut rng),
+                (2.0 * noise).max(MIN_TOL_DECADES),
+            )
+        } else {
+            (
+                v * (1.0 + noise * normal(&mut rng)),
+                (2.0 * noise).max(MIN_TOL) * v.abs(),
+            )
+        };
+        let mut t = json!({ "name": name, "test": test, "property": property,
+            "value": round(value), "tol": round(tol), "unit": unit, "source": "synthetic recording" });
+        if let Some(d) = over {
+            t["over"] = json!(d);
+        }
+        if log10 {
+            t["log10"] = json!(true);
+        }
+        targets.push(t);
+    }
+    let mut curves = Vec::new();
+    for (name, test, kind, unit) in CURVES {
+        let Some(pts) = outcomes.get(test).and_then(|o| series(o, kind)) else {
+            continue;
+        };
+        let xs = if kind.starts_with("drained") || kind.starts_with("undrained") {
+            pts.iter().map(|p| p.0).filter(|&x| x > 0.0).collect()
+        } else {
+            levels(&pts)
+        };
+        let ys: Vec<f64> = xs.iter().filter_map(|&x| resample(&pts, x)).collect();
+        let scale = ys.iter().map(|y| y.abs()).fold(0.0, f64::max);
+        let tol = if unit == "log10" {
+            (2.0 * noise).max(MIN_TOL_DECADES)
+        } else {
+            (2.0 * noise).max(MIN_TOL) * scale
+        };
+        let points: Vec<[f64; 2]> = xs
+            .iter()
+            .zip(&ys)
+            .map(|(&x, &y)| {
+                let e = normal(&mut rng);
+                let y = if unit == "log10" {
+                    y + noise * e
+                } else {
+                    y + noise * e * y.abs()
+                };
+                [x, round(y)]
+            })
+            .collect();
+        if tol > 0.0 && points.len() >= 2 {
+            curves.push(
+                json!({ "name": name, "test": test, "curve": kind, "points": points,
+                "tol": round(tol), "unit": unit, "source": "synthetic recording" }),
+            );
+        }
+    }
+    let tests: BTreeMap<&String, TestSpec> = recipe.tests.iter().map(|t| (t, spec(t))).collect();
+    let file = json!({
+        "material": format!("Synthetic recordings, seed {}", recipe.seed),
+        "seed": recipe.seed,
+        "grain_size_mm": recipe.grain_size_mm,
+        "tests": tests,
+        "targets": targets,
+        "curves": curves,
+        "parameters": parameter_space(),
+    });
+    let truth = json!({
+        "params": recipe.params,
+        "physics": crate::model::physics::MECHANISMS.iter()
+            .filter(|m| *(m.field)(&mut recipe.params.physics.clone()) > 0.0)
+            .map(|m| m.id).collect::<Vec<_>>(),
+        "noise": recipe.noise,
+        "seed": recipe.seed,
+    });
+    Ok((file, truth))
+}
+
+/// Six significant digits: recordings, not bit patterns.
+fn round(v: f64) -> f64 {
+    if v == 0.0 || !v.is_finite() {
+        return v;
+    }
+    let mag = 10f64.powi(5 - v.abs().log10().floor() as i32);
+    (v * mag).round() / mag
+}

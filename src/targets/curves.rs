@@ -1,0 +1,320 @@
+//! Curve targets: laboratory curves (points inline or a CSV beside the targets file) compared
+//! point by point with the model's curve resampled at the laboratory abscissae. Each curve
+//! becomes one point target per laboratory point, so the misfit, the cache and the diagnosis
+//! treat a curve's points like any other standardised residual; the points know their curve
+//! and abscissa, so reports and the diagnosis can speak of segments.
+
+use super::Target;
+use crate::error::{Error, Result};
+use crate::lab::Outcome;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// A laboratory curve in the targets file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurveTarget {
+    pub name: String,
+    pub test: String,
+    /// Which curve of the test: see [`KINDS`].
+    pub curve: String,
+    /// (x, y) points in the curve's units.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub points: Option<Vec<[f64; 2]>>,
+    /// Or a CSV file (x,y per line; a header line is skipped) relative to the targets file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub csv: Option<String>,
+    /// Tolerance on y, in its unit.
+    pub tol: f64,
+    /// Unit of y; must be the curve's.
+    pub unit: String,
+    pub source: String,
+    /// Weight of the whole curve: each of its n points weighs weight/√n (points along one
+    /// curve are not independent).
+    #[serde(default = "super::one")]
+    pub weight: f64,
+}
+
+/// Where a point target sits on its curve.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CurvePoint {
+    /// The curve's name in the targets file.
+    pub curve: String,
+    /// The curve kind (see [`KINDS`]).
+    pub kind: String,
+    pub x: f64,
+}
+
+/// The curves the model records: (tests, name, x and its unit, y unit).
+pub const KINDS: [(&[&str], &str, &str, &str); 6] = [
+    (
+        &["ucs", "biaxial"],
+        "axial_strain",
+        "axial stress (MPa)",
+        "1e-3",
+    ),
+    (
+        &["ucs", "biaxial"],
+        "lateral_strain",
+        "axial stress (MPa)",
+        "1e-3",
+    ),
+    (
+        &["ucs", "biaxial"],
+        "volumetric_strain",
+        "axial stress (MPa)",
+        "1e-3",
+    ),
+    (
+        &["permeability"],
+        "log10_k",
+        "deviatoric stress (MPa)",
+        "log10",
+    ),
+    (
+        &["drained", "poroelastic"],
+        "drained_volumetric_strain",
+        "confining stress (MPa)",
+        "1e-3",
+    ),
+    (
+        &["undrained", "poroelastic"],
+        "undrained_pore_pressure",
+        "confining stress (MPa)",
+        "MPa",
+    ),
+];
+
+/// The property key under which a test stores its curve `kind` resampled at `x`.
+pub fn key(kind: &str, x: f64) -> String {
+    format!("curve:{kind}@{x}")
+}
+
+fn read_points(c: &CurveTarget, dir: &Path, src: &str, field: &str) -> Result<Vec<[f64; 2]>> {
+    match (&c.points, &c.csv) {
+        (Some(p), None) => Ok(p.clone()),
+        (None, Some(csv)) => {
+            let path = dir.join(csv);
+            let text = std::fs::read_to_string(&path).map_err(|e| {
+                Error::bad(
+                    src,
+                    format!("{field}.csv"),
+                    format!("cannot read {}: {e}", path.display()),
+                )
+            })?;
+            let mut out = Vec::new();
+            for (i, line) in text.lines().enumerate() {
+                let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+                match cells.as_slice() {
+                    [x, y] => match (x.parse::<f64>(), y.parse::<f64>()) {
+                        (Ok(x), Ok(y)) => out.push([x, y]),
+                        _ if i == 0 => {} // header
+                        _ => {
+                            return Err(Error::bad(
+                                path.display().to_string(),
+                                format!("line {}", i + 1),
+                                format!("expected two numbers x,y, got `{line}`"),
+                            ))
+                        }
+                    },
+                    [""] => {}
+                    _ => {
+                        return Err(Error::bad(
+                            path.display().to_string(),
+                            format!("line {}", i + 1),
+                            format!("expected two columns x,y, got `{line}`"),
+                        ))
+                    }
+                }
+            }
+            Ok(out)
+        }
+        _ => Err(Error::bad(
+            src,
+            field,
+            "expected exactly one of points or csv",
+        )),
+    }
+}
+
+/// The point targets of the file's curves, checked (test, kind, unit, tolerance, points).
+pub fn expand(
+    curves: &[CurveTarget],
+    tests: &BTreeMap<String, super::TestSpec>,
+    dir: &Path,
+    src: &str,
+) -> Result<Vec<Target>> {
+    let mut out = Vec::new();
+    for (i, c) in curves.iter().enumerate() {
+        let field = format!("curves[{i}]");
+        let bad = |f: &str, msg: String| Err(Error::bad(src, format!("{field}.{f}"), msg));
+        if !tests.contains_key(&c.test) {
+            return bad(
+                "test",
+                format!("`{}` is not among the file's tests", c.test),
+            );
+        }
+        let Some(kind) = KINDS.iter().find(|k| k.1 == c.curve) else {
+            let names: Vec<&str> = KINDS.iter().map(|k| k.1).collect();
+            return bad(
+                "curve",
+                format!(
+                    "unknown curve `{}`; expected one of {}",
+                    c.curve,
+                    names.join(", ")
+                ),
+            );
+        };
+        if !kind.0.contains(&c.test.as_str()) {
+            return bad(
+                "curve",
+                format!(
+                    "the {} test does not record {}; tests that do: {}",
+                    c.test,
+                    c.curve,
+                    kind.0.join(", ")
+                ),
+            );
+        }
+        if c.unit != kind.3 {
+            return bad(
+                "unit",
+                format!(
+                    "expected \"{}\" for {}, got \"{}\"",
+                    kind.3, c.curve, c.unit
+                ),
+            );
+        }
+        if !(c.tol.is_finite() && c.tol > 0.0) {
+            return bad("tol", format!("expected a tolerance > 0, got {}", c.tol));
+        }
+        if !(c.weight.is_finite() && c.weight >= 0.0) {
+            return bad(
+                "weight",
+                format!("expected a weight >= 0, got {}", c.weight),
+            );
+        }
+        let points = read_points(c, dir, src, &field)?;
+        if points.len() < 2 {
+            return bad(
+                "points",
+                format!("expected at least two points, got {}", points.len()),
+            );
+        }
+        for (k, p) in points.iter().enumerate() {
+            if !(p[0].is_finite() && p[1].is_finite() && p[0] >= 0.0) {
+                return bad(
+                    &format!("points[{k}]"),
+                    format!("expected finite [x >= 0, y], got [{}, {}]", p[0], p[1]),
+                );
+            }
+        }
+        let w = c.weight / (points.len() as f64).sqrt();
+        for p in points {
+            out.push(Target {
+                name: format!("{} @ {}", c.name, p[0]),
+                test: c.test.clone(),
+                property: key(&c.curve, p[0]),
+                over: None,
+                log10: false,
+                value: Some(p[1]),
+                tol: Some(c.tol),
+                bounds: None,
+                unit: c.unit.clone(),
+                source: c.source.clone(),
+                weight: w,
+                curve: Some(CurvePoint {
+                    curve: c.name.clone(),
+                    kind: c.curve.clone(),
+                    x: p[0],
+                }),
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// The model's curve `kind` in `outcome` as (x, y) along the loading path up to its peak
+/// (past it the abscissa, a stress, turns back).
+pub fn series(outcome: &Outcome, kind: &str) -> Option<Vec<(f64, f64)>> {
+    let up_to_peak = |pts: Vec<(f64, f64)>| {
+        let peak = pts
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1 .0.total_cmp(&b.1 .0))
+            .map_or(0, |(i, _)| i);
+        pts[..=peak.min(pts.len().saturating_sub(1))].to_vec()
+    };
+    let hydrostatic = |name: &str, col: usize, scale: f64| {
+        let c = outcome.curves.iter().find(|c| c.name == name)?;
+        Some(c.rows.iter().map(|r| (r[0], r[col] * scale)).collect())
+    };
+    match kind {
+        "axial_strain" | "lateral_strain" | "volumetric_strain" => {
+            let r = outcome.records.first()?;
+            let pts = r.samples[..=r.peak.min(r.samples.len() - 1)]
+                .iter()
+                .map(|s| {
+                    let e = match kind {
+                        "axial_strain" => s.axial_strain,
+                        "lateral_strain" => s.lateral_strain,
+                        _ => s.volumetric_strain,
+                    };
+                    (s.axial_stress / 1e6, e * 1e3)
+                })
+                .collect();
+            Some(pts)
+        }
+        "log10_k" => {
+            let c = outcome.curves.iter().find(|c| c.name == "permeability")?;
+            Some(up_to_peak(c.rows.iter().map(|r| (r[2], r[4])).collect()))
+        }
+        "drained_volumetric_strain" => hydrostatic("drained", 1, 1e3),
+        "undrained_pore_pressure" => hydrostatic("undrained", 2, 1.0),
+        _ => None,
+    }
+}
+
+/// y of `pts` at abscissa `x`: linear between the first pair of samples that brackets it;
+/// below the first sample its y, beyond the last (the model failed earlier than the
+/// laboratory) the last y.
+pub fn resample(pts: &[(f64, f64)], x: f64) -> Option<f64> {
+    let first = pts.first()?;
+    if x <= first.0 {
+        return Some(first.1);
+    }
+    for w in pts.windows(2) {
+        let ((x0, y0), (x1, y1)) = (w[0], w[1]);
+        if (x0..=x1).contains(&x) && x1 > x0 {
+            return Some(y0 + (y1 - y0) * (x - x0) / (x1 - x0));
+        }
+    }
+    pts.last().map(|p| p.1)
+}
+
+/// Adds to `outcome`'s properties the resampled points that `targets` ask of it.
+pub fn annotate<'a>(outcome: &mut Outcome, targets: impl IntoIterator<Item = &'a Target>) {
+    for t in targets {
+        if let Some(c) = &t.curve {
+            if let Some(y) = series(outcome, &c.kind).and_then(|pts| resample(&pts, c.x)) {
+                outcome.properties.insert(t.property.clone(), y);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::resample;
+
+    #[test]
+    fn resampling_interpolates_and_holds_the_ends() {
+        let pts = [(0.0, 0.0), (10.0, 1.0), (20.0, 3.0)];
+        assert_eq!(resample(&pts, 5.0), Some(0.5));
+        assert_eq!(resample(&pts, 15.0), Some(2.0));
+        assert_eq!(resample(&pts, 25.0), Some(3.0));
+        assert_eq!(resample(&pts, -1.0), Some(0.0));
+        assert_eq!(resample(&[], 1.0), None);
+    }
+}
