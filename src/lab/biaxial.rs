@@ -1,7 +1,7 @@
 //! Biaxial compression: confining pressure σ3 on the sides, then platen loading; and the
 //! strength envelope through the peaks of several such tests.
 
-use super::loading::{run as load, Record};
+use super::loading::{run as load, Loading, Record};
 use super::{LabSetup, Outcome, TestKind, MPA};
 use crate::analysis::{compression_properties, envelope as fit_envelope};
 use rayon::prelude::*;
@@ -11,13 +11,22 @@ pub const DEFAULT_SIGMA3: f64 = 10e6;
 /// σ3 series of `envelope` when none is given (Pa).
 pub const DEFAULT_SERIES: [f64; 4] = [0.0, 5e6, 10e6, 20e6];
 
+/// Where an envelope's tests stop: only their peaks are wanted, so a 10 % drop (or a
+/// plateau past 1.2 × the peak strain) ends them, not the full post-peak of a biaxial test.
+pub const PEAK_ONLY_STOP: f64 = 0.9;
+pub const PEAK_ONLY_PLATEAU: f64 = 1.2;
+
 /// A biaxial recording; `pore` is the pressure the joints are held at (drained, Pa).
 fn record(setup: &LabSetup, sigma3: f64, pore: f64) -> Record {
+    record_with(setup, &setup.loading, sigma3, pore)
+}
+
+fn record_with(setup: &LabSetup, loading: &Loading, sigma3: f64, pore: f64) -> Record {
     let mut model = setup.model(setup.rectangle());
     model.joint_pressure.fill(pore);
     load(
         model,
-        &setup.loading,
+        loading,
         setup.rect_width,
         setup.rect_height,
         sigma3,
@@ -49,7 +58,15 @@ pub fn envelope(setup: &LabSetup, sigma3: &[f64]) -> Outcome {
     } else {
         DEFAULT_SERIES.to_vec()
     };
-    let records: Vec<Record> = series.par_iter().map(|&s| record(setup, s, 0.0)).collect();
+    let peak_only = Loading {
+        stop_fraction: PEAK_ONLY_STOP,
+        post_peak_strain: PEAK_ONLY_PLATEAU,
+        ..setup.loading.clone()
+    };
+    let records: Vec<Record> = series
+        .par_iter()
+        .map(|&s| record_with(setup, &peak_only, s, 0.0))
+        .collect();
     let points: Vec<(f64, f64)> = series
         .iter()
         .zip(&records)
