@@ -19,7 +19,7 @@ use crate::calibrate::run::{load_best, load_run};
 use crate::calibrate::{calibrate, Method, Stage};
 use crate::error::{Error, Result};
 use crate::model::physics::{mechanism, MECHANISMS};
-use crate::targets::misfit::{from_unit, misfit, residual, Residual};
+use crate::targets::misfit::{from_unit, misfit, residual, to_unit, Residual};
 use crate::targets::{tests_of, Parameter, Scale, Target, Targets};
 use locate::Mismatch;
 use serde::{Deserialize, Serialize};
@@ -301,7 +301,17 @@ pub fn diagnose(dir: &Path, opts: Options, mut say: impl FnMut(&str)) -> Result<
         })
         .collect();
     let ci_cd = lab_ci_cd(&targets);
+    let (calibrated, _) = ctx.standing(&x, ctx.base_free.len());
+    // The extended model's refit gets a fresh budget; the base model gets the same first, so
+    // what the comparison credits to a mechanism is not simply more optimisation.
+    x = polish(&ctx, x, &ctx.base_free, opts)?;
     let (first, res0) = ctx.standing(&x, ctx.base_free.len());
+    if first.chi2 < calibrated.chi2 {
+        say(&format!(
+            "base model polished first: χ² {:.1} → {:.1}",
+            calibrated.chi2, first.chi2
+        ));
+    }
     let mismatches = locate::locate(&targets.targets, &ctx.scales.unweighted(&res0), ci_cd);
     let systematic = mismatches.iter().filter(|m| m.systematic).count();
     say(&format!(
@@ -314,18 +324,31 @@ pub fn diagnose(dir: &Path, opts: Options, mut say: impl FnMut(&str)) -> Result<
     let mut current_res = res0.clone();
     for _ in 0..opts.max_mechanisms {
         let free: Vec<usize> = ctx.base_free.iter().chain(&active).copied().collect();
+        if !active.is_empty() {
+            // A score is only as good as the fit it is taken at: converge the extended
+            // model before asking what else it lacks.
+            x = polish(&ctx, x, &free, opts)?;
+            (current, current_res) = ctx.standing(&x, free.len());
+        }
         let idle: Vec<usize> = (base_targets.parameters.len()..targets.parameters.len())
             .filter(|i| !active.contains(i))
             .collect();
         let e = ctx.scales.e(&current_res);
         let jac = ctx.scales.rows(jacobian(&ctx.eval, &x, &free));
+        let room: Vec<(f64, f64)> = free
+            .iter()
+            .map(|&i| {
+                let u = to_unit(&targets.parameters[i], x[i]);
+                (u, 1.0 - u)
+            })
+            .collect();
         let sens = ctx.scales.rows(jacobian(&ctx.eval, &x, &idle));
         let mut candidates: Vec<(usize, Candidate, score::Score)> = idle
             .iter()
             .enumerate()
             .map(|(c, &i)| {
                 let g: Vec<f64> = sens.iter().map(|row| row[c]).collect();
-                let s = score::score(&e, &jac, &g);
+                let s = score::score(&e, &jac, &room, &g);
                 let mut evidence: Vec<(String, f64)> = Vec::new();
                 for (share, t) in s.shares.iter().zip(&targets.targets) {
                     match evidence.iter_mut().find(|(n, _)| *n == t.test) {
@@ -475,6 +498,25 @@ pub fn diagnose(dir: &Path, opts: Options, mut say: impl FnMut(&str)) -> Result<
     let json = serde_json::to_string_pretty(&d).map_err(|e| Error::Internal(e.to_string()))?;
     crate::output::write_atomic(&dir.join("diagnosis.json"), json.as_bytes())?;
     Ok(d)
+}
+
+/// The model refitted over `free` from `x` with half a refit's budget (its best, never
+/// worse).
+fn polish(ctx: &Context, x: Vec<f64>, free: &[usize], opts: Options) -> Result<Vec<f64>> {
+    let stage = Stage {
+        name: "polish before scoring",
+        params: free.to_vec(),
+        targets: ctx.targets.targets.iter().collect(),
+        budget: (opts.refit_evals / 2).max(3 * (free.len() + 1)),
+    };
+    let fit = calibrate(&ctx.eval, &[stage], Method::Nm, x.clone(), |_| {})
+        .map_err(|e| Error::Internal(e.to_string()))?;
+    let chi2 = |p: &[f64]| ctx.standing(p, free.len()).0.chi2;
+    Ok(if chi2(&fit.params) < chi2(&x) {
+        fit.params
+    } else {
+        x
+    })
 }
 
 /// Refits with mechanism `m` free, warm-started at the score's first-order step: first

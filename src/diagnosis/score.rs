@@ -1,13 +1,13 @@
 //! The score (Lagrange-multiplier) test of one mechanism at its null value: how much of the
 //! remaining residual its parameter can explain beyond what the fitted parameters already
 //! can. With e the noise-scaled residuals at the fit, J their sensitivities to the fitted
-//! parameters and g to the mechanism's parameter, g⊥ = (I − J(JᵀJ)⁻¹Jᵀ)g is the part of the
-//! mechanism's signature no refit of the base model can produce; to first order switching the
-//! mechanism on (and refitting) lowers χ² = e·e by LM = (g⊥·e)²/(g⊥·g⊥), a χ²(1) statistic
-//! under the null. The parameter is one-sided (≥ 0): a signature pointing the wrong way
-//! scores zero.
-
-use crate::calibrate::evidence::invert;
+//! parameters and g to the mechanism's parameter, the linearised refit of the base model
+//! leaves χ²₀ = min |e + Jδ|², the extended one χ²₁ = min |e + Jδ + gθ|² (θ ≥ 0); the score
+//! is LM = χ²₀ − χ²₁, a χ²(1) statistic under the null. Without bounds this is the classical
+//! (g⊥·e)²/(g⊥·g⊥) with g⊥ = (I − J(JᵀJ)⁻¹Jᵀ)g — the signature projected off what the fitted
+//! parameters can produce. Both minimisations keep every parameter inside its bounds: a
+//! fitted parameter that would have to leave its range to mimic the mechanism cannot take
+//! the credit, and a signature pointing the wrong way (θ < 0) scores zero.
 use serde::{Deserialize, Serialize};
 
 /// A mechanism's score.
@@ -45,57 +45,59 @@ pub fn erfc(x: f64) -> f64 {
     }
 }
 
-/// `g` with its projection on the columns of `jac` (rows: residuals) removed.
-pub fn project_off(jac: &[Vec<f64>], g: &[f64]) -> Vec<f64> {
-    let k = jac.first().map_or(0, |r| r.len());
-    if k == 0 {
-        return g.to_vec();
-    }
-    let mut jtj = vec![vec![0.0; k]; k];
-    let mut jtg = vec![0.0; k];
-    for (row, gi) in jac.iter().zip(g) {
-        for a in 0..k {
-            jtg[a] += row[a] * gi;
-            for b in 0..k {
-                jtj[a][b] += row[a] * row[b];
+/// Least squares of `e + J·δ` over the box `lo ≤ δ ≤ hi` by cyclic coordinate descent (exact
+/// on each coordinate, then clamped; converges for this convex quadratic): the residual
+/// vector at the minimum and δ.
+fn box_least_squares(e: &[f64], cols: &[Vec<f64>], lo: &[f64], hi: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let mut r = e.to_vec();
+    let mut d = vec![0.0; cols.len()];
+    let norms: Vec<f64> = cols.iter().map(|c| c.iter().map(|v| v * v).sum()).collect();
+    for _ in 0..500 {
+        let mut moved = 0.0f64;
+        for k in 0..cols.len() {
+            if norms[k] <= 0.0 {
+                continue;
+            }
+            let g: f64 = cols[k].iter().zip(&r).map(|(c, ri)| c * ri).sum();
+            let next = (d[k] - g / norms[k]).clamp(lo[k], hi[k]);
+            let step = next - d[k];
+            if step != 0.0 {
+                r.iter_mut()
+                    .zip(&cols[k])
+                    .for_each(|(ri, c)| *ri += step * c);
+                d[k] = next;
+                moved = moved.max(step.abs());
             }
         }
+        if moved < 1e-10 {
+            break;
+        }
     }
-    // A whisker of ridge: parameters the residuals cannot see must not blow up the solve.
-    let ridge = 1e-9 * (0..k).map(|a| jtj[a][a]).sum::<f64>().max(1e-300);
-    for (a, row) in jtj.iter_mut().enumerate() {
-        row[a] += ridge;
-    }
-    let Some(inv) = invert(&jtj) else {
-        return g.to_vec();
-    };
-    let beta: Vec<f64> = inv
-        .iter()
-        .map(|r| r.iter().zip(&jtg).map(|(x, y)| x * y).sum())
-        .collect();
-    jac.iter()
-        .zip(g)
-        .map(|(row, gi)| gi - row.iter().zip(&beta).map(|(x, b)| x * b).sum::<f64>())
-        .collect()
+    (r, d)
 }
 
-/// The score of a mechanism whose residual sensitivity is `g`, given residuals `e` and the
-/// fitted parameters' sensitivities `jac`.
-pub fn score(e: &[f64], jac: &[Vec<f64>], g: &[f64]) -> Score {
-    let gp = project_off(jac, g);
-    let gg: f64 = gp.iter().map(|x| x * x).sum();
-    let ge: f64 = gp.iter().zip(e).map(|(a, b)| a * b).sum();
-    let chi2: f64 = e.iter().map(|x| x * x).sum();
-    // χ² falls when the parameter grows only if g⊥ points against e.
-    let (lm, step) = if gg > 0.0 && ge < 0.0 {
-        (ge * ge / gg, -ge / gg)
-    } else {
-        (0.0, 0.0)
-    };
-    let shares = gp
+/// The score of a mechanism whose residual sensitivity (per unit of its range) is `g`,
+/// given residuals `e` and the fitted parameters' sensitivities `jac` (rows: residuals;
+/// columns: parameters, each of which may still move by `room[k] = (down, up)` in its unit
+/// range). The first-order fall of χ² the mechanism adds to what the fitted parameters can
+/// do within their bounds: a parameter held at a bound absorbs nothing beyond it.
+pub fn score(e: &[f64], jac: &[Vec<f64>], room: &[(f64, f64)], g: &[f64]) -> Score {
+    let k = room.len();
+    let cols: Vec<Vec<f64>> = (0..k).map(|c| jac.iter().map(|r| r[c]).collect()).collect();
+    let lo: Vec<f64> = room.iter().map(|r| -r.0).collect();
+    let hi: Vec<f64> = room.iter().map(|r| r.1).collect();
+    let (r0, _) = box_least_squares(e, &cols, &lo, &hi);
+    let mut with = cols.clone();
+    with.push(g.to_vec());
+    let (lo1, hi1) = ([lo, vec![0.0]].concat(), [hi, vec![1.0]].concat());
+    let (r1, d1) = box_least_squares(e, &with, &lo1, &hi1);
+    let sq = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>();
+    let (chi0, chi1, chi2) = (sq(&r0), sq(&r1), sq(e));
+    let lm = (chi0 - chi1).max(0.0);
+    let shares = r0
         .iter()
-        .zip(e)
-        .map(|(a, b)| if ge < 0.0 { -a * b / -ge } else { 0.0 })
+        .zip(&r1)
+        .map(|(a, b)| if lm > 0.0 { (a * a - b * b) / lm } else { 0.0 })
         .collect();
     Score {
         lm,
@@ -105,7 +107,7 @@ pub fn score(e: &[f64], jac: &[Vec<f64>], g: &[f64]) -> Score {
             1.0
         },
         explained: if chi2 > 0.0 { lm / chi2 } else { 0.0 },
-        step,
+        step: d1[k],
         shares,
     }
 }
@@ -127,16 +129,20 @@ mod tests {
         // Residuals along the first fitted parameter's signature: a mechanism with the same
         // signature explains nothing new.
         let jac = vec![vec![1.0], vec![2.0], vec![0.0]];
-        let e = vec![-1.0, -2.0, 0.0];
-        let same = score(&e, &jac, &[1.0, 2.0, 0.0]);
+        let room = [(1.0, 1.0)];
+        let e = vec![-0.5, -1.0, 0.0];
+        let same = score(&e, &jac, &room, &[1.0, 2.0, 0.0]);
         assert!(same.lm < 1e-9, "{}", same.lm);
+        // Unless the fitted parameter has no room left in that direction.
+        let held = score(&e, &jac, &[(1.0, 0.0)], &[1.0, 2.0, 0.0]);
+        assert!((held.lm - 1.25).abs() < 1e-9, "{}", held.lm);
         // A mechanism that moves the third residual, where the fit leaves 3 standard errors,
         // explains all of it, and its first-order step takes it out.
         let e = vec![0.0, 0.0, -3.0];
-        let new = score(&e, &jac, &[0.0, 0.0, 1.5]);
-        assert!((new.lm - 9.0).abs() < 1e-9 && (new.step - 2.0).abs() < 1e-9);
+        let new = score(&e, &jac, &room, &[0.0, 0.0, 4.0]);
+        assert!((new.lm - 9.0).abs() < 1e-9 && (new.step - 0.75).abs() < 1e-9);
         assert!((new.explained - 1.0).abs() < 1e-9 && new.p_value < 0.01);
         // The same signature pointing the wrong way (the parameter cannot go negative).
-        assert_eq!(score(&e, &jac, &[0.0, 0.0, -1.5]).lm, 0.0);
+        assert_eq!(score(&e, &jac, &room, &[0.0, 0.0, -4.0]).lm, 0.0);
     }
 }

@@ -290,4 +290,44 @@ mod tests {
         let e = p.validate("p.json").unwrap_err().to_string();
         assert!(e.contains("types.quartz-biotite.stiffness_n"), "{e}");
     }
+
+    #[test]
+    fn crack_closure_makes_a_contact_four_times_stiffer_at_its_closure_stress() {
+        let mut p = MicroParams::default();
+        let base = p.law(0, 0.0032);
+        assert!(base.max_closure.is_infinite(), "off by default");
+        p.physics.crack_closure = 0.1; // σ* = 10 MPa
+        let law = p.law(0, 0.0032);
+        // Bandis: tangent kn0·(1 + σ/σ*)²; at σ = σ* four times kn0 (below the cap).
+        let c = law.max_closure / 2.0; // σ(umax/2) = kn0·umax = σ*
+        assert!((law.closure_stress(c) / 10e6 - 1.0).abs() < 1e-12);
+        let h = 1e-6 * c;
+        let tangent = (law.closure_stress(c + h) - law.closure_stress(c - h)) / (2.0 * h);
+        assert!(
+            (tangent / law.kn - 4.0).abs() < 1e-6,
+            "{}",
+            tangent / law.kn
+        );
+        // Switched off it is the linear spring again.
+        assert_eq!(base.closure_stress(c), base.kn * c);
+    }
+
+    #[test]
+    fn bilinear_envelope_bends_at_the_transition_stress() {
+        let mut p = MicroParams::default();
+        p.physics.bilinear_envelope = 15.0;
+        let law = p.law(0, 0.0032);
+        let st = TRANSITION_STRESS;
+        // Continuous at σT, slope tan(φc − 15°) above it, tan φc below.
+        assert!((law.shear_strength(st) - (law.cc + st * law.tan_phi)).abs() < 1e-6);
+        let slope = (law.shear_strength(st + 1e6) - law.shear_strength(st)) / 1e6;
+        assert!((slope - 25f64.to_radians().tan()).abs() < 1e-9, "{slope}");
+        let below = (law.shear_strength(st) - law.shear_strength(st - 1e6)) / 1e6;
+        assert!((below - law.tan_phi).abs() < 1e-9);
+        let off = MicroParams::default().law(0, 0.0032);
+        assert_eq!(
+            off.shear_strength(2.0 * st),
+            off.cc + 2.0 * st * off.tan_phi
+        );
+    }
 }

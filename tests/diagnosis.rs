@@ -1,0 +1,212 @@
+//! The diagnosis proven on recordings where the effect is hidden: `synth` makes them with a
+//! mechanism on (the file does not say which), the base model is calibrated on them, then
+//! `diagnose` must rank that mechanism first, recover its parameter within 25 %, at least
+//! halve the misfit and improve BIC; with nothing hidden it must change nothing; with two
+//! hidden it must find both. Coarse grains (8 mm) and few free parameters keep each case to
+//! seconds.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn calibrate(cwd: &Path, args: &[&str]) -> std::process::Output {
+    let out = Command::new(env!("CARGO_BIN_EXE_calibrate"))
+        .current_dir(cwd)
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gbm-diag-{name}-{}", std::process::id()));
+    std::fs::remove_dir_all(&d).ok();
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A hidden case: the truth's micro-parameters and physics, the tests recorded, the
+/// parameters left free for the calibration.
+struct Case<'a> {
+    name: &'a str,
+    params: &'a str,
+    physics: &'a str,
+    tests: &'a str,
+    free: &'a [&'a str],
+}
+
+/// Synthesises, calibrates the base model and diagnoses; the diagnosis JSON and the
+/// recordings file's text.
+fn run(case: &Case) -> (Value, String) {
+    let dir = scratch(case.name);
+    std::fs::write(dir.join("truth.json"), case.params).unwrap();
+    let mut synth = vec![
+        "synth",
+        "--params",
+        "truth.json",
+        "--grain-size",
+        "8",
+        "--noise",
+        "0.01",
+        "--tests",
+        case.tests,
+        "--out",
+        "rec.json",
+        "--truth",
+        "truth-out.json",
+    ];
+    if !case.physics.is_empty() {
+        synth.extend(["--physics", case.physics]);
+    }
+    calibrate(&dir, &synth);
+    let text = std::fs::read_to_string(dir.join("rec.json")).unwrap();
+    let mut rec: Value = serde_json::from_str(&text).unwrap();
+    for p in rec["parameters"].as_array_mut().unwrap() {
+        let free = case.free.contains(&p["name"].as_str().unwrap());
+        p["free"] = Value::Bool(free);
+    }
+    std::fs::write(dir.join("rec.json"), rec.to_string()).unwrap();
+    calibrate(
+        &dir,
+        &[
+            "--targets",
+            "rec.json",
+            "--run",
+            "r",
+            "--max-evals",
+            "16",
+            "--no-diagnose",
+            "--quiet",
+        ],
+    );
+    let out = calibrate(
+        &dir,
+        &[
+            "diagnose",
+            "runs/r",
+            "--max-evals",
+            "12",
+            "--json",
+            "--quiet",
+        ],
+    );
+    let d: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(dir.join("runs/r/diagnosis.json").exists());
+    let report = std::fs::read_to_string(dir.join("runs/r/report.md")).unwrap();
+    assert!(report.contains("## Diagnosis"));
+    std::fs::remove_dir_all(&dir).ok();
+    (d, text)
+}
+
+/// The case's mechanism ranked first, accepted, its parameter within 25 % of `truth`, the
+/// misfit at least halved and BIC lower.
+fn assert_found(d: &Value, id: &str, truth: f64) {
+    assert_eq!(d["candidates"][0]["mechanism"], id, "{d:#}");
+    assert_eq!(d["chosen"], id, "{}", d["verdict"]);
+    let v = d["params"][format!("physics.{id}")].as_f64().unwrap();
+    assert!(
+        (v / truth - 1.0).abs() <= 0.25,
+        "{id}: {v} vs truth {truth}"
+    );
+    let (before, after) = (
+        d["misfit_before"].as_f64().unwrap(),
+        d["misfit_after"].as_f64().unwrap(),
+    );
+    assert!(after <= 0.5 * before, "misfit {before} → {after}");
+    assert!(d["bic_after"].as_f64().unwrap() < d["bic_before"].as_f64().unwrap());
+}
+
+#[test]
+fn hidden_crack_closure_is_found_and_recovered() {
+    let (d, recordings) = run(&Case {
+        name: "closure",
+        params: r#"{"contact": {"stiffness_n": 3.0, "tensile_mpa": 14.0}}"#,
+        physics: "crack_closure=0.1",
+        tests: "ucs,poroelastic",
+        free: &["contact.stiffness_n", "contact.tensile_mpa"],
+    });
+    assert!(
+        !recordings.contains("closure") && !recordings.contains("physics"),
+        "the recordings do not reveal the physics"
+    );
+    assert_found(&d, "crack_closure", 0.1);
+    // Located: a systematic mismatch in the UCS test.
+    assert!(d["mismatches"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|m| m["test"] == "ucs" && m["systematic"] == true));
+}
+
+#[test]
+fn hidden_matrix_storage_is_found_and_recovered() {
+    let (d, _) = run(&Case {
+        name: "storage",
+        params: "{}",
+        physics: "matrix_storage=0.004",
+        tests: "poroelastic",
+        free: &["contact.stiffness_n", "hydraulics.a0_um"],
+    });
+    assert_found(&d, "matrix_storage", 0.004);
+    assert!(
+        d["mismatches"][0]["quantity"]
+            .as_str()
+            .unwrap()
+            .contains("pore pressure")
+            || d["mismatches"][0]["quantity"] == "B"
+    );
+}
+
+#[test]
+fn nothing_hidden_changes_nothing() {
+    let (d, _) = run(&Case {
+        name: "null",
+        params: r#"{"contact": {"stiffness_n": 4.0, "tensile_mpa": 15.0}}"#,
+        physics: "",
+        tests: "ucs,poroelastic",
+        free: &["contact.stiffness_n", "contact.tensile_mpa"],
+    });
+    assert!(d["chosen"].is_null(), "{}", d["verdict"]);
+    assert!(d["accepted"].as_array().unwrap().is_empty());
+    assert_eq!(d["misfit_before"], d["misfit_after"]);
+    assert!(d["verdict"].as_str().unwrap().contains("nothing missing"));
+}
+
+#[test]
+fn two_hidden_mechanisms_are_both_found() {
+    let (d, _) = run(&Case {
+        name: "two",
+        params: r#"{"contact": {"stiffness_n": 3.0, "tensile_mpa": 14.0}}"#,
+        physics: "crack_closure=0.1,matrix_storage=0.004",
+        tests: "ucs,poroelastic",
+        free: &[
+            "contact.stiffness_n",
+            "contact.tensile_mpa",
+            "hydraulics.a0_um",
+        ],
+    });
+    let accepted: Vec<&str> = d["accepted"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    assert!(
+        accepted.contains(&"crack_closure") && accepted.contains(&"matrix_storage"),
+        "{accepted:?}: {}",
+        d["verdict"]
+    );
+    // Both switched on with a material magnitude (their joint refit is not converged enough
+    // to promise 25 % on each here; the single cases do).
+    for (id, truth) in [("crack_closure", 0.1), ("matrix_storage", 0.004)] {
+        let v = d["params"][format!("physics.{id}")].as_f64().unwrap();
+        assert!(v > 0.25 * truth && v < 2.0 * truth, "{id}: {v} vs {truth}");
+    }
+    assert!(d["misfit_after"].as_f64().unwrap() <= 0.5 * d["misfit_before"].as_f64().unwrap());
+    assert!(d["bic_after"].as_f64().unwrap() < d["bic_before"].as_f64().unwrap());
+}

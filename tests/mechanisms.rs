@@ -1,0 +1,194 @@
+//! The catalogue's mechanisms against closed forms, and each caught when switched off (the
+//! contact-law ones, closure and the bilinear envelope, are checked in the law's unit tests).
+
+use gbm_calibrate::flow::network::FlowNetwork;
+use gbm_calibrate::flow::steady::{apertures, Hydraulics};
+use gbm_calibrate::lab::{self, loading::platens, Conditions, LabSetup, TestKind};
+use gbm_calibrate::model::contact_law::CrackMode;
+use gbm_calibrate::model::params::MicroParams;
+use gbm_calibrate::model::physics::Physics;
+use gbm_calibrate::model::DOF;
+
+fn setup(physics: Physics) -> LabSetup {
+    LabSetup {
+        grain_size: 8e-3,
+        params: MicroParams {
+            physics,
+            ..MicroParams::default()
+        },
+        ..LabSetup::default()
+    }
+}
+
+fn rectangle(physics: Physics) -> gbm_calibrate::model::Model {
+    let s = setup(physics);
+    s.model(s.rectangle())
+}
+
+#[test]
+fn strength_scatter_has_the_requested_mean_and_spread_per_contact() {
+    let cv = 0.4;
+    let base = rectangle(Physics::default());
+    let model = rectangle(Physics {
+        heterogeneity: cv,
+        ..Physics::default()
+    });
+    assert_eq!(base.laws.len(), 10, "one law per type without scatter");
+    assert_eq!(model.laws.len(), model.contacts.len());
+    let f: Vec<f64> = model
+        .contacts
+        .iter()
+        .enumerate()
+        .map(|(c, k)| model.laws[c].tc / base.laws[k.ctype].tc)
+        .collect();
+    let n = f.len() as f64;
+    let mean = f.iter().sum::<f64>() / n;
+    let sd = (f.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    // Lognormal of mean 1 and CV 0.4 over a few hundred contacts: mean within 4 standard
+    // errors, CV within 20 %.
+    assert!((mean - 1.0).abs() < 4.0 * cv / n.sqrt(), "mean {mean}");
+    assert!((sd / mean / cv - 1.0).abs() < 0.2, "cv {}", sd / mean);
+    // Cohesion scales with the same factor; toughness does not.
+    for (c, k) in model.contacts.iter().enumerate() {
+        let (l, b) = (&model.laws[c], &base.laws[k.ctype]);
+        assert!((l.cc / l.tc - b.cc / b.tc).abs() < 1e-12 && l.gic == b.gic);
+    }
+    // Same seed, same strengths.
+    let again = rectangle(Physics {
+        heterogeneity: cv,
+        ..Physics::default()
+    });
+    assert!(again
+        .laws
+        .iter()
+        .zip(&model.laws)
+        .all(|(a, b)| a.tc == b.tc));
+}
+
+#[test]
+fn platen_friction_holds_each_contact_point_within_coulomb() {
+    let mu = 0.3;
+    let mut model = rectangle(Physics {
+        platen_friction: mu,
+        ..Physics::default()
+    });
+    let mut top = platens(&model).remove(0);
+    assert_eq!(top.friction, mu);
+    let n = model.dof_count();
+    let f_at = |platen: &mut gbm_calibrate::solver::boundary::Platen, q: &[f64]| {
+        let mut f = vec![0.0; n];
+        platen.add_forces(q, &mut f);
+        let tangential: f64 = (0..n / DOF).map(|g| f[g * DOF]).sum();
+        (platen.force, tangential)
+    };
+    // Press the top grains into the platen (rigid shift of every grain up), then slide
+    // them sideways in small steps: the friction force grows elastically, then stays at
+    // μ·N, never above, and resists the slide.
+    let mut q = vec![0.0; n];
+    for g in 0..n / DOF {
+        q[g * DOF + 1] = 1e-6;
+    }
+    let (normal, _) = f_at(&mut top, &q);
+    assert!(normal > 0.0);
+    let mut last = 0.0;
+    for step in 1..=40 {
+        for g in 0..n / DOF {
+            q[g * DOF] = step as f64 * 2e-8;
+        }
+        let (normal, tangential) = f_at(&mut top, &q);
+        assert!(tangential <= 0.0, "friction resists the slide");
+        assert!(-tangential <= mu * normal * (1.0 + 1e-9), "step {step}");
+        last = -tangential / normal;
+    }
+    assert!(
+        (last - mu).abs() < 1e-9,
+        "sliding at the Coulomb limit: {last}"
+    );
+    // Without friction the platen pushes only along its normal.
+    model.physics.platen_friction = 0.0;
+    let mut plain = platens(&model).remove(0);
+    assert_eq!(f_at(&mut plain, &q).1, 0.0);
+}
+
+#[test]
+fn platen_friction_confines_the_specimen_ends() {
+    let cond = Conditions::default();
+    let run = |mu: f64| {
+        lab::run(
+            TestKind::Ucs,
+            &setup(Physics {
+                platen_friction: mu,
+                ..Physics::default()
+            }),
+            &cond,
+        )
+        .properties
+    };
+    let (free, held) = (run(0.0), run(0.3));
+    // End restraint raises the strength (a switched-off mechanism would not).
+    assert!(
+        held["UCS_MPa"] > 1.05 * free["UCS_MPa"],
+        "{} vs {}",
+        held["UCS_MPa"],
+        free["UCS_MPa"]
+    );
+}
+
+#[test]
+fn shear_dilation_opens_cracked_contacts_by_slip_times_tan_psi() {
+    let psi = 10.0f64;
+    let mut model = rectangle(Physics {
+        shear_dilation: psi,
+        ..Physics::default()
+    });
+    let net = FlowNetwork::new(&model);
+    let h = Hydraulics::default();
+    let (u, s) = (1e-8, 4e-6);
+    model.points.opening.fill(u);
+    model.points.slip.fill(s);
+    let intact = apertures(&net, &model, &h);
+    for c in &mut model.contacts {
+        c.mode = CrackMode::Shear;
+    }
+    let cracked = apertures(&net, &model, &h);
+    let want_intact = h.initial_aperture + u;
+    let want_cracked = want_intact + s * psi.to_radians().tan();
+    for (a, b) in intact.iter().zip(&cracked) {
+        assert!(
+            (a - want_intact).abs() < 1e-18,
+            "intact contacts do not dilate"
+        );
+        assert!((b - want_cracked).abs() < 1e-15, "{b} vs {want_cracked}");
+    }
+    model.physics.shear_dilation = 0.0;
+    assert!(apertures(&net, &model, &h)
+        .iter()
+        .all(|a| (a - want_intact).abs() < 1e-18));
+}
+
+#[test]
+fn matrix_storage_lowers_skempton_b_as_the_stored_volume_predicts() {
+    let run = |m: f64| {
+        let mut s = setup(Physics {
+            matrix_storage: m,
+            ..Physics::default()
+        });
+        // Joints wide enough to stay far from their residual aperture: a constant joint
+        // compliance, as the linearised balance below assumes.
+        s.hydraulics.initial_aperture = 2e-6;
+        lab::run(TestKind::Poroelastic, &s, &Conditions::default()).properties
+    };
+    let base = run(0.0);
+    let stored = run(0.002);
+    let (b0, b1) = (base["B"], stored["B"]);
+    assert!(b1 < b0 - 0.05, "B {b0} → {b1}");
+    // Linearised mass balance of the sealed fluid, Δp = Kw·(−ΔVj)/(Vj + Vm): with the joints
+    // as compliant as before, 1/B − 1 grows in proportion to the fluid volume (Vj + Vm)/Vj.
+    let porosity = base["porosity"];
+    let predicted = (1.0 / b0 - 1.0) * (porosity + 0.002) / porosity;
+    let measured = 1.0 / b1 - 1.0;
+    assert!(
+        (measured / predicted - 1.0).abs() < 0.25,
+        "1/B − 1: measured {measured}, predicted {predicted}"
+    );
+}
