@@ -117,9 +117,10 @@ const SCALARS: [(&str, &str, &str, Option<&str>, bool, &str); 17] = [
 ];
 
 /// Curve recordings: (name, test, curve kind, unit).
-const CURVES: [(&str, &str, &str, &str); 5] = [
+const CURVES: [(&str, &str, &str, &str); 6] = [
     ("UCS axial strain", "ucs", "axial_strain", "1e-3"),
     ("UCS lateral strain", "ucs", "lateral_strain", "1e-3"),
+    ("UCS acoustic emission (cumulative cracks / cracks at peak)", "ucs", "crack_fraction", "-"),
     ("k under load", "permeability", "log10_k", "log10"),
     (
         "drained volumetric strain",

@@ -47,7 +47,7 @@ pub struct CurvePoint {
 }
 
 /// The curves the model records: (tests, name, x and its unit, y unit).
-pub const KINDS: [(&[&str], &str, &str, &str); 6] = [
+pub const KINDS: [(&[&str], &str, &str, &str); 7] = [
     (
         &["ucs", "biaxial"],
         "axial_strain",
@@ -72,6 +72,8 @@ pub const KINDS: [(&[&str], &str, &str, &str); 6] = [
         "deviatoric stress (MPa)",
         "log10",
     ),
+    // Cumulative cracks (acoustic emission events) over their number at the peak.
+    (&["ucs", "biaxial"], "crack_fraction", "axial stress (MPa)", "-"),
     (
         &["drained", "poroelastic"],
         "drained_volumetric_strain",
@@ -265,6 +267,19 @@ pub fn series(outcome: &Outcome, kind: &str) -> Option<Vec<(f64, f64)>> {
                 })
                 .collect();
             Some(pts)
+        }
+        "crack_fraction" => {
+            let r = outcome.records.first()?;
+            let pre = &r.samples[..=r.peak.min(r.samples.len() - 1)];
+            let count = |s: &crate::lab::loading::Sample| {
+                (s.tensile_cracks + s.shear_cracks + s.mixed_cracks) as f64
+            };
+            let total = pre.last().map_or(0.0, count).max(1.0);
+            Some(
+                pre.iter()
+                    .map(|s| (s.axial_stress / 1e6, count(s) / total))
+                    .collect(),
+            )
         }
         "log10_k" => {
             let c = outcome.curves.iter().find(|c| c.name == "permeability")?;
