@@ -32,15 +32,10 @@ fn brazilian_default() -> f64 {
 /// One explicit step of the default UCS specimen under load (contact law, grains, platens).
 #[divan::bench(sample_count = 20, sample_size = 200)]
 fn ucs_step(bencher: divan::Bencher) {
-    use gbm_calibrate::solver::boundary::{End, Platen};
     use gbm_calibrate::solver::Solver;
     let setup = LabSetup::default();
     let model = setup.model(setup.rectangle());
-    let k = 2.0 * model.laws.iter().map(|l| l.kn).fold(0.0, f64::max);
-    let platens = vec![
-        Platen::new(&model, End::Top, k),
-        Platen::new(&model, End::Bottom, k),
-    ];
+    let platens = gbm_calibrate::lab::loading::platens(&model);
     let mut solver = Solver::new(model, platens, vec![]);
     for p in &mut solver.platens {
         p.advance = 1e-4;

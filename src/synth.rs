@@ -53,74 +53,59 @@ fn spec(test: &str) -> TestSpec {
     }
 }
 
-/// Scalar recordings: (name, test, property, over, log10, unit).
-const SCALARS: [(&str, &str, &str, Option<&str>, bool, &str); 17] = [
-    ("E", "ucs", "E_GPa", None, false, "GPa"),
-    ("nu", "ucs", "nu", None, false, "-"),
-    ("UCS", "ucs", "UCS_MPa", None, false, "MPa"),
-    ("CI/UCS", "ucs", "CI_MPa", Some("UCS_MPa"), false, "-"),
-    ("CD/UCS", "ucs", "CD_MPa", Some("UCS_MPa"), false, "-"),
-    ("Ti", "brazilian", "Ti_MPa", None, false, "MPa"),
-    (
-        "peak at sigma3 = 5",
-        "envelope",
-        "peak_MPa_at_sigma3_5",
-        None,
-        false,
-        "MPa",
-    ),
-    (
-        "peak at sigma3 = 10",
-        "envelope",
-        "peak_MPa_at_sigma3_10",
-        None,
-        false,
-        "MPa",
-    ),
-    (
-        "peak at sigma3 = 20",
-        "envelope",
-        "peak_MPa_at_sigma3_20",
-        None,
-        false,
-        "MPa",
-    ),
-    ("k0", "permeability", "k0_m2", None, true, "log10"),
-    (
-        "kmin/k0",
-        "permeability",
-        "kmin_m2",
-        Some("k0_m2"),
-        true,
-        "log10",
-    ),
-    (
-        "kpost/k0",
-        "permeability",
-        "kpost_m2",
-        Some("k0_m2"),
-        true,
-        "log10",
-    ),
-    ("K (drained)", "poroelastic", "K_GPa", None, false, "GPa"),
-    (
-        "Ku (undrained)",
-        "poroelastic",
-        "Ku_GPa",
-        None,
-        false,
-        "GPa",
-    ),
-    ("Ks", "poroelastic", "Ks_GPa", None, false, "GPa"),
-    ("B", "poroelastic", "B", None, false, "-"),
-    ("alpha", "poroelastic", "alpha", None, false, "-"),
+/// A scalar the synthesiser records.
+struct Scalar {
+    name: &'static str,
+    test: &'static str,
+    property: &'static str,
+    over: Option<&'static str>,
+    log10: bool,
+    unit: &'static str,
+}
+
+const fn scalar(
+    name: &'static str,
+    test: &'static str,
+    property: &'static str,
+    over: Option<&'static str>,
+    log10: bool,
+    unit: &'static str,
+) -> Scalar {
+    Scalar {
+        name,
+        test,
+        property,
+        over,
+        log10,
+        unit,
+    }
+}
+
+/// Scalar recordings.
+const SCALARS: [Scalar; 11] = [
+    scalar("E", "ucs", "E_GPa", None, false, "GPa"),
+    scalar("nu", "ucs", "nu", None, false, "-"),
+    scalar("UCS", "ucs", "UCS_MPa", None, false, "MPa"),
+    scalar("CI/UCS", "ucs", "CI_MPa", Some("UCS_MPa"), false, "-"),
+    scalar("CD/UCS", "ucs", "CD_MPa", Some("UCS_MPa"), false, "-"),
+    scalar("Ti", "brazilian", "Ti_MPa", None, false, "MPa"),
+    scalar("k0", "permeability", "k0_m2", None, true, "log10"),
+    scalar("K (drained)", "poroelastic", "K_GPa", None, false, "GPa"),
+    scalar("Ks", "poroelastic", "Ks_GPa", None, false, "GPa"),
+    scalar("B", "poroelastic", "B", None, false, "-"),
+    scalar("alpha", "poroelastic", "alpha", None, false, "-"),
 ];
 
 /// Curve recordings: (name, test, curve kind, unit).
 const CURVES: [(&str, &str, &str, &str); 6] = [
     ("UCS axial strain", "ucs", "axial_strain", "1e-3"),
     ("UCS lateral strain", "ucs", "lateral_strain", "1e-3"),
-    ("UCS acoustic emission (cumulative cracks / cracks at peak)", "ucs", "crack_fraction", "-"),
+    (
+        "UCS acoustic emission (cumulative cracks / cracks at peak)",
+        "ucs",
+        "crack_fraction",
+        "-",
+    ),
     ("k under load", "permeability", "log10_k", "log10"),
     (
         "drained volumetric strain",
@@ -199,7 +184,15 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(recipe.seed ^ 0x0005_1a7e_u64);
     let noise = recipe.noise;
     let mut targets = Vec::new();
-    for (name, test, property, over, log10, unit) in SCALARS {
+    for Scalar {
+        name,
+        test,
+        property,
+        over,
+        log10,
+        unit,
+    } in SCALARS
+    {
         let Some(o) = outcomes.get(test) else {
             continue;
         };

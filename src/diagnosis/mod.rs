@@ -397,8 +397,13 @@ pub fn diagnose(dir: &Path, opts: Options, mut say: impl FnMut(&str)) -> Result<
             break;
         };
         say(&format!("trying {}", top.words));
-        let (value, after, held_out, x_after, res_after) =
-            refit(&ctx, &x, &free, m_idx, &top, &top_score, opts)?;
+        let Refit {
+            value,
+            after,
+            held_out,
+            params: x_after,
+            residuals: res_after,
+        } = refit(&ctx, &x, &free, m_idx, &top, &top_score, opts)?;
         let accepted = after.bic < current.bic && held_out.passed;
         let verdict = if accepted {
             format!(
@@ -519,9 +524,18 @@ fn polish(ctx: &Context, x: Vec<f64>, free: &[usize], opts: Options) -> Result<V
     })
 }
 
+/// What a refit with a mechanism gave.
+struct Refit {
+    /// The mechanism's fitted value.
+    value: f64,
+    after: Standing,
+    held_out: HeldOut,
+    params: Vec<f64>,
+    residuals: Vec<Residual>,
+}
+
 /// Refits with mechanism `m` free, warm-started at the score's first-order step: first
 /// without a held-out test (its prediction is the check), then a polish with every target.
-#[allow(clippy::type_complexity)]
 fn refit(
     ctx: &Context,
     x: &[f64],
@@ -530,7 +544,7 @@ fn refit(
     top: &Candidate,
     s: &score::Score,
     opts: Options,
-) -> Result<(f64, Standing, HeldOut, Vec<f64>, Vec<Residual>)> {
+) -> Result<Refit> {
     let targets = ctx.targets;
     let p = &targets.parameters[m];
     let mut start = x.to_vec();
@@ -607,5 +621,11 @@ fn refit(
         }
     };
     let (after, res) = ctx.standing(&polished, all_free.len());
-    Ok((polished[m], after, held_out, polished, res))
+    Ok(Refit {
+        value: polished[m],
+        after,
+        held_out,
+        params: polished,
+        residuals: res,
+    })
 }

@@ -73,7 +73,12 @@ pub const KINDS: [(&[&str], &str, &str, &str); 7] = [
         "log10",
     ),
     // Cumulative cracks (acoustic emission events) over their number at the peak.
-    (&["ucs", "biaxial"], "crack_fraction", "axial stress (MPa)", "-"),
+    (
+        &["ucs", "biaxial"],
+        "crack_fraction",
+        "axial stress (MPa)",
+        "-",
+    ),
     (
         &["drained", "poroelastic"],
         "drained_volumetric_strain",
