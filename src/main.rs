@@ -381,12 +381,24 @@ fn run_calibration(args: &CalibrateArgs) -> Result<()> {
 fn report(dir: &std::path::Path, json: bool) -> Result<()> {
     let best = calib_run::load_best(dir)?;
     if json {
+        let physics: Vec<&str> = best
+            .params
+            .iter()
+            .filter(|(_, v)| *v != 0.0)
+            .filter_map(|(n, _)| n.strip_prefix("physics."))
+            .collect();
+        let diagnosis = std::fs::read_to_string(dir.join("diagnosis.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str::<diagnosis::Diagnosis>(&t).ok())
+            .map(|d| diagnosis::report::contract_json(&d));
         let v = serde_json::json!({
             "params": best.params.iter().cloned().collect::<std::collections::BTreeMap<_, _>>(),
-            "physics": Vec::<String>::new(),
+            "physics": physics,
             "targets": best.targets,
             "misfit": best.misfit,
             "evaluations": best.evaluations,
+            "wall_s": best.wall_s,
+            "diagnosis": diagnosis,
         });
         println!("{v}");
     } else {

@@ -474,7 +474,7 @@ pub fn report_md(targets: &Targets, best: &Best) -> String {
     if !missed.is_empty() {
         let _ = writeln!(
             s,
-            "\n## Not reached\n\n{}. Where E, ν and the hydrostatic K cannot all be met, the base model lacks crack closure (ldb-granite.md §3.2); `calibrate diagnose` (coming) looks for what is missing.",
+            "\n## Not reached\n\n{}. Where E, ν and the hydrostatic K cannot all be met, the base model lacks crack closure (ldb-granite.md §3.2); the diagnosis (below, or `calibrate diagnose`) says what the misfit points to.",
             missed.join(", ")
         );
     }

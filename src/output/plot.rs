@@ -100,15 +100,7 @@ impl LinePlot {
         let (y0, y1) = ((y0 / ys).floor() * ys, (y1 / ys).ceil() * ys);
         let px = |x: f64| LEFT + (x - x0) / (x1 - x0) * (W - LEFT - RIGHT);
         let py = |y: f64| H - BOTTOM - (y - y0) / (y1 - y0) * (H - TOP - BOTTOM);
-        let mut s = String::new();
-        let _ = writeln!(s, "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" viewBox=\"0 0 {W} {H}\" font-family=\"sans-serif\" font-size=\"11\">");
-        let _ = writeln!(s, "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>");
-        let _ = writeln!(
-            s,
-            "<text x=\"{}\" y=\"22\" font-size=\"13\" text-anchor=\"middle\">{}</text>",
-            W / 2.0,
-            escape(&self.title)
-        );
+        let mut s = header(&self.title);
         let _ = writeln!(s, "<rect x=\"{LEFT}\" y=\"{TOP}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"black\"/>", W - LEFT - RIGHT, H - TOP - BOTTOM);
         let mut x = x0;
         while x <= x1 + 0.5 * xs {
@@ -190,15 +182,7 @@ impl RatioBars {
         let top = (top / ys).ceil() * ys;
         let py = |y: f64| H - BOTTOM - y.clamp(0.0, top) / top * (H - TOP - BOTTOM);
         let slot = (W - LEFT - RIGHT) / self.bars.len().max(1) as f64;
-        let mut s = String::new();
-        let _ = writeln!(s, "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" viewBox=\"0 0 {W} {H}\" font-family=\"sans-serif\" font-size=\"11\">");
-        let _ = writeln!(s, "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>");
-        let _ = writeln!(
-            s,
-            "<text x=\"{}\" y=\"22\" font-size=\"13\" text-anchor=\"middle\">{}</text>",
-            W / 2.0,
-            escape(&self.title)
-        );
+        let mut s = header(&self.title);
         let mut y = 0.0;
         while y <= top + 0.5 * ys {
             let _ = writeln!(s, "<line x1=\"{LEFT}\" y1=\"{0:.1}\" x2=\"{1}\" y2=\"{0:.1}\" stroke=\"#dddddd\"/><text x=\"{2}\" y=\"{3:.1}\" text-anchor=\"end\">{4}</text>", py(y), W - RIGHT, LEFT - 5.0, py(y) + 4.0, fmt_tick(y, ys));
@@ -222,6 +206,20 @@ impl RatioBars {
         s.push_str("</svg>\n");
         s
     }
+}
+
+/// An empty white figure with its title.
+fn header(title: &str) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" viewBox=\"0 0 {W} {H}\" font-family=\"sans-serif\" font-size=\"11\">");
+    let _ = writeln!(s, "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>");
+    let _ = writeln!(
+        s,
+        "<text x=\"{}\" y=\"22\" font-size=\"13\" text-anchor=\"middle\">{}</text>",
+        W / 2.0,
+        escape(title)
+    );
+    s
 }
 
 fn fmt_tick(v: f64, step: f64) -> String {
