@@ -131,6 +131,9 @@ struct SynthArgs {
     /// Tests to record (default: ucs, brazilian, envelope, permeability, poroelastic).
     #[arg(long, value_delimiter = ',')]
     tests: Vec<String>,
+    /// σ3 of the envelope's biaxial tests (MPa; default 5,10,20).
+    #[arg(long, value_delimiter = ',')]
+    sigma3: Vec<f64>,
     /// The targets file to write.
     #[arg(long)]
     out: PathBuf,
@@ -458,6 +461,11 @@ fn synth(args: SynthArgs) -> Result<()> {
             gbm_calibrate::synth::default_tests()
         } else {
             args.tests.clone()
+        },
+        envelope: if args.sigma3.is_empty() {
+            gbm_calibrate::synth::DEFAULT_ENVELOPE.to_vec()
+        } else {
+            args.sigma3.clone()
         },
     };
     let (file, truth) =

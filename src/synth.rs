@@ -23,6 +23,8 @@ pub struct Recipe {
     pub grain_size_mm: f64,
     /// Tests to record (default: all that the diagnosis reads).
     pub tests: Vec<String>,
+    /// σ3 of the envelope's biaxial tests (MPa).
+    pub envelope: Vec<f64>,
 }
 
 /// The tests recorded by default, with their conditions.
@@ -38,10 +40,13 @@ pub fn default_tests() -> Vec<String> {
     .to_vec()
 }
 
-fn spec(test: &str) -> TestSpec {
+/// σ3 series of the recorded envelope when none is given (MPa).
+pub const DEFAULT_ENVELOPE: [f64; 3] = [5.0, 10.0, 20.0];
+
+fn spec(test: &str, envelope: &[f64]) -> TestSpec {
     match test {
         "envelope" => TestSpec {
-            sigma3_mpa: vec![5.0, 10.0, 20.0],
+            sigma3_mpa: envelope.to_vec(),
             ..TestSpec::default()
         },
         "permeability" => TestSpec {
@@ -54,13 +59,13 @@ fn spec(test: &str) -> TestSpec {
 }
 
 /// A scalar the synthesiser records.
-struct Scalar {
-    name: &'static str,
-    test: &'static str,
-    property: &'static str,
-    over: Option<&'static str>,
+struct Scalar<'a> {
+    name: &'a str,
+    test: &'a str,
+    property: &'a str,
+    over: Option<&'a str>,
     log10: bool,
-    unit: &'static str,
+    unit: &'a str,
 }
 
 const fn scalar(
@@ -70,7 +75,7 @@ const fn scalar(
     over: Option<&'static str>,
     log10: bool,
     unit: &'static str,
-) -> Scalar {
+) -> Scalar<'static> {
     Scalar {
         name,
         test,
@@ -81,8 +86,8 @@ const fn scalar(
     }
 }
 
-/// Scalar recordings.
-const SCALARS: [Scalar; 11] = [
+/// Scalar recordings (the envelope's peaks come from its σ3 series).
+const SCALARS: [Scalar<'static>; 14] = [
     scalar("E", "ucs", "E_GPa", None, false, "GPa"),
     scalar("nu", "ucs", "nu", None, false, "-"),
     scalar("UCS", "ucs", "UCS_MPa", None, false, "MPa"),
@@ -90,7 +95,31 @@ const SCALARS: [Scalar; 11] = [
     scalar("CD/UCS", "ucs", "CD_MPa", Some("UCS_MPa"), false, "-"),
     scalar("Ti", "brazilian", "Ti_MPa", None, false, "MPa"),
     scalar("k0", "permeability", "k0_m2", None, true, "log10"),
+    scalar(
+        "kmin/k0",
+        "permeability",
+        "kmin_m2",
+        Some("k0_m2"),
+        true,
+        "log10",
+    ),
+    scalar(
+        "kpost/k0",
+        "permeability",
+        "kpost_m2",
+        Some("k0_m2"),
+        true,
+        "log10",
+    ),
     scalar("K (drained)", "poroelastic", "K_GPa", None, false, "GPa"),
+    scalar(
+        "Ku (undrained)",
+        "poroelastic",
+        "Ku_GPa",
+        None,
+        false,
+        "GPa",
+    ),
     scalar("Ks", "poroelastic", "Ks_GPa", None, false, "GPa"),
     scalar("B", "poroelastic", "B", None, false, "-"),
     scalar("alpha", "poroelastic", "alpha", None, false, "-"),
@@ -159,6 +188,18 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
             format!("expected 0..0.5, got {}", recipe.noise),
         ));
     }
+    if recipe.envelope.len() < 2
+        || recipe
+            .envelope
+            .iter()
+            .any(|s| !(s.is_finite() && (0.0..=200.0).contains(s)))
+    {
+        return Err(Error::bad(
+            "command line",
+            "--sigma3",
+            "expected at least two confining stresses of 0..200 MPa",
+        ));
+    }
     let mut kinds = Vec::new();
     for t in &recipe.tests {
         use clap::ValueEnum;
@@ -177,12 +218,30 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
         .map(|(name, kind)| {
             (
                 name.clone(),
-                lab::run(*kind, &setup, &spec(name).conditions()),
+                lab::run(*kind, &setup, &spec(name, &recipe.envelope).conditions()),
             )
         })
         .collect();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(recipe.seed ^ 0x0005_1a7e_u64);
     let noise = recipe.noise;
+    let peaks: Vec<(String, String)> = recipe
+        .envelope
+        .iter()
+        .map(|s3| {
+            (
+                format!("peak at sigma3 = {s3}"),
+                format!("peak_MPa_at_sigma3_{s3}"),
+            )
+        })
+        .collect();
+    let envelope_scalars = peaks.iter().map(|(name, property)| Scalar {
+        name,
+        test: "envelope",
+        property,
+        over: None,
+        log10: false,
+        unit: "MPa",
+    });
     let mut targets = Vec::new();
     for Scalar {
         name,
@@ -191,7 +250,7 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
         over,
         log10,
         unit,
-    } in SCALARS
+    } in SCALARS.into_iter().chain(envelope_scalars)
     {
         let Some(o) = outcomes.get(test) else {
             continue;
@@ -265,7 +324,11 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
             );
         }
     }
-    let tests: BTreeMap<&String, TestSpec> = recipe.tests.iter().map(|t| (t, spec(t))).collect();
+    let tests: BTreeMap<&String, TestSpec> = recipe
+        .tests
+        .iter()
+        .map(|t| (t, spec(t, &recipe.envelope)))
+        .collect();
     let file = json!({
         "material": format!("Synthetic recordings, seed {}", recipe.seed),
         "seed": recipe.seed,
