@@ -92,16 +92,28 @@ pub fn spread(eval: &Evaluator, params: &[f64]) -> Vec<Spread> {
 /// `params`, by forward differences of [`STEP`] (backward at the top of a range); each column
 /// simulates only the tests its parameter can change.
 pub fn jacobian(eval: &Evaluator, params: &[f64], columns: &[usize]) -> Vec<Vec<f64>> {
+    jacobian_with_steps(eval, params, columns, &vec![STEP; columns.len()])
+}
+
+/// [`jacobian`] with a step (unit of range) per column: secants, for parameters whose
+/// effect starts with a threshold.
+pub fn jacobian_with_steps(
+    eval: &Evaluator,
+    params: &[f64],
+    columns: &[usize],
+    steps: &[f64],
+) -> Vec<Vec<f64>> {
     let file = eval.targets;
     let tests = tests_of(&file.targets);
     let base_props = eval.properties(params, &tests);
     let z0 = residuals(&file.targets, &base_props);
     let cols: Vec<Vec<f64>> = columns
         .par_iter()
-        .map(|&i| {
+        .zip(steps)
+        .map(|(&i, &step)| {
             let p = &file.parameters[i];
             let u = to_unit(p, params[i]);
-            let h = if u + STEP > 1.0 { -STEP } else { STEP };
+            let h = if u + step > 1.0 { -step } else { step };
             let mut moved = params.to_vec();
             moved[i] = from_unit(p, u + h);
             let touched: Vec<String> = tests

@@ -14,7 +14,7 @@ pub mod report;
 pub mod score;
 
 use crate::calibrate::evaluator::{log_path, read_log, Evaluator};
-use crate::calibrate::evidence::{affects, jacobian};
+use crate::calibrate::evidence::{affects, jacobian, jacobian_with_steps};
 use crate::calibrate::run::{load_best, load_run};
 use crate::calibrate::{calibrate, Method, Stage};
 use crate::error::{Error, Result};
@@ -29,6 +29,8 @@ use std::path::Path;
 pub const ALPHA: f64 = 0.01;
 /// Share of the remaining χ² a mechanism must explain before it is tried.
 pub const MIN_EXPLAINED: f64 = 0.1;
+/// Candidates refitted per round before concluding that none is missing.
+pub const TRIES_PER_ROUND: usize = 3;
 /// Share of a mechanism's evidence a second test must carry to be held out and predicted.
 pub const HELD_OUT_SHARE: f64 = 0.2;
 /// The unseen specimen of the held-out check, past the evidence's spread seeds.
@@ -342,7 +344,23 @@ pub fn diagnose(dir: &Path, opts: Options, mut say: impl FnMut(&str)) -> Result<
                 (u, 1.0 - u)
             })
             .collect();
-        let sens = ctx.scales.rows(jacobian(&ctx.eval, &x, &idle));
+        // Each mechanism's signature is the secant to its typical magnitude: several of
+        // them (friction, scatter) act only past a threshold, so a small step can miss them.
+        let steps: Vec<f64> = idle
+            .iter()
+            .map(|&i| {
+                let p = &targets.parameters[i];
+                let typical = p
+                    .name
+                    .strip_prefix("physics.")
+                    .and_then(mechanism)
+                    .map_or(p.bounds[1] * 0.1, |m| m.typical);
+                to_unit(p, typical).clamp(0.01, 1.0)
+            })
+            .collect();
+        let sens = ctx
+            .scales
+            .rows(jacobian_with_steps(&ctx.eval, &x, &idle, &steps));
         let mut candidates: Vec<(usize, Candidate, score::Score)> = idle
             .iter()
             .enumerate()
@@ -376,11 +394,12 @@ pub fn diagnose(dir: &Path, opts: Options, mut say: impl FnMut(&str)) -> Result<
             .collect();
         candidates.sort_by(|a, b| b.1.score.total_cmp(&a.1.score));
         let listed: Vec<Candidate> = candidates.iter().map(|c| c.1.clone()).collect();
-        let Some((m_idx, top, top_score)) = candidates
+        let significant: Vec<&(usize, Candidate, score::Score)> = candidates
             .iter()
-            .find(|c| c.2.p_value < ALPHA && c.2.explained >= MIN_EXPLAINED)
-            .cloned()
-        else {
+            .filter(|c| c.2.p_value < ALPHA && c.2.explained >= MIN_EXPLAINED)
+            .take(TRIES_PER_ROUND)
+            .collect();
+        if significant.is_empty() {
             rounds.push(Round {
                 candidates: listed,
                 tried: None,
@@ -395,55 +414,47 @@ pub fn diagnose(dir: &Path, opts: Options, mut say: impl FnMut(&str)) -> Result<
                 ),
             });
             break;
-        };
-        say(&format!("trying {}", top.words));
-        let Refit {
-            value,
-            after,
-            held_out,
-            params: x_after,
-            residuals: res_after,
-        } = refit(&ctx, &x, &free, m_idx, &top, &top_score, opts)?;
-        let accepted = after.bic < current.bic && held_out.passed;
-        let verdict = if accepted {
-            format!(
-                "{} accepted: BIC {:.1} → {:.1}, held-out {} χ² {:.1} → {:.1}",
-                top.mechanism,
-                current.bic,
-                after.bic,
-                held_out.test,
-                held_out.chi2_before,
-                held_out.chi2_after
-            )
-        } else {
-            format!(
-                "{} rejected: BIC {:.1} → {:.1}, held-out {} χ² {:.1} → {:.1}",
-                top.mechanism,
-                current.bic,
-                after.bic,
-                held_out.test,
-                held_out.chi2_before,
-                held_out.chi2_after
-            )
-        };
-        say(&verdict);
-        rounds.push(Round {
-            candidates: listed,
-            tried: Some(top.mechanism.clone()),
-            before: current.clone(),
-            after: Some(after.clone()),
-            held_out: Some(held_out),
-            value: Some(value),
-            accepted,
-            verdict,
-        });
-        if !accepted {
-            break;
         }
+        // Confirm the candidates by refitting, best score first, until one passes.
+        let mut found = None;
+        for (m_idx, top, top_score) in significant {
+            say(&format!("trying {}", top.words));
+            let refitted = refit(&ctx, &x, &free, *m_idx, top, top_score, opts)?;
+            let (after, held_out) = (&refitted.after, &refitted.held_out);
+            let accepted = after.bic < current.bic && held_out.passed;
+            let verdict = format!(
+                "{} {}: BIC {:.1} → {:.1}, held-out {} χ² {:.1} → {:.1}",
+                top.mechanism,
+                if accepted { "accepted" } else { "rejected" },
+                current.bic,
+                after.bic,
+                held_out.test,
+                held_out.chi2_before,
+                held_out.chi2_after
+            );
+            say(&verdict);
+            rounds.push(Round {
+                candidates: listed.clone(),
+                tried: Some(top.mechanism.clone()),
+                before: current.clone(),
+                after: Some(after.clone()),
+                held_out: Some(held_out.clone()),
+                value: Some(refitted.value),
+                accepted,
+                verdict,
+            });
+            if accepted {
+                found = Some((*m_idx, refitted));
+                break;
+            }
+        }
+        let Some((m_idx, refitted)) = found else {
+            break;
+        };
         active.push(m_idx);
-        x = x_after;
-        current = after;
-        current_res = res_after;
+        x = refitted.params;
+        current = refitted.after;
+        current_res = refitted.residuals;
         if current_res.iter().all(|r| r.within) {
             break;
         }
