@@ -37,6 +37,8 @@ struct Case<'a> {
     params: &'a str,
     physics: &'a str,
     tests: &'a str,
+    /// σ3 of the recorded envelope, when it has one.
+    sigma3: Option<&'a str>,
     free: &'a [&'a str],
 }
 
@@ -62,6 +64,9 @@ fn run(case: &Case) -> (Value, String) {
     ];
     if !case.physics.is_empty() {
         synth.extend(["--physics", case.physics]);
+    }
+    if let Some(s3) = case.sigma3 {
+        synth.extend(["--sigma3", s3]);
     }
     calibrate(&dir, &synth);
     let text = std::fs::read_to_string(dir.join("rec.json")).unwrap();
@@ -128,6 +133,7 @@ fn hidden_crack_closure_is_found_and_recovered() {
         params: r#"{"contact": {"stiffness_n": 3.0, "tensile_mpa": 14.0}}"#,
         physics: "crack_closure=0.1",
         tests: "ucs,poroelastic",
+        sigma3: None,
         free: &["contact.stiffness_n", "contact.tensile_mpa"],
     });
     assert!(
@@ -150,6 +156,7 @@ fn hidden_matrix_storage_is_found_and_recovered() {
         params: "{}",
         physics: "matrix_storage=0.004",
         tests: "poroelastic",
+        sigma3: None,
         free: &["contact.stiffness_n", "hydraulics.a0_um"],
     });
     assert_found(&d, "matrix_storage", 0.004);
@@ -163,12 +170,36 @@ fn hidden_matrix_storage_is_found_and_recovered() {
 }
 
 #[test]
+fn hidden_bilinear_envelope_is_found_first() {
+    let (d, _) = run(&Case {
+        name: "bilinear",
+        params: "{}",
+        physics: "bilinear_envelope=25",
+        tests: "ucs,envelope",
+        sigma3: Some("5,20,40"),
+        free: &["contact.tensile_mpa", "contact.cc_tc"],
+    });
+    assert_eq!(
+        d["candidates"][0]["mechanism"], "bilinear_envelope",
+        "{d:#}"
+    );
+    assert_eq!(d["chosen"], "bilinear_envelope", "{}", d["verdict"]);
+    // Recovered at about half the truth (11.6° against 25°): the friction drop trades with
+    // the contact strengths over these three confinements; not yet within 25 %.
+    let v = d["params"]["physics.bilinear_envelope"].as_f64().unwrap();
+    assert!(v > 0.3 * 25.0 && v < 1.5 * 25.0, "{v}");
+    assert!(d["misfit_after"].as_f64().unwrap() <= 0.5 * d["misfit_before"].as_f64().unwrap());
+    assert!(d["bic_after"].as_f64().unwrap() < d["bic_before"].as_f64().unwrap());
+}
+
+#[test]
 fn nothing_hidden_changes_nothing() {
     let (d, _) = run(&Case {
         name: "null",
         params: r#"{"contact": {"stiffness_n": 4.0, "tensile_mpa": 15.0}}"#,
         physics: "",
         tests: "ucs,poroelastic",
+        sigma3: None,
         free: &["contact.stiffness_n", "contact.tensile_mpa"],
     });
     assert!(d["chosen"].is_null(), "{}", d["verdict"]);
@@ -184,6 +215,7 @@ fn two_hidden_mechanisms_are_both_found() {
         params: r#"{"contact": {"stiffness_n": 3.0, "tensile_mpa": 14.0}}"#,
         physics: "crack_closure=0.1,matrix_storage=0.004",
         tests: "ucs,poroelastic",
+        sigma3: None,
         free: &[
             "contact.stiffness_n",
             "contact.tensile_mpa",

@@ -19,7 +19,7 @@ use crate::calibrate::run::{load_best, load_run};
 use crate::calibrate::{calibrate, Method, Stage};
 use crate::error::{Error, Result};
 use crate::model::physics::{mechanism, MECHANISMS};
-use crate::targets::misfit::{from_unit, misfit, residual, to_unit, Residual};
+use crate::targets::misfit::{from_unit, misfit, residual, to_unit, Residual, FAILED_Z};
 use crate::targets::{tests_of, Parameter, Scale, Target, Targets};
 use locate::Mismatch;
 use serde::{Deserialize, Serialize};
@@ -199,18 +199,23 @@ impl Context<'_> {
         (s, res)
     }
 
-    /// χ² of every target at `x` on the specimens of `seed`.
-    fn chi2_on(&self, x: &[f64], seed: u64) -> f64 {
-        let props = self
-            .eval
-            .properties_on(x, &tests_of(&self.targets.targets), seed);
-        let res: Vec<Residual> = self
-            .targets
-            .targets
-            .iter()
-            .map(|t| residual(t, &props))
-            .collect();
-        self.scales.e(&res).iter().map(|v| v * v).sum()
+    /// χ² at `a` and at `b` on the specimens of `seed`, over the targets both produced: a
+    /// simulation that fails on one specimen says nothing about the physics.
+    fn chi2_pair_on(&self, a: &[f64], b: &[f64], seed: u64) -> (f64, f64) {
+        let tests = tests_of(&self.targets.targets);
+        let res = |x: &[f64]| -> Vec<Residual> {
+            let props = self.eval.properties_on(x, &tests, seed);
+            self.targets
+                .targets
+                .iter()
+                .map(|t| residual(t, &props))
+                .collect()
+        };
+        let (ra, rb) = (res(a), res(b));
+        let (ea, eb) = (self.scales.e(&ra), self.scales.e(&rb));
+        let both = |j: &usize| ra[*j].z.abs() < FAILED_Z && rb[*j].z.abs() < FAILED_Z;
+        let sum = |e: &[f64]| -> f64 { (0..e.len()).filter(both).map(|j| e[j] * e[j]).sum() };
+        (sum(&ea), sum(&eb))
     }
 
     /// χ² of one test's residuals at `x`.
@@ -618,8 +623,7 @@ fn refit(
         None => {
             let polished = fit(&[stage("refit", None, budget)], start)?;
             let fresh = targets.seed + FRESH_SEED_OFFSET;
-            let before = ctx.chi2_on(x, fresh);
-            let after = ctx.chi2_on(&polished, fresh);
+            let (before, after) = ctx.chi2_pair_on(x, &polished, fresh);
             (
                 polished,
                 HeldOut {
