@@ -57,6 +57,10 @@ pub struct Candidate {
     /// Tests whose residuals carry its evidence, largest share first.
     pub evidence: Vec<(String, f64)>,
     pub words: String,
+    /// After confirmation: "accepted", "rejected" (refitted and failed BIC or the held-out
+    /// check) or "untried".
+    #[serde(default)]
+    pub status: String,
 }
 
 /// A fit's standing: χ² of the noise-scaled residuals, the calibration misfit, BIC.
@@ -393,6 +397,7 @@ pub fn diagnose(dir: &Path, opts: Options, mut say: impl FnMut(&str)) -> Result<
                     explained: s.explained,
                     evidence,
                     words,
+                    status: "untried".into(),
                 };
                 (i, cand, s)
             })
@@ -493,9 +498,7 @@ pub fn diagnose(dir: &Path, opts: Options, mut say: impl FnMut(&str)) -> Result<
     };
     let d = Diagnosis {
         mismatches,
-        candidates: rounds
-            .first()
-            .map_or_else(Vec::new, |r| r.candidates.clone()),
+        candidates: confirmed_ranking(&rounds, &accepted),
         chosen: accepted.first().cloned(),
         accepted,
         misfit_before: first.misfit,
@@ -519,6 +522,45 @@ pub fn diagnose(dir: &Path, opts: Options, mut say: impl FnMut(&str)) -> Result<
     let json = serde_json::to_string_pretty(&d).map_err(|e| Error::Internal(e.to_string()))?;
     crate::output::write_atomic(&dir.join("diagnosis.json"), json.as_bytes())?;
     Ok(d)
+}
+
+/// The first round's ranking after confirmation by refitting: the accepted mechanisms first
+/// (in the order found), then the untried ones by score, then those a refit rejected.
+fn confirmed_ranking(rounds: &[Round], accepted: &[String]) -> Vec<Candidate> {
+    let Some(first) = rounds.first() else {
+        return Vec::new();
+    };
+    let rejected: Vec<&String> = rounds
+        .iter()
+        .filter(|r| !r.accepted)
+        .filter_map(|r| r.tried.as_ref())
+        .filter(|t| !accepted.contains(t))
+        .collect();
+    let status = |c: &Candidate| {
+        if accepted.contains(&c.mechanism) {
+            "accepted"
+        } else if rejected.contains(&&c.mechanism) {
+            "rejected"
+        } else {
+            "untried"
+        }
+    };
+    let mut out: Vec<Candidate> = first
+        .candidates
+        .iter()
+        .map(|c| Candidate {
+            status: status(c).into(),
+            ..c.clone()
+        })
+        .collect();
+    let order = |c: &Candidate| match c.status.as_str() {
+        "accepted" => accepted.iter().position(|a| *a == c.mechanism).unwrap_or(0),
+        "untried" => accepted.len(),
+        _ => accepted.len() + 1,
+    };
+    // Stable: within a class the score order stays.
+    out.sort_by_key(order);
+    out
 }
 
 /// The model refitted over `free` from `x` with half a refit's budget (its best, never

@@ -15,7 +15,7 @@ pub fn contract_json(d: &Diagnosis) -> Value {
         })).collect::<Vec<_>>(),
         "candidates": d.candidates.iter().map(|c| json!({
             "mechanism": c.mechanism, "score": c.score, "p_value": c.p_value,
-            "explained": c.explained, "words": c.words,
+            "explained": c.explained, "status": c.status, "words": c.words,
         })).collect::<Vec<_>>(),
         "chosen": d.chosen,
         "accepted": d.accepted,
@@ -54,6 +54,16 @@ pub fn markdown(d: &Diagnosis) -> String {
             m.words
         );
     }
+    let ranking: Vec<String> = d
+        .candidates
+        .iter()
+        .map(|c| format!("{} ({}, LM {:.1})", c.mechanism, c.status, c.score))
+        .collect();
+    let _ = writeln!(
+        s,
+        "\nRanking after confirmation by refitting: {}.",
+        ranking.join(", ")
+    );
     for (k, r) in d.rounds.iter().enumerate() {
         let _ = writeln!(s, "\n### Round {}: which physics is missing\n\n| rank | mechanism | LM score | p | explains | evidence |\n|---|---|---|---|---|---|", k + 1);
         for (i, c) in r.candidates.iter().enumerate() {
