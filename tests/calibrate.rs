@@ -189,3 +189,47 @@ fn a_killed_run_resumes_to_the_identical_result() {
     std::fs::remove_dir_all(&whole).ok();
     std::fs::remove_dir_all(&cut).ok();
 }
+
+#[test]
+fn a_failing_simulation_does_not_stop_the_calibration() {
+    // Start at φc = 22° under the default φres = 25°: invalid parameters, so the first
+    // simulations fail; the simplex's other vertices (φc ≥ 25°) are valid.
+    let cwd = scratch("failing");
+    let mut t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(SYNTHETIC).unwrap()).unwrap();
+    t["parameters"] = serde_json::json!([
+        { "name": "contact.phi_c_deg", "initial": 22.0, "bounds": [20.0, 40.0] }
+    ]);
+    t["tests"] = serde_json::json!({ "ucs": {} });
+    t["targets"] = serde_json::json!([t["targets"][1].clone()]);
+    std::fs::write(cwd.join("t.json"), t.to_string()).unwrap();
+    let out = calibrate(
+        &cwd,
+        &[
+            "--targets",
+            "t.json",
+            "--run",
+            "r",
+            "--max-evals",
+            "6",
+            "--no-diagnose",
+            "--quiet",
+        ],
+    )
+    .output()
+    .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let log = std::fs::read_to_string(cwd.join("runs/r/evaluations.jsonl")).unwrap();
+    assert!(log.contains("\"failure\""), "the failure is logged");
+    let b = best(&cwd.join("runs/r"));
+    let misfit = b["misfit"].as_f64().unwrap();
+    assert!(
+        misfit.is_finite() && misfit < 100.0,
+        "a valid point won: {misfit}"
+    );
+    std::fs::remove_dir_all(&cwd).ok();
+}
