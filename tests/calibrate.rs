@@ -13,6 +13,16 @@ fn calibrate(cwd: &Path, args: &[&str]) -> Command {
     c
 }
 
+/// Runs the calibrator and insists on success.
+fn calibrate_ok(cwd: &Path, args: &[&str]) {
+    let out = calibrate(cwd, args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 fn scratch(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("gbm-calib-{name}-{}", std::process::id()));
     std::fs::remove_dir_all(&d).ok();
@@ -33,7 +43,7 @@ fn best(dir: &Path) -> serde_json::Value {
 #[test]
 fn synthetic_targets_recover_the_known_parameters() {
     let cwd = scratch("recover");
-    let out = calibrate(
+    calibrate_ok(
         &cwd,
         &[
             "--targets",
@@ -44,13 +54,6 @@ fn synthetic_targets_recover_the_known_parameters() {
             "24",
             "--quiet",
         ],
-    )
-    .output()
-    .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     let b = best(&cwd.join("runs/r"));
     let params = b["params"].as_array().unwrap();
@@ -106,7 +109,7 @@ fn synthetic_targets_recover_the_known_parameters() {
 fn a_particle_swarm_gives_the_same_result_on_any_thread_count() {
     let run = |threads: &str| {
         let cwd = scratch(&format!("pso{threads}"));
-        let out = calibrate(
+        calibrate_ok(
             &cwd,
             &[
                 "--targets",
@@ -121,13 +124,6 @@ fn a_particle_swarm_gives_the_same_result_on_any_thread_count() {
                 threads,
                 "--quiet",
             ],
-        )
-        .output()
-        .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
         );
         let b = best(&cwd.join("runs/r"));
         std::fs::remove_dir_all(&cwd).ok();
@@ -203,7 +199,7 @@ fn a_failing_simulation_does_not_stop_the_calibration() {
     t["tests"] = serde_json::json!({ "ucs": {} });
     t["targets"] = serde_json::json!([t["targets"][1].clone()]);
     std::fs::write(cwd.join("t.json"), t.to_string()).unwrap();
-    let out = calibrate(
+    calibrate_ok(
         &cwd,
         &[
             "--targets",
@@ -215,13 +211,6 @@ fn a_failing_simulation_does_not_stop_the_calibration() {
             "--no-diagnose",
             "--quiet",
         ],
-    )
-    .output()
-    .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     let log = std::fs::read_to_string(cwd.join("runs/r/evaluations.jsonl")).unwrap();
     assert!(log.contains("\"failure\""), "the failure is logged");

@@ -109,15 +109,7 @@ pub fn start(
 
 /// The manifest and targets of the run in `dir`, refusing targets changed since it started.
 pub fn load_run(dir: &Path) -> Result<(Manifest, Targets)> {
-    let src = dir.join("manifest.json");
-    let text = std::fs::read_to_string(&src).map_err(|e| {
-        Error::bad(
-            dir.display().to_string(),
-            "manifest.json",
-            format!("no run here: {e}"),
-        )
-    })?;
-    let manifest: Manifest = parse_json(&src.display().to_string(), &text)?;
+    let manifest: Manifest = read_json(dir, "manifest.json", "no run here")?;
     let targets_text = std::fs::read_to_string(dir.join("targets.json")).map_err(io(dir))?;
     if fnv1a(targets_text.as_bytes()) != manifest.targets_hash {
         return Err(Error::bad(
@@ -256,7 +248,7 @@ pub fn diagnose_run(
 ) -> Result<crate::diagnosis::Diagnosis> {
     let (_, targets) = load_run(dir)?;
     let best = load_best(dir)?;
-    let d = crate::diagnosis::diagnose(dir, opts, say)?;
+    let d = crate::diagnosis::diagnose(dir, &targets, &best, opts, say)?;
     let mut report = report_md(&targets, &best);
     report.push_str(&crate::diagnosis::report::markdown(&d));
     write_atomic(&dir.join("report.md"), report.as_bytes())?;
@@ -332,14 +324,14 @@ fn write_plots(
 
 /// Reads a finished run's `best.json`.
 pub fn load_best(dir: &Path) -> Result<Best> {
-    let p = dir.join("best.json");
-    let text = std::fs::read_to_string(&p).map_err(|e| {
-        Error::bad(
-            dir.display().to_string(),
-            "best.json",
-            format!("no finished run here: {e}"),
-        )
-    })?;
+    read_json(dir, "best.json", "no finished run here")
+}
+
+/// A JSON file of the run in `dir`; a missing one is bad input saying `missing`.
+fn read_json<T: serde::de::DeserializeOwned>(dir: &Path, name: &str, missing: &str) -> Result<T> {
+    let p = dir.join(name);
+    let text = std::fs::read_to_string(&p)
+        .map_err(|e| Error::bad(dir.display().to_string(), name, format!("{missing}: {e}")))?;
     parse_json(&p.display().to_string(), &text)
 }
 

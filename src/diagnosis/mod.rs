@@ -15,7 +15,7 @@ pub mod score;
 
 use crate::calibrate::evaluator::{log_path, read_log, Evaluator};
 use crate::calibrate::evidence::{affects, jacobian, jacobian_with_steps};
-use crate::calibrate::run::{load_best, load_run};
+use crate::calibrate::run::Best;
 use crate::calibrate::{calibrate, Method, Stage};
 use crate::error::{Error, Result};
 use crate::model::physics::{mechanism, MECHANISMS};
@@ -182,7 +182,14 @@ struct Context<'a> {
 
 impl Context<'_> {
     fn residuals(&self, x: &[f64]) -> Vec<Residual> {
-        let props = self.eval.properties(x, &tests_of(&self.targets.targets));
+        self.residuals_on(x, self.targets.seed)
+    }
+
+    /// Every target's residual at `x` on the specimens of `seed`.
+    fn residuals_on(&self, x: &[f64], seed: u64) -> Vec<Residual> {
+        let props = self
+            .eval
+            .properties_on(x, &tests_of(&self.targets.targets), seed);
         self.targets
             .targets
             .iter()
@@ -206,16 +213,7 @@ impl Context<'_> {
     /// χ² at `a` and at `b` on the specimens of `seed`, over the targets both produced: a
     /// simulation that fails on one specimen says nothing about the physics.
     fn chi2_pair_on(&self, a: &[f64], b: &[f64], seed: u64) -> (f64, f64) {
-        let tests = tests_of(&self.targets.targets);
-        let res = |x: &[f64]| -> Vec<Residual> {
-            let props = self.eval.properties_on(x, &tests, seed);
-            self.targets
-                .targets
-                .iter()
-                .map(|t| residual(t, &props))
-                .collect()
-        };
-        let (ra, rb) = (res(a), res(b));
+        let (ra, rb) = (self.residuals_on(a, seed), self.residuals_on(b, seed));
         let (ea, eb) = (self.scales.e(&ra), self.scales.e(&rb));
         let both = |j: &usize| ra[*j].z.abs() < FAILED_Z && rb[*j].z.abs() < FAILED_Z;
         let sum = |e: &[f64]| -> f64 { (0..e.len()).filter(both).map(|j| e[j] * e[j]).sum() };
@@ -273,12 +271,16 @@ fn candidate_words(id: &str, s: &score::Score, evidence: &[(String, f64)]) -> St
     )
 }
 
-/// Diagnoses the finished run in `dir`, writing `diagnosis.json`.
-pub fn diagnose(dir: &Path, opts: Options, mut say: impl FnMut(&str)) -> Result<Diagnosis> {
+/// Diagnoses the finished run in `dir` (its targets and best fit), writing `diagnosis.json`.
+pub fn diagnose(
+    dir: &Path,
+    base_targets: &Targets,
+    best: &Best,
+    opts: Options,
+    mut say: impl FnMut(&str),
+) -> Result<Diagnosis> {
     let start = std::time::Instant::now();
-    let (_, base_targets) = load_run(dir)?;
-    let best = load_best(dir)?;
-    let targets = extended(&base_targets);
+    let targets = extended(base_targets);
     let (previous, torn) = read_log(&log_path(dir));
     if let Some(msg) = torn {
         say(&format!("warning: {msg}"));
