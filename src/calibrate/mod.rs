@@ -15,6 +15,7 @@ pub mod plots;
 pub mod run;
 
 use crate::targets::misfit::{from_unit, to_unit};
+use crate::targets::reach::OutOfReach;
 use crate::targets::{Target, Targets};
 use argmin::core::{CostFunction, Error as ArgminError, Executor, State};
 use argmin::solver::neldermead::NelderMead;
@@ -62,12 +63,22 @@ fn param_stage(name: &str) -> &'static str {
     }
 }
 
-/// The stages of `method` for `targets` with `max_evals` evaluations in all.
-pub fn stages<'a>(targets: &'a Targets, method: Method, max_evals: usize) -> Vec<Stage<'a>> {
+/// The stages of `method` for `targets` with `max_evals` evaluations in all, leaving out the
+/// targets `aside` (out of the model's reach).
+pub fn stages<'a>(
+    targets: &'a Targets,
+    method: Method,
+    max_evals: usize,
+    aside: &[OutOfReach],
+) -> Vec<Stage<'a>> {
     let free: Vec<usize> = (0..targets.parameters.len())
         .filter(|&i| targets.parameters[i].free)
         .collect();
-    let all: Vec<&Target> = targets.targets.iter().collect();
+    let all: Vec<&Target> = targets
+        .targets
+        .iter()
+        .filter(|t| aside.iter().all(|o| o.target != t.name))
+        .collect();
     if method != Method::Staged {
         return vec![Stage {
             name: "all",
@@ -257,8 +268,9 @@ pub fn calibrate(
         summary.push((stage.name.to_string(), cost));
         progress(&format!("stage {}: best misfit {cost:.4}", stage.name));
     }
-    let all: Vec<&Target> = targets.targets.iter().collect();
-    let misfit = eval.misfit(&best, &all, "final");
+    // The misfit of what the last stage fitted: every target it was given.
+    let fitted: Vec<&Target> = stages.last().map_or_else(Vec::new, |s| s.targets.clone());
+    let misfit = eval.misfit(&best, &fitted, "final");
     Ok(Fit {
         params: best,
         misfit,

@@ -10,6 +10,7 @@ use crate::error::{parse_json, Error, Result};
 use crate::output::write_atomic;
 use crate::specimen::mineral::{contact_type_name, CONTACT_TYPES};
 use crate::targets::misfit::{residual, run_outcome, setup_for, Residual};
+use crate::targets::reach::{out_of_reach, OutOfReach};
 use crate::targets::{tests_of, Targets};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
@@ -52,6 +53,10 @@ pub struct Best {
     /// Each target at the best parameters on several specimen seeds.
     pub spread: Vec<Spread>,
     pub sensitivity: Sensitivity,
+    /// Targets left out of the fit: no parameters of the model can meet them together with
+    /// the others (`targets::reach`).
+    #[serde(default)]
+    pub out_of_reach: Vec<OutOfReach>,
 }
 
 fn fnv1a(bytes: &[u8]) -> String {
@@ -173,7 +178,8 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
     let resumed = previous.len();
     let mut eval = Evaluator::new(&targets, Some(&log), previous)?;
     let start = std::time::Instant::now();
-    let plan = stages(&targets, manifest.method, manifest.max_evals);
+    let aside = out_of_reach(&targets);
+    let plan = stages(&targets, manifest.method, manifest.max_evals, &aside);
     let free = targets.parameters.iter().filter(|p| p.free).count();
     eval.progress = progress_bar(quiet, (manifest.max_evals + free + 2) as u64);
     let bar = eval.progress.clone();
@@ -185,6 +191,12 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
     if resumed > 0 {
         say(&format!(
             "resuming: {resumed} simulation results in the log"
+        ));
+    }
+    for o in &aside {
+        say(&format!(
+            "set aside from the fit, out of the base model's reach: {} ({})",
+            o.target, o.reason
         ));
     }
     let start_at = targets.parameters.iter().map(|p| p.initial).collect();
@@ -215,6 +227,7 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         wall_s: start.elapsed().as_secs_f64(),
         spread,
         sensitivity,
+        out_of_reach: aside,
     };
     write_plots(
         dir,
@@ -419,8 +432,9 @@ pub fn report_md(targets: &Targets, best: &Best) -> String {
     let within = best.targets.iter().filter(|r| r.within).count();
     let _ = writeln!(
         s,
-        "Misfit {:.4} (weighted mean of squared standardised residuals); {within} of {} targets within tolerance; {} evaluations, {} simulations run, {:.0} s.\n",
+        "Misfit {:.4} (weighted mean of squared standardised residuals of the {} targets fitted); {within} of {} targets within tolerance; {} evaluations, {} simulations run, {:.0} s.\n",
         best.misfit,
+        best.targets.len() - best.out_of_reach.len(),
         best.targets.len(),
         best.evaluations,
         best.simulations_run,
@@ -443,7 +457,13 @@ pub fn report_md(targets: &Targets, best: &Best) -> String {
             r.tol,
             r.achieved,
             r.z,
-            if r.within { "yes" } else { "**no**" },
+            if r.within {
+                "yes"
+            } else if best.out_of_reach.iter().any(|o| o.target == r.name) {
+                "**no** (set aside)"
+            } else {
+                "**no**"
+            },
             t.source
         );
     }
@@ -457,16 +477,25 @@ pub fn report_md(targets: &Targets, best: &Best) -> String {
     for (n, m) in &best.stages {
         let _ = writeln!(s, "| {n} | {m:.4} |");
     }
+    if !best.out_of_reach.is_empty() {
+        let _ = writeln!(
+            s,
+            "\n## Out of the base model's reach\n\nThese targets cannot be met together with the others by any micro-parameters of this model, so the fit left them out rather than let them pull the rest away. The diagnosis (below, or `calibrate diagnose`) takes them up.\n"
+        );
+        for o in &best.out_of_reach {
+            let _ = writeln!(s, "- **{}**: {}.", o.target, o.reason);
+        }
+    }
     let missed: Vec<&str> = best
         .targets
         .iter()
-        .filter(|r| !r.within)
+        .filter(|r| !r.within && best.out_of_reach.iter().all(|o| o.target != r.name))
         .map(|r| r.name.as_str())
         .collect();
     if !missed.is_empty() {
         let _ = writeln!(
             s,
-            "\n## Not reached\n\n{}. Where E, ν and the hydrostatic K cannot all be met, the base model lacks crack closure (ldb-granite.md §3.2); the diagnosis (below, or `calibrate diagnose`) says what the misfit points to.",
+            "\n## Not reached\n\n{}: within the model's reach but outside tolerance at the best fit. The seed-to-seed spread above shows which of them the grain pattern alone can move; the diagnosis says what the misfit points to.",
             missed.join(", ")
         );
     }

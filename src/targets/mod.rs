@@ -4,6 +4,7 @@
 
 pub mod curves;
 pub mod misfit;
+pub mod reach;
 
 use crate::error::{parse_json, Error, Result};
 use crate::lab::TestKind;
