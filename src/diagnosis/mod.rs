@@ -594,8 +594,10 @@ struct Refit {
     residuals: Vec<Residual>,
 }
 
-/// Refits with mechanism `m` free, warm-started at the score's first-order step: first
-/// without a held-out test (its prediction is the check), then a polish with every target.
+/// Refits with mechanism `m` free, warm-started at the better of the score's first-order
+/// step of the mechanism alone and its Gauss–Newton step with the fitted parameters' moves:
+/// first without a held-out test (its prediction is the check), then a polish with every
+/// target.
 fn refit(
     ctx: &Context,
     x: &[f64],
@@ -607,18 +609,40 @@ fn refit(
 ) -> Result<Refit> {
     let targets = ctx.targets;
     let p = &targets.parameters[m];
-    let mut start = x.to_vec();
-    start[m] = from_unit(p, s.step.clamp(0.05, 1.0));
+    let mut alone = x.to_vec();
+    alone[m] = from_unit(p, s.step.clamp(0.05, 1.0));
+    let mut joint = alone.clone();
+    for (&i, d) in free.iter().zip(&s.shift) {
+        let q = &targets.parameters[i];
+        joint[i] = from_unit(q, (to_unit(q, x[i]) + d).clamp(0.0, 1.0));
+    }
     let mut all_free: Vec<usize> = free.to_vec();
     all_free.push(m);
     // A simplex needs n + 1 evaluations before it moves.
     let budget = opts.refit_evals.max(3 * (all_free.len() + 1));
-    let stage = |name: &'static str, exclude: Option<&String>, budget: usize| {
-        let kept: Vec<&Target> = targets
+    // A second test that carries a real share of the evidence is held out of the refit and
+    // predicted: the mechanism, fitted on the other tests, must explain it too. Otherwise
+    // the evidence sits in one test, and the check is a specimen the fit has not seen.
+    let held = top
+        .evidence
+        .get(1)
+        .filter(|e| e.1 >= HELD_OUT_SHARE)
+        .map(|e| e.0.clone());
+    let kept = |exclude: Option<&String>| -> Vec<&Target> {
+        targets
             .targets
             .iter()
             .filter(|t| Some(&t.test) != exclude)
-            .collect();
+            .collect()
+    };
+    let costs = ctx.eval.misfits(
+        &[alone.clone(), joint.clone()],
+        &kept(held.as_ref()),
+        "refit",
+    );
+    let start = if costs[1] < costs[0] { joint } else { alone };
+    let stage = |name: &'static str, exclude: Option<&String>, budget: usize| {
+        let kept = kept(exclude);
         // Parameters only the held-out test can see stay where they are.
         let params: Vec<usize> = all_free
             .iter()
@@ -640,14 +664,6 @@ fn refit(
             .map(|f| f.params)
             .map_err(|e| Error::Internal(e.to_string()))
     };
-    // A second test that carries a real share of the evidence is held out of the refit and
-    // predicted: the mechanism, fitted on the other tests, must explain it too. Otherwise
-    // the evidence sits in one test, and the check is a specimen the fit has not seen.
-    let held = top
-        .evidence
-        .get(1)
-        .filter(|e| e.1 >= HELD_OUT_SHARE)
-        .map(|e| e.0.clone());
     let (polished, held_out) = match held {
         Some(t) => {
             let first = fit(&[stage("refit", Some(&t), budget)], start)?;

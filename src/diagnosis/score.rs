@@ -21,6 +21,8 @@ pub struct Score {
     pub explained: f64,
     /// First-order estimate of the parameter (unit of its range) that takes the fall.
     pub step: f64,
+    /// The fitted parameters' first-order moves (units of their ranges) that go with it.
+    pub shift: Vec<f64>,
     /// Share of the evidence (g⊥·e, signed towards the fall) from each residual.
     pub shares: Vec<f64>,
 }
@@ -108,6 +110,7 @@ pub fn score(e: &[f64], jac: &[Vec<f64>], room: &[(f64, f64)], g: &[f64]) -> Sco
         },
         explained: if chi2 > 0.0 { lm / chi2 } else { 0.0 },
         step: d1[k],
+        shift: d1[..k].to_vec(),
         shares,
     }
 }
@@ -141,6 +144,10 @@ mod tests {
         let e = vec![0.0, 0.0, -3.0];
         let new = score(&e, &jac, &room, &[0.0, 0.0, 4.0]);
         assert!((new.lm - 9.0).abs() < 1e-9 && (new.step - 0.75).abs() < 1e-9);
+        assert!(
+            new.shift[0].abs() < 1e-9,
+            "nothing for the fitted parameter to do"
+        );
         assert!((new.explained - 1.0).abs() < 1e-9 && new.p_value < 0.01);
         // The same signature pointing the wrong way (the parameter cannot go negative).
         assert_eq!(score(&e, &jac, &room, &[0.0, 0.0, -4.0]).lm, 0.0);

@@ -133,6 +133,23 @@ impl ContactLaw {
         }
     }
 
+    /// Tangent normal stiffness over kn0 at closure `c` ≥ 0: 1 for a linear spring. The shear
+    /// spring stiffens by the same factor — the asperity contact area that closure grows
+    /// carries shear as it carries compression (Mindlin: ks/kn depends on the grains only) —
+    /// so closure leaves ν of a closed boundary unchanged.
+    #[inline]
+    pub fn closure_factor(&self, c: f64) -> f64 {
+        if self.max_closure.is_infinite() {
+            return 1.0;
+        }
+        let open = 1.0 - c / self.max_closure;
+        if open * open * CLOSURE_STIFFNESS_CAP <= 1.0 {
+            CLOSURE_STIFFNESS_CAP
+        } else {
+            1.0 / (open * open)
+        }
+    }
+
     /// Peak shear strength under compressive normal stress `sc` ≥ 0.
     pub fn shear_strength(&self, sc: f64) -> f64 {
         if sc <= self.sigma_transition {
@@ -144,13 +161,23 @@ impl ContactLaw {
         }
     }
 
-    /// Largest tangent stiffness the law can show (for the explicit time step).
-    pub fn max_normal_stiffness(&self) -> f64 {
+    /// Largest tangent stiffness factor the law can show (for the explicit time step).
+    fn max_closure_factor(&self) -> f64 {
         if self.max_closure.is_infinite() {
-            self.kn
+            1.0
         } else {
-            CLOSURE_STIFFNESS_CAP * self.kn
+            CLOSURE_STIFFNESS_CAP
         }
+    }
+
+    /// Largest tangent normal stiffness the law can show.
+    pub fn max_normal_stiffness(&self) -> f64 {
+        self.max_closure_factor() * self.kn
+    }
+
+    /// Largest tangent shear stiffness the law can show.
+    pub fn max_shear_stiffness(&self) -> f64 {
+        self.max_closure_factor() * self.ks
     }
 }
 
@@ -190,17 +217,19 @@ impl PreparedLaw {
     #[inline]
     pub fn traction(&self, st: &mut PointState, u: f64, s: f64) -> (f64, f64) {
         let l = &self.law;
-        let sc = l.closure_stress((-u).max(0.0));
+        let closure = (-u).max(0.0);
+        let sc = l.closure_stress(closure);
+        let stiffening = l.closure_factor(closure);
         let fres = sc * l.tan_phi_res;
         if st.damage >= 1.0 {
-            let trial = st.friction + l.ks * (s - st.slip_prev);
+            let trial = st.friction + stiffening * l.ks * (s - st.slip_prev);
             st.friction = trial.clamp(-fres, fres);
             st.slip_prev = s;
             return (-sc, st.friction);
         }
 
         let fsh = l.shear_strength(sc);
-        let sp = self.e_over_ks * fsh;
+        let sp = self.e_over_ks * fsh / stiffening;
         let cohesive = (fsh - fres).max(1e-6 * l.cc);
         let inv_ds = self.i_over_giic * cohesive;
         let a = s.abs();
@@ -289,5 +318,26 @@ mod tests {
         let s1 = l.closure_stress(1e-6);
         assert!((s1 - l.kn * 1e-6 / 0.9).abs() < 1e-6 * s1);
         assert!(l.closure_stress(5e-6) > 5.0 * s1);
+    }
+
+    #[test]
+    fn closure_stiffens_the_shear_spring_as_the_normal_one() {
+        let mut law = MicroParams::default().law(0, 0.0032);
+        law.max_closure = 1e-5;
+        let prepared: PreparedLaw = law.into();
+        let h = 1e-10;
+        for c in [0.0, 2e-6, 5e-6, 9e-6] {
+            // The factor is the normal tangent over kn0 (capped) ...
+            let tangent = (law.closure_stress(c + h) - law.closure_stress(c)) / h / law.kn;
+            let f = law.closure_factor(c);
+            assert!((tangent / f - 1.0).abs() < 1e-3, "c {c}: {tangent} vs {f}");
+            // ... and the intact shear tangent at that closure is f·ks, so ks/kn stays.
+            let mut st = PointState::default();
+            let (_, tau) = prepared.traction(&mut st, -c, h);
+            assert!((tau / h / (f * law.ks) - 1.0).abs() < 1e-3, "c {c}");
+        }
+        assert_eq!(law.closure_factor(9e-6), CLOSURE_STIFFNESS_CAP);
+        let linear = MicroParams::default().law(0, 0.0032);
+        assert_eq!(linear.closure_factor(1e-3), 1.0);
     }
 }
