@@ -46,10 +46,10 @@ fn base_specimen_is_isotropic_at_low_stress() {
 #[test]
 fn crack_closure_softens_the_hydrostatic_response_below_the_isotropic_one() {
     let closure = Physics {
-        crack_closure: 0.1,
+        crack_closure: 5.0,
         ..Physics::default()
     };
-    // 0.82 measured at this magnitude (σ* = 10 MPa).
+    // About 0.77 at this magnitude (E and ν unchanged, K a quarter lower).
     let (r, _) = k_over_isotropic(ContactScalars::default(), closure);
     assert!(r < 0.9, "K / (E/(2(1 − ν))) = {r} with closure");
 }

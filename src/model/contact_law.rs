@@ -2,8 +2,8 @@
 //!
 //! Inputs are the normal opening `u` (opening positive) and slip `s` at the point; output the
 //! normal stress σ (tension positive) and shear stress τ. The law:
-//! - compression is carried by the normal spring (linear kn, or Bandis closure when a finite
-//!   maximum closure is set), intact or broken;
+//! - compression is carried by the normal spring, intact or broken: linear kn, or with crack
+//!   closure the bond spring kn in series with the Bandis closure of open microcracks;
 //! - peak shear strength fsh = cc + σc·tanφc (σc the compressive normal stress; bilinear above
 //!   a transition stress when set), cc alone in tension; tension is cut off at Tc;
 //! - pre-peak branches σ = Tc·g(u/up), τ = fsh·g(s/sp) with g(x) = x·e^(1−x), whose initial
@@ -26,9 +26,9 @@ use super::params::{ContactLaw, SOFTENING_INTEGRAL};
 use serde::Serialize;
 use std::f64::consts::E;
 
-/// Tangent stiffness cap of the Bandis closure law, as a multiple of kn0: beyond it the closure
-/// continues linearly (the hyperbola's asymptote would make the explicit time step vanish).
-pub const CLOSURE_STIFFNESS_CAP: f64 = 10.0;
+/// Normal stress at which open microcracks are four times stiffer than at zero stress (Pa): the
+/// Bandis hyperbola's σ* (crack closure in granites is mostly done by 10–20 % of the UCS).
+pub const CLOSURE_STRESS: f64 = 10e6;
 
 /// How a contact point cracked: by the damage that first took it past its peak strength.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Default)]
@@ -118,36 +118,38 @@ fn exp_unit(y: f64) -> f64 {
 }
 
 impl ContactLaw {
-    /// Compressive normal stress (positive) for a closure `c` > 0.
+    /// Compressive normal stress (positive) for a closure `c` > 0. With crack compliance θ the
+    /// bond spring kn is in series with a Bandis closure of open microcracks,
+    /// c_crack = umax·σ/(σ + σ*) with umax = θ·σ*/kn (zero-stress compliance θ/kn, vanishing
+    /// as the cracks close), so c = σ/kn + c_crack(σ): the positive root of
+    /// σ² + (σ*(1 + θ) − kn·c)·σ − kn·c·σ* = 0.
     pub fn closure_stress(&self, c: f64) -> f64 {
-        if self.max_closure.is_infinite() {
-            return self.kn * c;
+        let x = self.kn * c;
+        if self.crack_compliance <= 0.0 || x <= 0.0 {
+            return x;
         }
-        // Bandis: σ = kn0·c / (1 − c/umax), tangent kn0/(1 − c/umax)², capped.
-        let c_cap = self.max_closure * (1.0 - 1.0 / CLOSURE_STIFFNESS_CAP.sqrt());
-        if c <= c_cap {
-            self.kn * c / (1.0 - c / self.max_closure)
+        let b = CLOSURE_STRESS * (1.0 + self.crack_compliance) - x;
+        let root = (b * b + 4.0 * x * CLOSURE_STRESS).sqrt();
+        // Both forms of the root, each where it does not cancel.
+        if b > 0.0 {
+            2.0 * x * CLOSURE_STRESS / (root + b)
         } else {
-            let s_cap = self.kn * c_cap / (1.0 - c_cap / self.max_closure);
-            s_cap + CLOSURE_STIFFNESS_CAP * self.kn * (c - c_cap)
+            0.5 * (root - b)
         }
     }
 
-    /// Tangent normal stiffness over kn0 at closure `c` ≥ 0: 1 for a linear spring. The shear
-    /// spring stiffens by the same factor — the asperity contact area that closure grows
-    /// carries shear as it carries compression (Mindlin: ks/kn depends on the grains only) —
-    /// so closure leaves ν of a closed boundary unchanged.
+    /// Tangent normal stiffness over kn under compressive stress `sc` ≥ 0:
+    /// 1/(1 + θ·(σ*/(σ + σ*))²), 1 for a contact without open microcracks. The shear spring
+    /// stiffens by the same factor — the asperity contact area that closure grows carries
+    /// shear as it carries compression (Mindlin: ks/kn depends on the grains only) — so
+    /// closure leaves ν of a closed boundary unchanged.
     #[inline]
-    pub fn closure_factor(&self, c: f64) -> f64 {
-        if self.max_closure.is_infinite() {
+    pub fn closure_factor(&self, sc: f64) -> f64 {
+        if self.crack_compliance <= 0.0 {
             return 1.0;
         }
-        let open = 1.0 - c / self.max_closure;
-        if open * open * CLOSURE_STIFFNESS_CAP <= 1.0 {
-            CLOSURE_STIFFNESS_CAP
-        } else {
-            1.0 / (open * open)
-        }
+        let r = CLOSURE_STRESS / (sc.max(0.0) + CLOSURE_STRESS);
+        1.0 / (1.0 + self.crack_compliance * r * r)
     }
 
     /// Peak shear strength under compressive normal stress `sc` ≥ 0.
@@ -161,23 +163,10 @@ impl ContactLaw {
         }
     }
 
-    /// Largest tangent stiffness factor the law can show (for the explicit time step).
-    fn max_closure_factor(&self) -> f64 {
-        if self.max_closure.is_infinite() {
-            1.0
-        } else {
-            CLOSURE_STIFFNESS_CAP
-        }
-    }
-
-    /// Largest tangent normal stiffness the law can show.
+    /// Largest tangent normal stiffness the law can show (for the explicit time step): open
+    /// microcracks only soften the contact.
     pub fn max_normal_stiffness(&self) -> f64 {
-        self.max_closure_factor() * self.kn
-    }
-
-    /// Largest tangent shear stiffness the law can show.
-    pub fn max_shear_stiffness(&self) -> f64 {
-        self.max_closure_factor() * self.ks
+        self.kn
     }
 }
 
@@ -217,9 +206,8 @@ impl PreparedLaw {
     #[inline]
     pub fn traction(&self, st: &mut PointState, u: f64, s: f64) -> (f64, f64) {
         let l = &self.law;
-        let closure = (-u).max(0.0);
-        let sc = l.closure_stress(closure);
-        let stiffening = l.closure_factor(closure);
+        let sc = l.closure_stress((-u).max(0.0));
+        let stiffening = l.closure_factor(sc);
         let fres = sc * l.tan_phi_res;
         if st.damage >= 1.0 {
             let trial = st.friction + stiffening * l.ks * (s - st.slip_prev);
@@ -312,32 +300,31 @@ mod tests {
     }
 
     #[test]
-    fn bandis_closure_stiffens() {
-        let mut l = MicroParams::default().law(0, 0.0032);
-        l.max_closure = 1e-5;
-        let s1 = l.closure_stress(1e-6);
-        assert!((s1 - l.kn * 1e-6 / 0.9).abs() < 1e-6 * s1);
-        assert!(l.closure_stress(5e-6) > 5.0 * s1);
-    }
-
-    #[test]
-    fn closure_stiffens_the_shear_spring_as_the_normal_one() {
+    fn crack_closure_is_a_bandis_spring_in_series_with_the_bond() {
         let mut law = MicroParams::default().law(0, 0.0032);
-        law.max_closure = 1e-5;
+        law.crack_compliance = 3.0;
         let prepared: PreparedLaw = law.into();
-        let h = 1e-10;
-        for c in [0.0, 2e-6, 5e-6, 9e-6] {
-            // The factor is the normal tangent over kn0 (capped) ...
-            let tangent = (law.closure_stress(c + h) - law.closure_stress(c)) / h / law.kn;
-            let f = law.closure_factor(c);
-            assert!((tangent / f - 1.0).abs() < 1e-3, "c {c}: {tangent} vs {f}");
+        let umax = law.crack_compliance * CLOSURE_STRESS / law.kn;
+        for sigma in [1e5, 1e6, 1e7, 5e7, 2e8] {
+            // The closure the two springs in series take at σ gives σ back ...
+            let c = sigma / law.kn + umax * sigma / (sigma + CLOSURE_STRESS);
+            let back = law.closure_stress(c);
+            assert!((back / sigma - 1.0).abs() < 1e-10, "σ {sigma}: {back}");
+            // ... the tangent is the series one, kn·factor ...
+            let h = 1e-7 * c;
+            let tangent = (law.closure_stress(c + h) - law.closure_stress(c - h)) / (2.0 * h);
+            let f = law.closure_factor(sigma);
+            assert!((tangent / (f * law.kn) - 1.0).abs() < 1e-5, "σ {sigma}");
             // ... and the intact shear tangent at that closure is f·ks, so ks/kn stays.
-            let mut st = PointState::default();
-            let (_, tau) = prepared.traction(&mut st, -c, h);
-            assert!((tau / h / (f * law.ks) - 1.0).abs() < 1e-3, "c {c}");
+            let (_, tau) = prepared.traction(&mut PointState::default(), -c, h);
+            assert!((tau / h / (f * law.ks) - 1.0).abs() < 1e-3, "σ {sigma}");
         }
-        assert_eq!(law.closure_factor(9e-6), CLOSURE_STIFFNESS_CAP);
+        // (1 + θ) times softer at zero stress, the bond's kn once closed.
+        assert!((law.closure_factor(0.0) - 0.25).abs() < 1e-12);
+        assert!(law.closure_factor(1e10) > 0.999);
+        // Without open microcracks, the linear spring.
         let linear = MicroParams::default().law(0, 0.0032);
-        assert_eq!(linear.closure_factor(1e-3), 1.0);
+        assert_eq!(linear.closure_stress(1e-5), linear.kn * 1e-5);
+        assert_eq!(linear.closure_factor(1e7), 1.0);
     }
 }

@@ -315,10 +315,7 @@ impl Model {
                 dofs[i] = ga + i;
                 dofs[DOF + i] = gb + i;
             }
-            for (dir, stiff) in [
-                (n, law.max_normal_stiffness()),
-                (n.perp(), law.max_shear_stiffness()),
-            ] {
+            for (dir, stiff) in [(n, law.max_normal_stiffness()), (n.perp(), law.ks)] {
                 let ra = point_gradient(p.offset_a[k], dir);
                 let rb = point_gradient(p.offset_b[k], dir);
                 for i in 0..DOF {

@@ -97,8 +97,9 @@ pub struct ContactLaw {
     /// Fracture energies (J/m²).
     pub gic: f64,
     pub giic: f64,
-    /// Bandis maximum closure (m); infinite for a linear normal spring.
-    pub max_closure: f64,
+    /// Zero-stress compliance of open microcracks over the bond's, θ (0: a linear normal
+    /// spring); see `closure_stress`.
+    pub crack_compliance: f64,
     /// Normal stress where the peak envelope changes slope (Pa); infinite for one line.
     pub sigma_transition: f64,
     pub tan_phi_2nd: f64,
@@ -216,12 +217,6 @@ impl MicroParams {
         let nu = 0.5 * (ma.poisson + mb.poisson);
         let gic = kic * kic * (1.0 - nu * nu) / young;
         let physics = &self.physics;
-        // Closure: σ* = 1 MPa / intensity, umax = σ*/kn0 (tangent stiffness 4·kn0 at σ*).
-        let max_closure = if physics.crack_closure > 0.0 {
-            1e6 / (physics.crack_closure * kn)
-        } else {
-            f64::INFINITY
-        };
         let (sigma_transition, phi_2nd) = if physics.bilinear_envelope > 0.0 {
             (
                 TRANSITION_STRESS,
@@ -239,7 +234,7 @@ impl MicroParams {
             tan_phi_res: s.phi_res_deg.to_radians().tan(),
             gic,
             giic: 2.0 * gic,
-            max_closure,
+            crack_compliance: physics.crack_closure,
             sigma_transition,
             tan_phi_2nd: phi_2nd.to_radians().tan(),
         }
@@ -292,24 +287,24 @@ mod tests {
     }
 
     #[test]
-    fn crack_closure_makes_a_contact_four_times_stiffer_at_its_closure_stress() {
+    fn crack_closure_softens_a_contact_by_one_plus_theta_at_zero_stress() {
+        use crate::model::contact_law::CLOSURE_STRESS;
         let mut p = MicroParams::default();
         let base = p.law(0, 0.0032);
-        assert!(base.max_closure.is_infinite(), "off by default");
-        p.physics.crack_closure = 0.1; // σ* = 10 MPa
+        assert_eq!(base.crack_compliance, 0.0, "off by default");
+        p.physics.crack_closure = 2.0;
         let law = p.law(0, 0.0032);
-        // Bandis: tangent kn0·(1 + σ/σ*)²; at σ = σ* four times kn0 (below the cap).
-        let c = law.max_closure / 2.0; // σ(umax/2) = kn0·umax = σ*
-        assert!((law.closure_stress(c) / 10e6 - 1.0).abs() < 1e-12);
-        let h = 1e-6 * c;
-        let tangent = (law.closure_stress(c + h) - law.closure_stress(c - h)) / (2.0 * h);
+        let h = 1e-12;
+        let tangent = law.closure_stress(h) / h;
         assert!(
-            (tangent / law.kn - 4.0).abs() < 1e-6,
+            (tangent / law.kn - 1.0 / 3.0).abs() < 1e-6,
             "{}",
             tangent / law.kn
         );
+        // At σ* the open cracks are 4× stiffer: 1/(1 + θ/4) of kn.
+        assert!((law.closure_factor(CLOSURE_STRESS) - 2.0 / 3.0).abs() < 1e-12);
         // Switched off it is the linear spring again.
-        assert_eq!(base.closure_stress(c), base.kn * c);
+        assert_eq!(base.closure_stress(1e-5), base.kn * 1e-5);
     }
 
     #[test]

@@ -13,9 +13,10 @@ pub const TRANSITION_STRESS: f64 = 30e6;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Physics {
-    /// Pre-existing microcrack closure (Bandis hyperbola): 1 MPa / σ*, σ* the normal stress
-    /// at which the closing microcracks have made a contact four times stiffer
-    /// (umax = σ*/kn0). Low-stress compliance: concave-up stress–strain, low hydrostatic K.
+    /// Pre-existing microcrack closure: θ, the zero-stress compliance of open microcracks over
+    /// the grain boundary's own, in series with it and closing along a Bandis hyperbola (four
+    /// times stiffer at 10 MPa). Low-stress compliance: concave-up stress–strain, low
+    /// hydrostatic K.
     pub crack_closure: f64,
     /// Bilinear peak envelope: φc − φc,2nd (degrees) above [`TRANSITION_STRESS`]. Flattens the
     /// strength envelope at high confinement.
@@ -44,7 +45,7 @@ impl Physics {
     /// Refuses values outside each mechanism's physical range; `prefix` is the field path.
     pub fn validate(&self, src: &str, prefix: &str) -> Result<()> {
         for (name, v, hi) in [
-            ("crack_closure", self.crack_closure, 10.0),
+            ("crack_closure", self.crack_closure, 50.0),
             ("bilinear_envelope", self.bilinear_envelope, 60.0),
             ("shear_dilation", self.shear_dilation, 45.0),
             ("matrix_storage", self.matrix_storage, 0.3),
@@ -79,7 +80,7 @@ pub struct Mechanism {
     pub acts_on: fn(&str) -> bool,
 }
 
-fn any_test(_: &str) -> bool {
+pub fn any_test(_: &str) -> bool {
     true
 }
 
@@ -103,11 +104,11 @@ fn platen_test(test: &str) -> bool {
 pub const MECHANISMS: [Mechanism; 6] = [
     Mechanism {
         id: "crack_closure",
-        what: "pre-existing microcrack closure (Bandis hyperbolic normal closure of the grain boundaries)",
-        signature: "low-stress compliance: concave-up start of the UCS curves, low hydrostatic K, E too high against K",
-        unit: "1/MPa",
-        bounds: [0.0, 0.5],
-        typical: 0.05,
+        what: "pre-existing microcrack closure (open microcracks in series with the grain boundaries, closing along a Bandis hyperbola)",
+        signature: "low-stress compliance: concave-up start of the UCS curves, low hydrostatic K and high α against the uniaxial E",
+        unit: "-",
+        bounds: [0.0, 50.0],
+        typical: 5.0,
         field: |p| &mut p.crack_closure,
         acts_on: any_test,
     },

@@ -149,7 +149,7 @@ pub const PARAMETERS: [(&str, f64, f64); 15] = [
     ("contact.kic_scale", 0.01, 20.0),
     ("hydraulics.a0_um", 1e-3, 100.0),
     ("hydraulics.ares_um", 1e-4, 100.0),
-    ("physics.crack_closure", 0.0, 10.0),
+    ("physics.crack_closure", 0.0, 50.0),
     ("physics.bilinear_envelope", 0.0, 60.0),
     ("physics.shear_dilation", 0.0, 45.0),
     ("physics.matrix_storage", 0.0, 0.3),
