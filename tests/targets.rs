@@ -52,7 +52,7 @@ fn malformed_targets_exit_2_naming_the_field() {
         ),
         (
             "parameter bounds inverted",
-            good.replacen("[1.0, 30.0]", "[30.0, 1.0]", 1),
+            good.replacen("[0.3, 30.0]", "[30.0, 0.3]", 1),
             "parameters[0].bounds",
         ),
         (
