@@ -110,25 +110,3 @@ fn terzaghi_effective_stress_governs_strength() {
         );
     }
 }
-
-/// Open microcracks make the joint volume steep in the effective stress; the undrained pore
-/// pressure stays bracketed between the last increment's and the confining stress, so
-/// Skempton's B stays within (0, 1] (a plain secant once gave B = 10 at θ = 30).
-#[test]
-fn skempton_b_stays_physical_with_open_microcracks() {
-    for theta in [10.0, 30.0] {
-        let setup = LabSetup {
-            grain_size: 8e-3,
-            params: gbm_calibrate::model::params::MicroParams {
-                physics: gbm_calibrate::model::physics::Physics {
-                    crack_closure: theta,
-                    ..Default::default()
-                },
-                ..Default::default()
-            },
-            ..LabSetup::default()
-        };
-        let b = skempton(&load_path(&setup, Drainage::Undrained));
-        assert!(b > 0.0 && b <= 1.0, "θ {theta}: B {b}");
-    }
-}

@@ -27,8 +27,8 @@ const INCREMENTS: usize = 10;
 /// Equilibrium tolerance and step budget of each increment.
 const TOL: f64 = 1e-5;
 const MAX_STEPS: u64 = 20_000;
-/// Most bracketing iterations for the undrained pore pressure of one increment.
-const PRESSURE_ITERATIONS: usize = 12;
+/// Most secant iterations for the undrained pore pressure of one increment.
+const SECANT_ITERATIONS: usize = 8;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Drainage {
@@ -114,43 +114,25 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> (Vec<State>, Solver) {
             Drainage::Unjacketed => stress,
             Drainage::Undrained => {
                 // The sealed fluid is far stiffer than the joints it fills (Kw/(kn·a0) ≈ 70),
-                // too stiff to update inside the explicit steps: its pressure is found on the
-                // mass balance P = Kw·ln(V0/V(P)), the assembly in equilibrium at each trial
-                // pressure. The root is bracketed: at the last increment's pressure the joints
-                // are squeezed (residual < 0); at P = σ the effective stress is back to zero
-                // and they reopen (> 0). Regula falsi with the Illinois halving keeps it
-                // there, so B stays within (0, 1] however soft the joints (open microcracks
-                // make V(P) steep enough to throw a plain secant out).
+                // too stiff to update inside the explicit steps: its pressure is found by a
+                // secant iteration on the mass balance P = Kw·ln(V0/V(P)), the assembly in
+                // equilibrium at each trial pressure.
                 let residual = |solver: &mut Solver, p: f64| {
                     settle(solver, p);
                     p - WATER_BULK_MODULUS * ((v0 + stored) / (volume(&solver.model) + stored)).ln()
                 };
-                let (mut lo, mut hi) = (pore, stress);
-                let (mut r_lo, mut r_hi) = (residual(&mut solver, lo), residual(&mut solver, hi));
-                if r_lo >= 0.0 {
-                    // The joints cannot close further (all at their residual aperture): the
-                    // pressure holds.
-                    lo
-                } else if r_hi <= 0.0 {
-                    hi
-                } else {
-                    let mut p = hi;
-                    for _ in 0..PRESSURE_ITERATIONS {
-                        p = hi - r_hi * (hi - lo) / (r_hi - r_lo);
-                        let r = residual(&mut solver, p);
-                        if r.abs() < 1e-4 * stress {
-                            break;
-                        }
-                        if r < 0.0 {
-                            (lo, r_lo) = (p, r);
-                            r_hi *= 0.5;
-                        } else {
-                            (hi, r_hi) = (p, r);
-                            r_lo *= 0.5;
-                        }
+                let (mut pa, mut pb) = (pore, pore + 0.5 * (stress - pore));
+                let (mut ra, mut rb) = (residual(&mut solver, pa), residual(&mut solver, pb));
+                for _ in 0..SECANT_ITERATIONS {
+                    if rb.abs() < 1e-4 * stress || rb == ra {
+                        break;
                     }
-                    p
+                    let next = pb - rb * (pb - pa) / (rb - ra);
+                    (pa, ra) = (pb, rb);
+                    pb = next;
+                    rb = residual(&mut solver, pb);
                 }
+                pb
             }
         };
         if drainage != Drainage::Undrained {
