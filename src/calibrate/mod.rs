@@ -15,7 +15,7 @@ pub mod plots;
 pub mod run;
 
 use crate::targets::misfit::{from_unit, to_unit};
-use crate::targets::reach::OutOfReach;
+use crate::targets::reach::{is_set_aside, OutOfReach};
 use crate::targets::{Target, Targets};
 use argmin::core::{CostFunction, Error as ArgminError, Executor, State};
 use argmin::solver::neldermead::NelderMead;
@@ -77,7 +77,7 @@ pub fn stages<'a>(
     let all: Vec<&Target> = targets
         .targets
         .iter()
-        .filter(|t| aside.iter().all(|o| o.target != t.name))
+        .filter(|t| !is_set_aside(aside, &t.name))
         .collect();
     if method != Method::Staged {
         return vec![Stage {

@@ -10,7 +10,7 @@ use crate::error::{parse_json, Error, Result};
 use crate::output::write_atomic;
 use crate::specimen::mineral::{contact_type_name, CONTACT_TYPES};
 use crate::targets::misfit::{residual, run_outcome, setup_for, Residual};
-use crate::targets::reach::{out_of_reach, OutOfReach};
+use crate::targets::reach::{is_set_aside, out_of_reach, OutOfReach};
 use crate::targets::{tests_of, Targets};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
@@ -459,7 +459,7 @@ pub fn report_md(targets: &Targets, best: &Best) -> String {
             r.z,
             if r.within {
                 "yes"
-            } else if best.out_of_reach.iter().any(|o| o.target == r.name) {
+            } else if is_set_aside(&best.out_of_reach, &r.name) {
                 "**no** (set aside)"
             } else {
                 "**no**"
@@ -489,7 +489,7 @@ pub fn report_md(targets: &Targets, best: &Best) -> String {
     let missed: Vec<&str> = best
         .targets
         .iter()
-        .filter(|r| !r.within && best.out_of_reach.iter().all(|o| o.target != r.name))
+        .filter(|r| !r.within && !is_set_aside(&best.out_of_reach, &r.name))
         .map(|r| r.name.as_str())
         .collect();
     if !missed.is_empty() {

@@ -210,20 +210,14 @@ impl Context<'_> {
         (s, res)
     }
 
-    /// χ² at `a` and at `b` on the specimens of `seed`, over the targets of the tests `acts_on`
-    /// that both produced: a simulation that fails on one specimen says nothing about the
-    /// physics.
-    fn chi2_pair_on(
-        &self,
-        a: &[f64],
-        b: &[f64],
-        seed: u64,
-        acts_on: fn(&str) -> bool,
-    ) -> (f64, f64) {
+    /// χ² at `a` and at `b` on the specimens of `seed`, over the targets of the tests that
+    /// parameter `name` acts on and that both produced: a simulation that fails on one
+    /// specimen says nothing about the physics.
+    fn chi2_pair_on(&self, a: &[f64], b: &[f64], seed: u64, name: &str) -> (f64, f64) {
         let (ra, rb) = (self.residuals_on(a, seed), self.residuals_on(b, seed));
         let (ea, eb) = (self.scales.e(&ra), self.scales.e(&rb));
         let both = |j: &usize| {
-            acts_on(&self.targets.targets[*j].test)
+            affects(name, &self.targets.targets[*j].test)
                 && ra[*j].z.abs() < FAILED_Z
                 && rb[*j].z.abs() < FAILED_Z
         };
@@ -695,14 +689,7 @@ fn refit(
             let polished = fit(&[stage("refit", None, budget)], start)?;
             // The mechanism's own prediction on a new specimen: the tests it acts on.
             let fresh = targets.seed + FRESH_SEED_OFFSET;
-            let acts_on = p
-                .name
-                .strip_prefix("physics.")
-                .and_then(mechanism)
-                .map_or(crate::model::physics::any_test as fn(&str) -> bool, |m| {
-                    m.acts_on
-                });
-            let (before, after) = ctx.chi2_pair_on(x, &polished, fresh, acts_on);
+            let (before, after) = ctx.chi2_pair_on(x, &polished, fresh, &p.name);
             (
                 polished,
                 HeldOut {

@@ -162,12 +162,6 @@ impl ContactLaw {
                 + (sc - self.sigma_transition) * self.tan_phi_2nd
         }
     }
-
-    /// Largest tangent normal stiffness the law can show (for the explicit time step): open
-    /// microcracks only soften the contact.
-    pub fn max_normal_stiffness(&self) -> f64 {
-        self.kn
-    }
 }
 
 /// A contact law with the constants its hot loop needs computed once.

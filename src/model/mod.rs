@@ -315,7 +315,8 @@ impl Model {
                 dofs[i] = ga + i;
                 dofs[DOF + i] = gb + i;
             }
-            for (dir, stiff) in [(n, law.max_normal_stiffness()), (n.perp(), law.ks)] {
+            // Open microcracks only soften a contact: kn and ks are its stiffest.
+            for (dir, stiff) in [(n, law.kn), (n.perp(), law.ks)] {
                 let ra = point_gradient(p.offset_a[k], dir);
                 let rb = point_gradient(p.offset_b[k], dir);
                 for i in 0..DOF {

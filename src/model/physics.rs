@@ -80,7 +80,7 @@ pub struct Mechanism {
     pub acts_on: fn(&str) -> bool,
 }
 
-pub fn any_test(_: &str) -> bool {
+fn any_test(_: &str) -> bool {
     true
 }
 

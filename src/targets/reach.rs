@@ -52,6 +52,11 @@ fn find<'a>(
         .find_map(|t| interval(t).map(|r| (t, r)))
 }
 
+/// Whether `name` is among the targets set `aside`.
+pub fn is_set_aside(aside: &[OutOfReach], name: &str) -> bool {
+    aside.iter().any(|o| o.target == name)
+}
+
 /// Whether the fit may switch crack closure on, so that the base model's relation no longer binds.
 fn closure_possible(targets: &Targets) -> bool {
     targets
@@ -148,7 +153,7 @@ mod tests {
         p.name = "physics.crack_closure".into();
         p.initial = 0.0;
         p.bounds = [0.0, 0.5];
-        p.scale = super::super::Scale::Linear;
+        p.scale = crate::targets::Scale::Linear;
         t.parameters.push(p);
         assert!(out_of_reach(&t).is_empty());
     }
