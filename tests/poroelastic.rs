@@ -110,3 +110,37 @@ fn terzaghi_effective_stress_governs_strength() {
         );
     }
 }
+
+/// Open microcracks (crack closure, θ) are void along the grain boundaries: at zero stress the
+/// joint porosity grows by their opening umax = θ·σ*/kn, linearly in θ, and the sealed fluid
+/// in them keeps the undrained response physical. Counting their closure against the flow
+/// aperture alone clamped the joints at the residual aperture and sent B to 10.
+#[test]
+fn open_microcracks_store_fluid() {
+    use gbm_calibrate::model::params::MicroParams;
+    use gbm_calibrate::model::physics::Physics;
+    let undrained = |theta: f64| {
+        let setup = LabSetup {
+            grain_size: 8e-3,
+            params: MicroParams {
+                physics: Physics {
+                    crack_closure: theta,
+                    ..Physics::default()
+                },
+                ..MicroParams::default()
+            },
+            ..LabSetup::default()
+        };
+        lab::run(TestKind::Undrained, &setup, &Conditions::default())
+    };
+    let porosity = |o: &lab::Outcome| o.curves[0].rows[0][3];
+    let (base, few, many) = (undrained(0.0), undrained(3.0), undrained(30.0));
+    let (p0, p3, p30) = (porosity(&base), porosity(&few), porosity(&many));
+    assert!(
+        ((p30 - p0) / (10.0 * (p3 - p0)) - 1.0).abs() < 1e-6 && p3 > 2.0 * p0,
+        "porosity {p0} {p3} {p30}"
+    );
+    let b = many.properties["B"];
+    assert!(b > 0.9 && b < 1.05, "B {b} with θ = 30");
+    assert!(many.properties["Ku_GPa"] > 30.0, "{:?}", many.properties);
+}

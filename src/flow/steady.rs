@@ -34,30 +34,70 @@ impl Default for Hydraulics {
     }
 }
 
+/// Per contact, the mean over its points of the normal displacement the bond takes (the
+/// total opening less the open microcracks' closure), of the slip, and of the microcracks'
+/// remaining void.
+struct ContactMeans {
+    bond_opening: Vec<f64>,
+    slip: Vec<f64>,
+    crack_void: Vec<f64>,
+}
+
+fn contact_means(model: &Model) -> ContactMeans {
+    let n = model.contacts.len();
+    let mut m = ContactMeans {
+        bond_opening: vec![0.0; n],
+        slip: vec![0.0; n],
+        crack_void: vec![0.0; n],
+    };
+    let mut count = vec![0u32; n];
+    let p = &model.points;
+    for (k, &c) in p.contact.iter().enumerate() {
+        let (c, law) = (c as usize, &model.laws[p.law[k] as usize]);
+        let void = law.crack_void(p.opening[k]);
+        m.bond_opening[c] += p.opening[k] + law.crack_opening() - void;
+        m.slip[c] += p.slip[k];
+        m.crack_void[c] += void;
+        count[c] += 1;
+    }
+    for (c, &k) in count.iter().enumerate() {
+        let k = k.max(1) as f64;
+        m.bond_opening[c] /= k;
+        m.slip[c] /= k;
+        m.crack_void[c] /= k;
+    }
+    m
+}
+
 /// Hydraulic aperture of every pipe, a = max(ares, a0 + u + |s|·tan ψ) (at most
 /// `max_aperture`), from its contact's mean normal opening u at the last force evaluation
 /// (closure negative) and, on cracked contacts under shear dilation ψ, its mean slip s.
+/// The open microcracks of crack closure are thin, dead-end voids: they store fluid
+/// ([`joint_volume`]) but do not carry the flow, so u here is the bond's share.
 pub fn apertures(net: &FlowNetwork, model: &Model, h: &Hydraulics) -> Vec<f64> {
-    let mut opening = vec![0.0; model.contacts.len()];
-    let mut slip = vec![0.0; model.contacts.len()];
-    let mut count = vec![0u32; model.contacts.len()];
-    for (k, &c) in model.points.contact.iter().enumerate() {
-        opening[c as usize] += model.points.opening[k];
-        slip[c as usize] += model.points.slip[k];
-        count[c as usize] += 1;
-    }
+    let m = contact_means(model);
     let tan_psi = model.physics.shear_dilation.to_radians().tan();
     net.pipes
         .iter()
         .map(|p| {
-            let n = count[p.contact].max(1) as f64;
-            let mut a = h.initial_aperture + opening[p.contact] / n;
+            let mut a = h.initial_aperture + m.bond_opening[p.contact];
             if tan_psi > 0.0 && model.contacts[p.contact].mode != CrackMode::Intact {
-                a += (slip[p.contact] / n).abs() * tan_psi;
+                a += m.slip[p.contact].abs() * tan_psi;
             }
             a.clamp(h.residual_aperture, h.max_aperture)
         })
         .collect()
+}
+
+/// Fluid volume of the joints per unit thickness (m²): the pipes' apertures and the open
+/// microcracks' void along them.
+pub fn joint_volume(net: &FlowNetwork, model: &Model, h: &Hydraulics) -> f64 {
+    let void = contact_means(model).crack_void;
+    net.pipes
+        .iter()
+        .zip(apertures(net, model, h))
+        .map(|(p, a)| (a + void[p.contact]) * p.length)
+        .sum()
 }
 
 /// Cubic-law conductance of a joint of aperture `a` and length `length`, per unit thickness:

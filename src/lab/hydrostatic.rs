@@ -12,7 +12,7 @@
 
 use super::{LabSetup, Outcome, TestKind};
 use crate::flow::network::FlowNetwork;
-use crate::flow::steady::apertures;
+use crate::flow::steady::joint_volume;
 use crate::model::Model;
 use crate::solver::boundary::{gauge, outline_points, OutlinePoint, Pressure};
 use crate::solver::Solver;
@@ -77,15 +77,7 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> (Vec<State>, Solver) {
             magnitude: 0.0,
         }],
     );
-    let volume = |m: &Model| -> f64 {
-        let a = apertures(&network, m, &setup.hydraulics);
-        network
-            .pipes
-            .iter()
-            .zip(&a)
-            .map(|(p, a)| a * p.length)
-            .sum()
-    };
+    let volume = |m: &Model| joint_volume(&network, m, &setup.hydraulics);
     let v0 = volume(&solver.model);
     // Fluid in the grains' own (rigid) pores shares the joints' pressure: more fluid for the
     // same joint closure, a smaller pressure rise.

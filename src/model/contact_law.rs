@@ -138,6 +138,22 @@ impl ContactLaw {
         }
     }
 
+    /// Largest closure of the open microcracks, umax = θ·σ*/kn: their void at zero stress.
+    pub fn crack_opening(&self) -> f64 {
+        self.crack_compliance * CLOSURE_STRESS / self.kn
+    }
+
+    /// What is left of the open microcracks' void at normal displacement `u` (closure
+    /// negative): umax until compressed, umax·σ*/(σ + σ*) under σ. The rest of a closure is
+    /// the bond's elastic compression.
+    pub fn crack_void(&self, u: f64) -> f64 {
+        if self.crack_compliance <= 0.0 {
+            return 0.0;
+        }
+        let sc = self.closure_stress((-u).max(0.0));
+        self.crack_opening() * CLOSURE_STRESS / (sc + CLOSURE_STRESS)
+    }
+
     /// Tangent normal stiffness over kn under compressive stress `sc` ≥ 0:
     /// 1/(1 + θ·(σ*/(σ + σ*))²), 1 for a contact without open microcracks. The shear spring
     /// stiffens by the same factor — the asperity contact area that closure grows carries
@@ -298,7 +314,7 @@ mod tests {
         let mut law = MicroParams::default().law(0, 0.0032);
         law.crack_compliance = 3.0;
         let prepared: PreparedLaw = law.into();
-        let umax = law.crack_compliance * CLOSURE_STRESS / law.kn;
+        let umax = law.crack_opening();
         for sigma in [1e5, 1e6, 1e7, 5e7, 2e8] {
             // The closure the two springs in series take at σ gives σ back ...
             let c = sigma / law.kn + umax * sigma / (sigma + CLOSURE_STRESS);
@@ -312,6 +328,12 @@ mod tests {
             // ... and the intact shear tangent at that closure is f·ks, so ks/kn stays.
             let (_, tau) = prepared.traction(&mut PointState::default(), -c, h);
             assert!((tau / h / (f * law.ks) - 1.0).abs() < 1e-3, "σ {sigma}");
+            // The cracks' share of the closure is what they lose of their void.
+            let crack = umax * sigma / (sigma + CLOSURE_STRESS);
+            assert!(
+                ((umax - law.crack_void(-c)) / crack - 1.0).abs() < 1e-9,
+                "σ {sigma}"
+            );
         }
         // (1 + θ) times softer at zero stress, the bond's kn once closed.
         assert!((law.closure_factor(0.0) - 0.25).abs() < 1e-12);
@@ -320,5 +342,8 @@ mod tests {
         let linear = MicroParams::default().law(0, 0.0032);
         assert_eq!(linear.closure_stress(1e-5), linear.kn * 1e-5);
         assert_eq!(linear.closure_factor(1e7), 1.0);
+        assert_eq!(linear.crack_void(-1e-5), 0.0);
+        // Open in tension, the cracks keep all their void.
+        assert!((law.crack_void(1e-6) / umax - 1.0).abs() < 1e-15);
     }
 }
