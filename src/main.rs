@@ -52,6 +52,10 @@ struct CalibrateArgs {
     /// Do not diagnose a fit that leaves targets outside tolerance.
     #[arg(long)]
     no_diagnose: bool,
+    /// Wall time of the whole command (minutes): the automatic diagnosis gets what the
+    /// calibration leaves and starts no refit that would not end in time.
+    #[arg(long, default_value_t = calib_run::COMMAND_BUDGET_MINUTES)]
+    budget_minutes: f64,
 }
 
 #[derive(Subcommand)]
@@ -217,6 +221,7 @@ fn main() {
             let opts = diagnosis::Options {
                 refit_evals: max_evals,
                 max_mechanisms,
+                deadline: None,
             };
             diagnose(&run, opts, threads, quiet, json)
         }
@@ -345,6 +350,16 @@ fn run_calibration(args: &CalibrateArgs) -> Result<()> {
                     "expected at least 4",
                 ));
             }
+            if !(args.budget_minutes.is_finite() && args.budget_minutes >= 0.0) {
+                return Err(Error::bad(
+                    "command line",
+                    "--budget-minutes",
+                    format!(
+                        "expected a number of minutes >= 0, got {}",
+                        args.budget_minutes
+                    ),
+                ));
+            }
             let name = args.run.clone().unwrap_or_else(|| {
                 let t = std::time::SystemTime::now()
                     .duration_since(std::time::UNIX_EPOCH)
@@ -357,6 +372,7 @@ fn run_calibration(args: &CalibrateArgs) -> Result<()> {
                 args.method,
                 args.max_evals,
                 !args.no_diagnose,
+                args.budget_minutes,
             )?
         }
         (None, None) => {

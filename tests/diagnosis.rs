@@ -196,6 +196,26 @@ fn hidden_bilinear_envelope_is_found_first() {
 }
 
 #[test]
+fn hidden_platen_friction_is_found_and_recovered() {
+    let (d, _) = run(&Case {
+        name: "platen",
+        params: "{}",
+        physics: "platen_friction=0.15",
+        tests: "ucs,brazilian",
+        sigma3: None,
+        free: &["contact.tensile_mpa", "contact.cc_tc"],
+    });
+    assert_found(&d, "platen_friction", 0.15, 0.25);
+    // End restraint alone: nothing else is switched on to soak up what is left.
+    assert_eq!(
+        d["accepted"].as_array().unwrap().len(),
+        1,
+        "{}",
+        d["verdict"]
+    );
+}
+
+#[test]
 fn nothing_hidden_changes_nothing() {
     let (d, _) = run(&Case {
         name: "null",
@@ -244,4 +264,52 @@ fn two_hidden_mechanisms_are_both_found() {
     }
     assert!(d["misfit_after"].as_f64().unwrap() <= 0.5 * d["misfit_before"].as_f64().unwrap());
     assert!(d["bic_after"].as_f64().unwrap() < d["bic_before"].as_f64().unwrap());
+}
+
+/// The automatic diagnosis that ends a calibration keeps to the command's time budget: with
+/// none left it still locates and ranks (a few simulations), but starts no refit and says how
+/// to go on.
+#[test]
+fn the_automatic_diagnosis_keeps_to_the_time_budget() {
+    let dir = scratch("budget");
+    calibrate(
+        &dir,
+        &[
+            "synth",
+            "--grain-size",
+            "8",
+            "--physics",
+            "platen_friction=0.15",
+            "--tests",
+            "ucs",
+            "--out",
+            "rec.json",
+        ],
+    );
+    calibrate(
+        &dir,
+        &[
+            "--targets",
+            "rec.json",
+            "--run",
+            "r",
+            "--max-evals",
+            "8",
+            "--budget-minutes",
+            "0",
+            "--quiet",
+        ],
+    );
+    let text = std::fs::read_to_string(dir.join("runs/r/diagnosis.json")).unwrap();
+    let d: Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(d["candidates"][0]["mechanism"], "platen_friction", "{d:#}");
+    assert!(d["accepted"].as_array().unwrap().is_empty());
+    let rounds = d["rounds"].as_array().unwrap();
+    assert!(rounds.iter().all(|r| r["tried"].is_null()), "{rounds:?}");
+    assert!(
+        d["verdict"].as_str().unwrap().contains("time budget"),
+        "{}",
+        d["verdict"]
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }

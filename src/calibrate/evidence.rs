@@ -4,6 +4,7 @@
 
 use super::evaluator::Evaluator;
 use crate::model::physics::{hydraulic_test, mechanism};
+use crate::output::json::non_finite;
 use crate::targets::misfit::{from_unit, residual, to_unit, TestProperties};
 use crate::targets::{tests_of, Target};
 use rayon::prelude::*;
@@ -18,12 +19,16 @@ pub const STEP: f64 = 0.05;
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Spread {
     pub name: String,
-    /// Achieved on the run's seed, then on each extra seed.
+    /// Achieved on the run's seed, then on each extra seed (NaN where a simulation failed).
+    #[serde(deserialize_with = "non_finite::nans")]
     pub values: Vec<f64>,
+    #[serde(deserialize_with = "non_finite::nan")]
     pub mean: f64,
     /// Sample standard deviation over the seeds.
+    #[serde(deserialize_with = "non_finite::nan")]
     pub std: f64,
     /// The standard deviation in units of the target's tolerance.
+    #[serde(deserialize_with = "non_finite::nan")]
     pub std_over_tol: f64,
 }
 
@@ -36,11 +41,14 @@ pub struct Sensitivity {
     pub targets: Vec<String>,
     /// dz / dx: change of each standardised residual per unit of each parameter's range
     /// (log range for log-scaled parameters).
+    #[serde(deserialize_with = "non_finite::nan_rows")]
     pub jacobian: Vec<Vec<f64>>,
     /// Standard error of each parameter, as a fraction of its range, from the weighted
     /// Gauss–Newton information (JᵀWJ)⁻¹; infinite where the data do not constrain it.
+    #[serde(deserialize_with = "non_finite::infinities")]
     pub std_unit: Vec<f64>,
     /// Correlation of the parameters' estimates.
+    #[serde(deserialize_with = "non_finite::nan_rows")]
     pub correlation: Vec<Vec<f64>>,
 }
 

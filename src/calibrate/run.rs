@@ -31,14 +31,23 @@ pub struct Manifest {
     /// Diagnose the fit at the end when it leaves targets outside tolerance.
     #[serde(default = "yes")]
     pub diagnose: bool,
+    /// Wall time (minutes) the calibration and its automatic diagnosis should take at most.
+    #[serde(default = "command_budget")]
+    pub budget_minutes: f64,
 }
 
 fn yes() -> bool {
     true
 }
 
+fn command_budget() -> f64 {
+    COMMAND_BUDGET_MINUTES
+}
+
 /// Evaluations of each refit of the diagnosis that ends a calibration.
 pub const DIAGNOSIS_REFIT_EVALS: usize = 24;
+/// Default wall time (minutes) of a calibration with its automatic diagnosis.
+pub const COMMAND_BUDGET_MINUTES: f64 = 15.0;
 
 /// What `best.json` holds.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -79,6 +88,7 @@ pub fn start(
     method: Method,
     max_evals: usize,
     diagnose: bool,
+    budget_minutes: f64,
 ) -> Result<PathBuf> {
     let text = std::fs::read_to_string(targets_path).map_err(|e| {
         Error::bad(
@@ -105,6 +115,7 @@ pub fn start(
         targets_hash: fnv1a(text.as_bytes()),
         targets_source: targets_path.display().to_string(),
         diagnose,
+        budget_minutes,
     };
     write_atomic(&dir.join("targets.json"), text.as_bytes())?;
     let m = serde_json::to_string_pretty(&manifest).map_err(|e| Error::Internal(e.to_string()))?;
@@ -243,9 +254,15 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         report_md(&targets, &best).as_bytes(),
     )?;
     if manifest.diagnose && best.targets.iter().any(|r| !r.within) {
+        // The whole command keeps to its time budget: the diagnosis gets what the
+        // calibration left, and `calibrate diagnose` goes further without one.
+        let left = std::time::Duration::from_secs_f64(
+            (60.0 * manifest.budget_minutes - best.wall_s).max(0.0),
+        );
         let opts = crate::diagnosis::Options {
             refit_evals: DIAGNOSIS_REFIT_EVALS,
             max_mechanisms: 2,
+            deadline: Some(std::time::Instant::now() + left),
         };
         diagnose_run(dir, opts, |m| say(m))?;
     }

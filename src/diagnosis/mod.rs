@@ -24,6 +24,7 @@ use crate::targets::{tests_of, Parameter, Scale, Target, Targets};
 use locate::Mismatch;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+use std::time::Instant;
 
 /// Significance a mechanism's score must reach before it is tried.
 pub const ALPHA: f64 = 0.01;
@@ -43,6 +44,9 @@ pub struct Options {
     pub refit_evals: usize,
     /// Mechanisms to add at most, one per round.
     pub max_mechanisms: usize,
+    /// When the diagnosis must be done by, if ever: a polish or refit that would not end in
+    /// time at the pace of the simulations so far is not started.
+    pub deadline: Option<Instant>,
 }
 
 /// One mechanism's standing in a round.
@@ -178,9 +182,27 @@ struct Context<'a> {
     targets: &'a Targets,
     scales: Scales,
     base_free: Vec<usize>,
+    started: Instant,
+    deadline: Option<Instant>,
 }
 
 impl Context<'_> {
+    /// Whether `evals` more evaluations end before the deadline, at the pace of the
+    /// simulations run so far (before the first, only whether the deadline has passed).
+    fn in_time(&self, evals: usize) -> bool {
+        let Some(deadline) = self.deadline else {
+            return true;
+        };
+        let now = Instant::now();
+        let runs = *self.eval.runs.lock().expect("runs");
+        let pace = if runs == 0 {
+            std::time::Duration::ZERO
+        } else {
+            now.duration_since(self.started) / runs as u32
+        };
+        now + pace * evals as u32 <= deadline
+    }
+
     fn residuals(&self, x: &[f64]) -> Vec<Residual> {
         self.residuals_on(x, self.targets.seed)
     }
@@ -284,7 +306,7 @@ pub fn diagnose(
     opts: Options,
     mut say: impl FnMut(&str),
 ) -> Result<Diagnosis> {
-    let start = std::time::Instant::now();
+    let start = Instant::now();
     let targets = extended(base_targets);
     let (previous, torn) = read_log(&log_path(dir));
     if let Some(msg) = torn {
@@ -307,6 +329,8 @@ pub fn diagnose(
         base_free: (0..base_targets.parameters.len())
             .filter(|&i| base_targets.parameters[i].free)
             .collect(),
+        started: start,
+        deadline: opts.deadline,
     };
     let mut x: Vec<f64> = targets
         .parameters
@@ -322,7 +346,9 @@ pub fn diagnose(
     let (calibrated, _) = ctx.standing(&x, ctx.base_free.len());
     // The extended model's refit gets a fresh budget; the base model gets the same first, so
     // what the comparison credits to a mechanism is not simply more optimisation.
-    x = polish(&ctx, x, &ctx.base_free, opts)?;
+    if ctx.in_time(polish_budget(ctx.base_free.len(), opts)) {
+        x = polish(&ctx, x, &ctx.base_free, opts)?;
+    }
     let (first, res0) = ctx.standing(&x, ctx.base_free.len());
     if first.chi2 < calibrated.chi2 {
         say(&format!(
@@ -345,6 +371,9 @@ pub fn diagnose(
         if !active.is_empty() {
             // A score is only as good as the fit it is taken at: converge the extended
             // model before asking what else it lacks.
+            if !ctx.in_time(polish_budget(free.len(), opts)) {
+                break;
+            }
             x = polish(&ctx, x, &free, opts)?;
             (current, current_res) = ctx.standing(&x, free.len());
         }
@@ -435,6 +464,24 @@ pub fn diagnose(
         // Confirm the candidates by refitting, best score first, until one passes.
         let mut found = None;
         for (m_idx, top, top_score) in significant {
+            if !ctx.in_time(refit_evals(free.len() + 1, opts)) {
+                let verdict = format!(
+                    "time budget spent before {} could be refitted: `calibrate diagnose` on this run confirms it (the simulations so far are cached)",
+                    top.mechanism
+                );
+                say(&verdict);
+                rounds.push(Round {
+                    candidates: listed.clone(),
+                    tried: None,
+                    before: current.clone(),
+                    after: None,
+                    held_out: None,
+                    value: None,
+                    accepted: false,
+                    verdict,
+                });
+                break;
+            }
             say(&format!("trying {}", top.words));
             let refitted = refit(&ctx, &x, &free, *m_idx, top, top_score, opts)?;
             let (after, held_out) = (&refitted.after, &refitted.held_out);
@@ -572,12 +619,30 @@ fn confirmed_ranking(rounds: &[Round], accepted: &[String]) -> Vec<Candidate> {
 
 /// The model refitted over `free` from `x` with half a refit's budget (its best, never
 /// worse).
+/// Evaluations of a polish of `free` parameters.
+fn polish_budget(free: usize, opts: Options) -> usize {
+    (opts.refit_evals / 2).max(3 * (free + 1))
+}
+
+/// Evaluations of a refit of `free` parameters (the mechanism's among them) before its
+/// polish.
+fn refit_budget(free: usize, opts: Options) -> usize {
+    // A simplex needs n + 1 evaluations before it moves.
+    opts.refit_evals.max(3 * (free + 1))
+}
+
+/// Evaluations a refit takes in all: the refit, its polish and the held-out check.
+fn refit_evals(free: usize, opts: Options) -> usize {
+    let budget = refit_budget(free, opts);
+    budget + (budget / 2).max(4) + 4
+}
+
 fn polish(ctx: &Context, x: Vec<f64>, free: &[usize], opts: Options) -> Result<Vec<f64>> {
     let stage = Stage {
         name: "polish before scoring",
         params: free.to_vec(),
         targets: ctx.targets.targets.iter().collect(),
-        budget: (opts.refit_evals / 2).max(3 * (free.len() + 1)),
+        budget: polish_budget(free.len(), opts),
     };
     let fit = calibrate(&ctx.eval, &[stage], Method::Nm, x.clone(), |_| {})
         .map_err(|e| Error::Internal(e.to_string()))?;
@@ -623,8 +688,7 @@ fn refit(
     }
     let mut all_free: Vec<usize> = free.to_vec();
     all_free.push(m);
-    // A simplex needs n + 1 evaluations before it moves.
-    let budget = opts.refit_evals.max(3 * (all_free.len() + 1));
+    let budget = refit_budget(all_free.len(), opts);
     // A second test that carries a real share of the evidence is held out of the refit and
     // predicted: the mechanism, fitted on the other tests, must explain it too. Otherwise
     // the evidence sits in one test, and the check is a specimen the fit has not seen.

@@ -38,3 +38,56 @@ pub fn summary(outcome: &Outcome, wall_s: f64) -> String {
         wall_s
     )
 }
+
+/// serde_json writes a non-finite number as `null`; these read such a `null` back (for
+/// `#[serde(deserialize_with = …)]`), as NaN (undefined) or infinity (unbounded).
+pub mod non_finite {
+    use serde::{Deserialize, Deserializer};
+
+    pub fn nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+
+    pub fn nans<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+        Ok(read(Vec::deserialize(d)?, f64::NAN))
+    }
+
+    pub fn infinities<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+        Ok(read(Vec::deserialize(d)?, f64::INFINITY))
+    }
+
+    pub fn nan_rows<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<Vec<f64>>, D::Error> {
+        let rows: Vec<Vec<Option<f64>>> = Vec::deserialize(d)?;
+        Ok(rows.into_iter().map(|r| read(r, f64::NAN)).collect())
+    }
+
+    fn read(v: Vec<Option<f64>>, null: f64) -> Vec<f64> {
+        v.into_iter().map(|x| x.unwrap_or(null)).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::non_finite;
+
+    #[derive(serde::Serialize, serde::Deserialize)]
+    struct Row {
+        #[serde(deserialize_with = "non_finite::infinities")]
+        std: Vec<f64>,
+        #[serde(deserialize_with = "non_finite::nan_rows")]
+        correlation: Vec<Vec<f64>>,
+    }
+
+    #[test]
+    fn non_finite_numbers_survive_a_round_trip() {
+        let row = Row {
+            std: vec![0.5, f64::INFINITY],
+            correlation: vec![vec![1.0, f64::NAN]],
+        };
+        let text = serde_json::to_string(&row).unwrap();
+        assert_eq!(text, r#"{"std":[0.5,null],"correlation":[[1.0,null]]}"#);
+        let back: Row = serde_json::from_str(&text).unwrap();
+        assert_eq!(back.std, [0.5, f64::INFINITY]);
+        assert!(back.correlation[0][1].is_nan());
+    }
+}

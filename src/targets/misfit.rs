@@ -4,7 +4,7 @@ use super::{curves, Parameter, Scale, Target, Targets};
 use crate::lab::{self, LabSetup, Outcome, TestKind};
 use crate::model::physics::mechanism;
 use rayon::prelude::*;
-use serde::{Deserialize, Deserializer, Serialize};
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// Standardised residual charged for a property the simulation could not produce (NaN,
@@ -25,18 +25,13 @@ pub struct Residual {
     /// The tolerance, or the half-width of the bounds.
     pub tol: f64,
     /// NaN (JSON null) when the simulation could not produce it.
-    #[serde(deserialize_with = "nullable")]
+    #[serde(deserialize_with = "crate::output::json::non_finite::nan")]
     pub achieved: f64,
     /// (achieved − target)/tol; for bounds 0 inside, outside the excess over a tenth of
     /// the range.
     pub z: f64,
     pub within: bool,
     pub weight: f64,
-}
-
-/// Reads a number that JSON may hold as null (serde_json writes NaN so) as NaN.
-fn nullable<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// The value a target looks at, from its test's properties (NaN when unavailable).
