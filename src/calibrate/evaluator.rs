@@ -3,7 +3,7 @@
 //! run loses at most the evaluation in flight), and run side by side.
 
 use crate::lab::LabSetup;
-use crate::targets::misfit::{residual, run_test, setup_for, TestProperties};
+use crate::targets::misfit::{residual, run_test, setup_for, Residual, TestProperties};
 use crate::targets::{tests_of, Parameter, Target, Targets};
 use indicatif::ProgressBar;
 use rayon::prelude::*;
@@ -161,11 +161,16 @@ impl<'a> Evaluator<'a> {
     /// Misfit of `targets` (a subset of the file's) at `params`, always finite, and how many
     /// of them are within tolerance. Not recorded in the history.
     pub fn score(&self, params: &[f64], targets: &[&Target]) -> (f64, usize) {
-        let tests = tests_of(targets.iter().copied());
-        let props = self.properties(params, &tests);
-        let res: Vec<_> = targets.iter().map(|t| residual(t, &props)).collect();
+        let res = self.residuals(params, targets);
         let within = res.iter().filter(|r| r.within).count();
         (crate::targets::misfit::misfit(&res), within)
+    }
+
+    /// The residuals of `targets` (a subset of the file's) at `params`. Not recorded.
+    pub fn residuals(&self, params: &[f64], targets: &[&Target]) -> Vec<Residual> {
+        let tests = tests_of(targets.iter().copied());
+        let props = self.properties(params, &tests);
+        targets.iter().map(|t| residual(t, &props)).collect()
     }
 
     /// Misfit of `targets` at `params`, recorded as one evaluation of `stage`.
@@ -197,7 +202,8 @@ impl<'a> Evaluator<'a> {
         });
     }
 
-    fn record(&self, stage: &str, m: f64, within: usize, of: usize) {
+    /// Counts one evaluation of `stage` with misfit `m` and `within` of `of` targets met.
+    pub fn record(&self, stage: &str, m: f64, within: usize, of: usize) {
         self.history
             .lock()
             .expect("history lock")

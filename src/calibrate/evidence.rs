@@ -5,7 +5,7 @@
 use super::evaluator::Evaluator;
 use crate::model::physics::{hydraulic_test, mechanism};
 use crate::output::json::non_finite;
-use crate::targets::misfit::{from_unit, residual, to_unit, TestProperties};
+use crate::targets::misfit::{from_unit, residual, to_unit, Residual, TestProperties};
 use crate::targets::{tests_of, Target};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -64,10 +64,6 @@ pub fn affects(name: &str, test: &str) -> bool {
     }
 }
 
-fn residuals(targets: &[Target], props: &TestProperties) -> Vec<f64> {
-    targets.iter().map(|t| residual(t, props).z).collect()
-}
-
 /// Every target's achieved value at `params` on the run's seed and [`SPREAD_SEEDS`] more.
 pub fn spread(eval: &Evaluator, params: &[f64]) -> Vec<Spread> {
     let targets = &eval.targets.targets;
@@ -111,17 +107,46 @@ pub fn jacobian_with_steps(
     columns: &[usize],
     steps: &[f64],
 ) -> Vec<Vec<f64>> {
+    let all: Vec<&Target> = eval.targets.targets.iter().collect();
+    jacobian_of(eval, &all, params, columns, steps).0
+}
+
+/// The signed difference step `step` from `u` in the unit range: forward, or backward where
+/// forward would leave it.
+pub fn difference_step(u: f64, step: f64) -> f64 {
+    if u + step > 1.0 {
+        -step
+    } else {
+        step
+    }
+}
+
+/// A column's moved point: its parameters and every target's residual there.
+pub type Moved = (Vec<f64>, Vec<Residual>);
+
+/// The Jacobian of the residuals of `targets` (rows) over `columns`, and the moved points it
+/// simulated, one per column.
+pub fn jacobian_of(
+    eval: &Evaluator,
+    targets: &[&Target],
+    params: &[f64],
+    columns: &[usize],
+    steps: &[f64],
+) -> (Vec<Vec<f64>>, Vec<Moved>) {
     let file = eval.targets;
-    let tests = tests_of(&file.targets);
+    let tests = tests_of(targets.iter().copied());
     let base_props = eval.properties(params, &tests);
-    let z0 = residuals(&file.targets, &base_props);
-    let cols: Vec<Vec<f64>> = columns
+    let res = |props: &TestProperties| -> Vec<Residual> {
+        targets.iter().map(|t| residual(t, props)).collect()
+    };
+    let z0: Vec<f64> = res(&base_props).iter().map(|r| r.z).collect();
+    let (cols, moved): (Vec<Vec<f64>>, Vec<Moved>) = columns
         .par_iter()
         .zip(steps)
         .map(|(&i, &step)| {
             let p = &file.parameters[i];
             let u = to_unit(p, params[i]);
-            let h = if u + step > 1.0 { -step } else { step };
+            let h = difference_step(u, step);
             let mut moved = params.to_vec();
             moved[i] = from_unit(p, u + h);
             let touched: Vec<String> = tests
@@ -131,16 +156,15 @@ pub fn jacobian_with_steps(
                 .collect();
             let mut props = base_props.clone();
             props.extend(eval.properties(&moved, &touched));
-            residuals(&file.targets, &props)
-                .iter()
-                .zip(&z0)
-                .map(|(z, z0)| (z - z0) / h)
-                .collect()
+            let at = res(&props);
+            let col = at.iter().zip(&z0).map(|(r, z0)| (r.z - z0) / h).collect();
+            (col, (moved, at))
         })
-        .collect();
-    (0..z0.len())
+        .unzip();
+    let jac = (0..z0.len())
         .map(|j| cols.iter().map(|c| c[j]).collect())
-        .collect()
+        .collect();
+    (jac, moved)
 }
 
 /// Sensitivity and identifiability of the free parameters at `params`.

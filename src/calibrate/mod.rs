@@ -11,6 +11,7 @@
 
 pub mod evaluator;
 pub mod evidence;
+mod levenberg;
 pub mod plots;
 pub mod run;
 
@@ -254,10 +255,15 @@ pub fn calibrate(
             stage,
             base: best.clone(),
         };
-        let (x, cost) = if method == Method::Pso {
-            swarm(problem, x0.len(), stage.budget, seed)?
-        } else {
-            simplex(problem, x0, stage.budget)?
+        let (x, cost) = match method {
+            Method::Pso => swarm(problem, x0.len(), stage.budget, seed)?,
+            Method::Nm => simplex(problem, x0, stage.budget)?,
+            // Where the start's simulations fail there is no gradient: the simplex's wide
+            // first vertices look for valid ground instead.
+            Method::Staged if levenberg::simulated_at(&problem, &x0) => {
+                levenberg::minimise(&problem, x0, stage.budget)
+            }
+            Method::Staged => simplex(problem, x0, stage.budget)?,
         };
         best = StageProblem {
             eval,

@@ -59,6 +59,18 @@ pub struct LinePlot {
     pub series: Vec<Series>,
 }
 
+/// An axis range at least a ten-thousandth of its magnitude wide (one wide unit about a
+/// constant), so its ticks advance in floating point.
+fn widen(lo: f64, hi: f64) -> (f64, f64) {
+    let least = 1e-4 * lo.abs().max(hi.abs());
+    if hi - lo > least && hi - lo > 1e-30 {
+        (lo, hi)
+    } else {
+        let half = (0.05 * lo.abs().max(hi.abs())).max(0.5);
+        (lo - half, hi + half)
+    }
+}
+
 /// "Nice" tick spacing for a span.
 fn tick_step(span: f64) -> f64 {
     let raw = span / 6.0;
@@ -92,10 +104,8 @@ impl LinePlot {
         if x0 > x1 {
             (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
         }
-        let (xs, ys) = (
-            tick_step((x1 - x0).max(1e-30)),
-            tick_step((y1 - y0).max(1e-30)),
-        );
+        let ((x0, x1), (y0, y1)) = (widen(x0, x1), widen(y0, y1));
+        let (xs, ys) = (tick_step(x1 - x0), tick_step(y1 - y0));
         let (x0, x1) = ((x0 / xs).floor() * xs, (x1 / xs).ceil() * xs);
         let (y0, y1) = ((y0 / ys).floor() * ys, (y1 / ys).ceil() * ys);
         let px = |x: f64| LEFT + (x - x0) / (x1 - x0) * (W - LEFT - RIGHT);
@@ -321,4 +331,23 @@ pub fn hydrostatic(outcome: &Outcome) -> String {
         series,
     }
     .to_svg()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A series that never changes (a stage whose every evaluation failed) still plots.
+    #[test]
+    fn a_constant_series_plots() {
+        let plot = LinePlot {
+            title: "flat".into(),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            series: vec![Series::markers("s", vec![(1.0, 4.0), (2.0, 4.0)])],
+        };
+        let svg = plot.to_svg();
+        assert!(svg.ends_with("</svg>\n") || svg.trim_end().ends_with("</svg>"));
+        assert!(svg.len() < 100_000);
+    }
 }

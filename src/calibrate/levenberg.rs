@@ -1,0 +1,172 @@
+//! Levenberg–Marquardt on a stage's standardised residuals, the staged strategy's search.
+//!
+//! The misfit is a weighted sum of squares, and the residuals of the strength and stiffness
+//! targets move smoothly and nearly linearly with the (log-)parameters: one Jacobian of n
+//! side-by-side simulations buys a Gauss–Newton step that a simplex needs dozens of
+//! evaluations to match (a simplex of n + 1 vertices has barely moved within the 10–15
+//! evaluations a stage gets). The damping keeps each step inside the region where the
+//! linearisation holds on the rough surface a finite specimen gives.
+
+use super::evidence::{invert, jacobian_of, Moved};
+use super::{Stage, StageProblem};
+use crate::targets::misfit::{misfit, Residual};
+
+/// Finite-difference step (unit of range): wide enough to average over the specimen's
+/// grain-scale roughness.
+const STEP: f64 = 0.05;
+/// Largest move per parameter in one step (unit of range).
+const MAX_MOVE: f64 = 0.3;
+/// Damping tried first, relative to the Gauss–Newton diagonal.
+const DAMPING: f64 = 0.1;
+/// Damping factor between the two trial steps, and on a failed step.
+const DAMPING_RATIO: f64 = 10.0;
+
+/// Minimises the stage's misfit from `x0` (unit cube) within `budget` evaluations (an
+/// evaluation: the stage's tests at one point, or at one Jacobian column's point).
+pub(super) fn minimise(problem: &StageProblem, x0: Vec<f64>, budget: usize) -> (Vec<f64>, f64) {
+    let (eval, stage) = (problem.eval, problem.stage);
+    let n = x0.len();
+    let mut x = x0;
+    let mut at = residuals_at(problem, &x);
+    let mut cost = record(stage, eval, &at);
+    let mut used = 1;
+    let mut damping = DAMPING;
+    let mut jac: Option<Vec<Vec<f64>>> = None;
+    // Whether `jac` was taken at `x`: after a failed step it still is, and costs nothing.
+    let mut jac_at_x = false;
+    while used + 2 <= budget {
+        // A fresh Jacobian where the budget allows; otherwise the last one, still a fair
+        // guide one step away.
+        if !jac_at_x && (jac.is_none() || used + n + 2 <= budget) {
+            let (j, moved) = jacobian_of(
+                eval,
+                &stage.targets,
+                &problem.full(&x),
+                &stage.params,
+                &vec![STEP; n],
+            );
+            used += n;
+            jac = Some(j);
+            jac_at_x = true;
+            // The columns' points are evaluations too; one may already be better.
+            if let Some((p, r, c)) = best_moved(problem, &moved) {
+                if c < cost {
+                    (x, at, cost) = (p, r, c);
+                    jac_at_x = false;
+                    continue;
+                }
+            }
+        }
+        let Some(j) = &jac else { break };
+        let trials: Vec<Vec<f64>> = [damping, damping * DAMPING_RATIO]
+            .iter()
+            .map(|&d| step(j, &at, &x, d))
+            .collect();
+        let points: Vec<Vec<f64>> = trials.iter().map(|t| problem.full(t)).collect();
+        let costs = eval.misfits(&points, &stage.targets, stage.name);
+        used += trials.len();
+        let (k, &c) = costs
+            .iter()
+            .enumerate()
+            .min_by(|a, b| a.1.total_cmp(b.1))
+            .expect("two trials");
+        if c < cost {
+            x = trials[k].clone();
+            at = residuals_at(problem, &x);
+            cost = c;
+            jac_at_x = false;
+            if k == 0 {
+                damping /= DAMPING_RATIO;
+            }
+        } else {
+            damping *= DAMPING_RATIO * DAMPING_RATIO;
+        }
+    }
+    (x, cost)
+}
+
+/// Whether every target of the stage was simulated at unit-cube point `x`.
+pub(super) fn simulated_at(problem: &StageProblem, x: &[f64]) -> bool {
+    residuals_at(problem, x)
+        .iter()
+        .all(|r| r.achieved.is_finite())
+}
+
+/// The residuals of the stage's targets at unit-cube point `x` (cached simulations).
+fn residuals_at(problem: &StageProblem, x: &[f64]) -> Vec<Residual> {
+    problem
+        .eval
+        .residuals(&problem.full(x), &problem.stage.targets)
+}
+
+/// Records one evaluation with residuals `res`; its misfit.
+fn record(stage: &Stage, eval: &super::evaluator::Evaluator, res: &[Residual]) -> f64 {
+    let m = misfit(res);
+    let within = res.iter().filter(|r| r.within).count();
+    eval.record(stage.name, m, within, res.len());
+    m
+}
+
+/// The best of a Jacobian's moved points (recorded as evaluations), in the unit cube.
+fn best_moved(problem: &StageProblem, moved: &[Moved]) -> Option<(Vec<f64>, Vec<Residual>, f64)> {
+    let targets = &problem.eval.targets.parameters;
+    moved
+        .iter()
+        .map(|(p, r)| {
+            let c = record(problem.stage, problem.eval, r);
+            let x: Vec<f64> = problem
+                .stage
+                .params
+                .iter()
+                .map(|&i| crate::targets::misfit::to_unit(&targets[i], p[i]))
+                .collect();
+            (x, r.clone(), c)
+        })
+        .min_by(|a, b| a.2.total_cmp(&b.2))
+}
+
+/// The damped Gauss–Newton step from `x`: (JᵀWJ + d·diag(JᵀWJ)) δ = −JᵀW z, each move at
+/// most [`MAX_MOVE`], kept in the unit cube.
+fn step(jac: &[Vec<f64>], res: &[Residual], x: &[f64], damping: f64) -> Vec<f64> {
+    let n = x.len();
+    let mut h = vec![vec![0.0; n]; n];
+    let mut g = vec![0.0; n];
+    for (row, r) in jac.iter().zip(res) {
+        if !r.z.is_finite() || row.iter().any(|v| !v.is_finite()) {
+            continue;
+        }
+        for a in 0..n {
+            g[a] += r.weight * row[a] * r.z;
+            for b in 0..n {
+                h[a][b] += r.weight * row[a] * row[b];
+            }
+        }
+    }
+    // No target sees the parameters here (failed simulations everywhere): stay.
+    let scale = (0..n).map(|a| h[a][a]).fold(0.0, f64::max);
+    if !(scale.is_normal() && g.iter().all(|v| v.is_finite())) {
+        return x.to_vec();
+    }
+    for (a, row) in h.iter_mut().enumerate() {
+        row[a] += damping * row[a].max(1e-9 * scale);
+    }
+    let Some(inv) = invert(&h) else {
+        return x.to_vec();
+    };
+    let delta: Vec<f64> = (0..n)
+        .map(|a| -(0..n).map(|b| inv[a][b] * g[b]).sum::<f64>())
+        .collect();
+    if delta.iter().any(|d| !d.is_finite()) {
+        return x.to_vec();
+    }
+    let largest = delta.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+    let shrink = if largest > MAX_MOVE {
+        MAX_MOVE / largest
+    } else {
+        1.0
+    };
+    x.iter()
+        .zip(&delta)
+        .map(|(xi, d)| (xi + shrink * d).clamp(0.0, 1.0))
+        .collect()
+}
