@@ -222,6 +222,7 @@ fn main() {
                 refit_evals: max_evals,
                 max_mechanisms,
                 deadline: None,
+                pace: None,
             };
             diagnose(&run, opts, threads, quiet, json)
         }

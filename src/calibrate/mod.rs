@@ -1,8 +1,8 @@
-//! The calibrator: staged Nelder–Mead (argmin) over the free micro-parameters against the
-//! targets, following the paper's Fig. 9 — elastic parameters against E and ν, strengths
-//! against the strength targets, apertures against the hydraulic ones, then all together —
-//! each stage warm-started from the last. Or one Nelder–Mead, or one particle swarm (its
-//! particles evaluated side by side), over everything.
+//! The calibrator: staged Levenberg–Marquardt ([`levenberg`]) over the free micro-parameters
+//! against the targets, following the paper's Fig. 9 — elastic parameters against E and ν,
+//! strengths against the strength targets, apertures against the hydraulic ones, then all
+//! together — each stage warm-started from the last. Or one Nelder–Mead, or one particle swarm
+//! (its particles evaluated side by side), over everything, both argmin's.
 //!
 //! Resume without optimiser state: the optimisation is deterministic and every simulation is
 //! cached in the run's evaluation log, so a resumed run replays the same path from its log

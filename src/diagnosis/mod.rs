@@ -45,8 +45,11 @@ pub struct Options {
     /// Mechanisms to add at most, one per round.
     pub max_mechanisms: usize,
     /// When the diagnosis must be done by, if ever: a polish or refit that would not end in
-    /// time at the pace of the simulations so far is not started.
+    /// time at `pace` is not started.
     pub deadline: Option<Instant>,
+    /// Wall time of one evaluation (all the tests at one point), as the calibration before
+    /// measured it; without it, the diagnosis's own pace so far.
+    pub pace: Option<std::time::Duration>,
 }
 
 /// One mechanism's standing in a round.
@@ -184,22 +187,21 @@ struct Context<'a> {
     base_free: Vec<usize>,
     started: Instant,
     deadline: Option<Instant>,
+    pace: Option<std::time::Duration>,
 }
 
 impl Context<'_> {
-    /// Whether `evals` more evaluations end before the deadline, at the pace of the
-    /// simulations run so far (before the first, only whether the deadline has passed).
+    /// Whether `evals` more evaluations end before the deadline.
     fn in_time(&self, evals: usize) -> bool {
         let Some(deadline) = self.deadline else {
             return true;
         };
         let now = Instant::now();
-        let runs = *self.eval.runs.lock().expect("runs");
-        let pace = if runs == 0 {
-            std::time::Duration::ZERO
-        } else {
-            now.duration_since(self.started) / runs as u32
-        };
+        // Unrecorded evaluations (Jacobians) make the diagnosis's own pace an overestimate.
+        let pace = self.pace.unwrap_or_else(|| {
+            let recorded = self.eval.history.lock().expect("history").len().max(1);
+            now.duration_since(self.started) / recorded as u32
+        });
         now + pace * evals as u32 <= deadline
     }
 
@@ -331,6 +333,7 @@ pub fn diagnose(
             .collect(),
         started: start,
         deadline: opts.deadline,
+        pace: opts.pace,
     };
     let mut x: Vec<f64> = targets
         .parameters
