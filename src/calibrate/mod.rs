@@ -32,6 +32,8 @@ use serde::{Deserialize, Serialize};
 pub enum Method {
     /// Elastic, strength, hydraulic stages, then all together.
     Staged,
+    /// One Levenberg–Marquardt over everything.
+    Lm,
     /// One Nelder–Mead over everything.
     Nm,
     /// One particle swarm over everything (global, needs more evaluations).
@@ -260,10 +262,10 @@ pub fn calibrate(
             Method::Nm => simplex(problem, x0, stage.budget)?,
             // Where the start's simulations fail there is no gradient: the simplex's wide
             // first vertices look for valid ground instead.
-            Method::Staged if levenberg::simulated_at(&problem, &x0) => {
+            Method::Staged | Method::Lm if levenberg::simulated_at(&problem, &x0) => {
                 levenberg::minimise(&problem, x0, stage.budget)
             }
-            Method::Staged => simplex(problem, x0, stage.budget)?,
+            Method::Staged | Method::Lm => simplex(problem, x0, stage.budget)?,
         };
         best = StageProblem {
             eval,

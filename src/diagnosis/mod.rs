@@ -1,8 +1,8 @@
 //! Discrepancy diagnosis of a calibrated run (architecture.md §6): locate where the model
 //! misses, score every mechanism of the catalogue by what its parameter can explain beyond
 //! the fitted ones (a score test at its null value), switch the best-supported one on, refit
-//! (warm start), and accept it only when BIC improves and a held-out test is predicted no
-//! worse; then look again for a second one.
+//! (warm start), and accept it only when BIC improves and it predicts a specimen neither fit
+//! has seen better than the base model; then look again for a second one.
 //!
 //! Noise scale: each residual is divided by √(1 + s²), s the seed-to-seed spread of its
 //! property in tolerance units (from the calibration's evidence), so what the specimen's
@@ -32,8 +32,6 @@ pub const ALPHA: f64 = 0.01;
 pub const MIN_EXPLAINED: f64 = 0.1;
 /// Candidates refitted per round before concluding that none is missing.
 pub const TRIES_PER_ROUND: usize = 3;
-/// Share of a mechanism's evidence a second test must carry to be held out and predicted.
-pub const HELD_OUT_SHARE: f64 = 0.2;
 /// The unseen specimen of the held-out check, past the evidence's spread seeds.
 pub const FRESH_SEED_OFFSET: u64 = crate::calibrate::evidence::SPREAD_SEEDS + 1;
 
@@ -80,7 +78,7 @@ pub struct Standing {
     pub within: usize,
 }
 
-/// The held-out check of a refit: a test left out of it, predicted before and after.
+/// The held-out check of a refit: what it was tested on, χ² before and after.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct HeldOut {
     pub test: String,
@@ -247,18 +245,6 @@ impl Context<'_> {
         };
         let sum = |e: &[f64]| -> f64 { (0..e.len()).filter(both).map(|j| e[j] * e[j]).sum() };
         (sum(&ea), sum(&eb))
-    }
-
-    /// χ² of one test's residuals at `x`.
-    fn test_chi2(&self, x: &[f64], test: &str) -> f64 {
-        let res = self.residuals(x);
-        self.scales
-            .e(&res)
-            .iter()
-            .zip(&self.targets.targets)
-            .filter(|(_, t)| t.test == test)
-            .map(|(v, _)| v * v)
-            .sum()
     }
 }
 
@@ -486,7 +472,7 @@ pub fn diagnose(
                 break;
             }
             say(&format!("trying {}", top.words));
-            let refitted = refit(&ctx, &x, &free, *m_idx, top, top_score, opts)?;
+            let refitted = refit(&ctx, &x, &free, *m_idx, top_score, opts)?;
             let (after, held_out) = (&refitted.after, &refitted.held_out);
             let accepted = after.bic < current.bic && held_out.passed;
             let verdict = format!(
@@ -630,14 +616,13 @@ fn polish_budget(free: usize, opts: Options) -> usize {
 /// Evaluations of a refit of `free` parameters (the mechanism's among them) before its
 /// polish.
 fn refit_budget(free: usize, opts: Options) -> usize {
-    // A simplex needs n + 1 evaluations before it moves.
+    // A Jacobian and a step or two at the least.
     opts.refit_evals.max(3 * (free + 1))
 }
 
-/// Evaluations a refit takes in all: the refit, its polish and the held-out check.
+/// Evaluations a refit takes in all: the two starts, the refit and the held-out check.
 fn refit_evals(free: usize, opts: Options) -> usize {
-    let budget = refit_budget(free, opts);
-    budget + (budget / 2).max(4) + 4
+    refit_budget(free, opts) + 4
 }
 
 fn polish(ctx: &Context, x: Vec<f64>, free: &[usize], opts: Options) -> Result<Vec<f64>> {
@@ -647,7 +632,7 @@ fn polish(ctx: &Context, x: Vec<f64>, free: &[usize], opts: Options) -> Result<V
         targets: ctx.targets.targets.iter().collect(),
         budget: polish_budget(free.len(), opts),
     };
-    let fit = calibrate(&ctx.eval, &[stage], Method::Nm, x.clone(), |_| {})
+    let fit = calibrate(&ctx.eval, &[stage], Method::Lm, x.clone(), |_| {})
         .map_err(|e| Error::Internal(e.to_string()))?;
     let chi2 = |p: &[f64]| ctx.standing(p, free.len()).0.chi2;
     Ok(if chi2(&fit.params) < chi2(&x) {
@@ -667,16 +652,14 @@ struct Refit {
     residuals: Vec<Residual>,
 }
 
-/// Refits with mechanism `m` free, warm-started at the better of the score's first-order
-/// step of the mechanism alone and its Gauss–Newton step with the fitted parameters' moves:
-/// first without a held-out test (its prediction is the check), then a polish with every
-/// target.
+/// Refits with mechanism `m` free on every target, warm-started at the better of the
+/// score's first-order step of the mechanism alone and its Gauss–Newton step with the fitted
+/// parameters' moves, and checks it on an unseen specimen.
 fn refit(
     ctx: &Context,
     x: &[f64],
     free: &[usize],
     m: usize,
-    top: &Candidate,
     s: &score::Score,
     opts: Options,
 ) -> Result<Refit> {
@@ -692,81 +675,31 @@ fn refit(
     let mut all_free: Vec<usize> = free.to_vec();
     all_free.push(m);
     let budget = refit_budget(all_free.len(), opts);
-    // A second test that carries a real share of the evidence is held out of the refit and
-    // predicted: the mechanism, fitted on the other tests, must explain it too. Otherwise
-    // the evidence sits in one test, and the check is a specimen the fit has not seen.
-    let held = top
-        .evidence
-        .get(1)
-        .filter(|e| e.1 >= HELD_OUT_SHARE)
-        .map(|e| e.0.clone());
-    let kept = |exclude: Option<&String>| -> Vec<&Target> {
-        targets
-            .targets
-            .iter()
-            .filter(|t| Some(&t.test) != exclude)
-            .collect()
-    };
-    let costs = ctx.eval.misfits(
-        &[alone.clone(), joint.clone()],
-        &kept(held.as_ref()),
-        "refit",
-    );
+    let all: Vec<&Target> = targets.targets.iter().collect();
+    let costs = ctx
+        .eval
+        .misfits(&[alone.clone(), joint.clone()], &all, "refit");
     let start = if costs[1] < costs[0] { joint } else { alone };
-    let stage = |name: &'static str, exclude: Option<&String>, budget: usize| {
-        let kept = kept(exclude);
-        // Parameters only the held-out test can see stay where they are.
-        let params: Vec<usize> = all_free
-            .iter()
-            .copied()
-            .filter(|&i| {
-                kept.iter()
-                    .any(|t| affects(&targets.parameters[i].name, &t.test))
-            })
-            .collect();
-        Stage {
-            name,
-            params,
-            targets: kept,
-            budget,
-        }
+    let stage = Stage {
+        name: "refit",
+        params: all_free.clone(),
+        targets: all,
+        budget,
     };
-    let fit = |stages: &[Stage], from: Vec<f64>| {
-        calibrate(&ctx.eval, stages, Method::Nm, from, |_| {})
-            .map(|f| f.params)
-            .map_err(|e| Error::Internal(e.to_string()))
-    };
-    let (polished, held_out) = match held {
-        Some(t) => {
-            let first = fit(&[stage("refit", Some(&t), budget)], start)?;
-            let before = ctx.test_chi2(x, &t);
-            let after = ctx.test_chi2(&first, &t);
-            let polished = fit(&[stage("polish", None, (budget / 2).max(4))], first)?;
-            (
-                polished,
-                HeldOut {
-                    test: t,
-                    chi2_before: before,
-                    chi2_after: after,
-                    passed: after < before,
-                },
-            )
-        }
-        None => {
-            let polished = fit(&[stage("refit", None, budget)], start)?;
-            // The mechanism's own prediction on a new specimen: the tests it acts on.
-            let fresh = targets.seed + FRESH_SEED_OFFSET;
-            let (before, after) = ctx.chi2_pair_on(x, &polished, fresh, &p.name);
-            (
-                polished,
-                HeldOut {
-                    test: format!("the tests it acts on, on an unseen specimen (seed {fresh})"),
-                    chi2_before: before,
-                    chi2_after: after,
-                    passed: after < before,
-                },
-            )
-        }
+    let polished = calibrate(&ctx.eval, &[stage], Method::Lm, start, |_| {})
+        .map(|f| f.params)
+        .map_err(|e| Error::Internal(e.to_string()))?;
+    // The held-out check: the extended model's prediction on a specimen neither fit has seen,
+    // over the tests the mechanism acts on. Leaving a test out instead fails where it matters
+    // most: a mechanism that resolves a conflict between two tests (closure: the UCS test's
+    // E against the hydrostatic K) has no evidence left in either alone.
+    let fresh = targets.seed + FRESH_SEED_OFFSET;
+    let (before, after) = ctx.chi2_pair_on(x, &polished, fresh, &p.name);
+    let held_out = HeldOut {
+        test: format!("the tests it acts on, on an unseen specimen (seed {fresh})"),
+        chi2_before: before,
+        chi2_after: after,
+        passed: after < before,
     };
     let (after, res) = ctx.standing(&polished, all_free.len());
     Ok(Refit {
