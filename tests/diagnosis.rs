@@ -140,10 +140,7 @@ fn hidden_crack_closure_is_found_and_recovered() {
         !recordings.contains("closure") && !recordings.contains("physics"),
         "the recordings do not reveal the physics"
     );
-    // The accepted refit finds θ = 5.9, but the final polish slides along the valley where a
-    // stiffer bond and more open cracks give the same E and K at 8 mm grains (θ 8.4, n 3.8
-    // against 3.0, both at the noise level): recovered within 50 %, not yet within 25 %.
-    assert_found(&d, "crack_closure", 6.0, 0.5);
+    assert_found(&d, "crack_closure", 6.0, 0.25);
     // Located: a systematic mismatch in the UCS test.
     assert!(d["mismatches"]
         .as_array()
@@ -173,7 +170,7 @@ fn hidden_matrix_storage_is_found_and_recovered() {
 }
 
 #[test]
-fn hidden_bilinear_envelope_is_found_first() {
+fn hidden_bilinear_envelope_is_found_and_recovered() {
     let (d, _) = run(&Case {
         name: "bilinear",
         params: "{}",
@@ -182,17 +179,7 @@ fn hidden_bilinear_envelope_is_found_first() {
         sigma3: Some("5,20,40"),
         free: &["contact.tensile_mpa", "contact.cc_tc"],
     });
-    assert_eq!(
-        d["candidates"][0]["mechanism"], "bilinear_envelope",
-        "{d:#}"
-    );
-    assert_eq!(d["chosen"], "bilinear_envelope", "{}", d["verdict"]);
-    // Recovered at about half the truth (11.6° against 25°): the friction drop trades with
-    // the contact strengths over these three confinements; not yet within 25 %.
-    let v = d["params"]["physics.bilinear_envelope"].as_f64().unwrap();
-    assert!(v > 0.3 * 25.0 && v < 1.5 * 25.0, "{v}");
-    assert!(d["misfit_after"].as_f64().unwrap() <= 0.5 * d["misfit_before"].as_f64().unwrap());
-    assert!(d["bic_after"].as_f64().unwrap() < d["bic_before"].as_f64().unwrap());
+    assert_found(&d, "bilinear_envelope", 25.0, 0.25);
 }
 
 #[test]
@@ -256,11 +243,9 @@ fn two_hidden_mechanisms_are_both_found() {
         "{accepted:?}: {}",
         d["verdict"]
     );
-    // Both switched on with a material magnitude (their joint refit is not converged enough
-    // to promise 25 % on each here; the single cases do).
     for (id, truth) in [("crack_closure", 6.0), ("matrix_storage", 0.004)] {
         let v = d["params"][format!("physics.{id}")].as_f64().unwrap();
-        assert!(v > 0.25 * truth && v < 2.0 * truth, "{id}: {v} vs {truth}");
+        assert!((v / truth - 1.0).abs() <= 0.25, "{id}: {v} vs {truth}");
     }
     assert!(d["misfit_after"].as_f64().unwrap() <= 0.5 * d["misfit_before"].as_f64().unwrap());
     assert!(d["bic_after"].as_f64().unwrap() < d["bic_before"].as_f64().unwrap());
