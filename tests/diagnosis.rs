@@ -23,6 +23,11 @@ fn calibrate(cwd: &Path, args: &[&str]) -> std::process::Output {
     out
 }
 
+/// A command line's arguments.
+fn words(line: &str) -> Vec<&str> {
+    line.split_whitespace().collect()
+}
+
 fn scratch(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("gbm-diag-{name}-{}", std::process::id()));
     std::fs::remove_dir_all(&d).ok();
@@ -42,10 +47,9 @@ struct Case<'a> {
     free: &'a [&'a str],
 }
 
-/// Synthesises, calibrates the base model and diagnoses; the diagnosis JSON and the
-/// recordings file's text.
-fn run(case: &Case) -> (Value, String) {
-    let dir = scratch(case.name);
+/// Synthesises the case's recordings into `dir/rec.json`, its parameters left free; the
+/// file's text as synthesised.
+fn synthesise(dir: &Path, case: &Case) -> String {
     std::fs::write(dir.join("truth.json"), case.params).unwrap();
     let mut synth = vec![
         "synth",
@@ -68,7 +72,7 @@ fn run(case: &Case) -> (Value, String) {
     if let Some(s3) = case.sigma3 {
         synth.extend(["--sigma3", s3]);
     }
-    calibrate(&dir, &synth);
+    calibrate(dir, &synth);
     let text = std::fs::read_to_string(dir.join("rec.json")).unwrap();
     let mut rec: Value = serde_json::from_str(&text).unwrap();
     for p in rec["parameters"].as_array_mut().unwrap() {
@@ -76,18 +80,17 @@ fn run(case: &Case) -> (Value, String) {
         p["free"] = Value::Bool(free);
     }
     std::fs::write(dir.join("rec.json"), rec.to_string()).unwrap();
+    text
+}
+
+/// Synthesises, calibrates the base model and diagnoses; the diagnosis JSON and the
+/// recordings file's text.
+fn run(case: &Case) -> (Value, String) {
+    let dir = scratch(case.name);
+    let text = synthesise(&dir, case);
     calibrate(
         &dir,
-        &[
-            "--targets",
-            "rec.json",
-            "--run",
-            "r",
-            "--max-evals",
-            "16",
-            "--no-diagnose",
-            "--quiet",
-        ],
+        &words("--targets rec.json --run r --max-evals 16 --no-diagnose --quiet"),
     );
     let out = calibrate(
         &dir,
@@ -257,33 +260,20 @@ fn two_hidden_mechanisms_are_both_found() {
 #[test]
 fn the_automatic_diagnosis_keeps_to_the_time_budget() {
     let dir = scratch("budget");
-    calibrate(
+    synthesise(
         &dir,
-        &[
-            "synth",
-            "--grain-size",
-            "8",
-            "--physics",
-            "platen_friction=0.15",
-            "--tests",
-            "ucs",
-            "--out",
-            "rec.json",
-        ],
+        &Case {
+            name: "budget",
+            params: "{}",
+            physics: "platen_friction=0.15",
+            tests: "ucs",
+            sigma3: None,
+            free: &["contact.tensile_mpa", "contact.cc_tc"],
+        },
     );
     calibrate(
         &dir,
-        &[
-            "--targets",
-            "rec.json",
-            "--run",
-            "r",
-            "--max-evals",
-            "8",
-            "--budget-minutes",
-            "0",
-            "--quiet",
-        ],
+        &words("--targets rec.json --run r --max-evals 8 --budget-minutes 0 --quiet"),
     );
     let text = std::fs::read_to_string(dir.join("runs/r/diagnosis.json")).unwrap();
     let d: Value = serde_json::from_str(&text).unwrap();

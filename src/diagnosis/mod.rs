@@ -101,6 +101,22 @@ pub struct Round {
     pub verdict: String,
 }
 
+impl Round {
+    /// A round that ends without refitting anything.
+    fn untried(candidates: Vec<Candidate>, before: &Standing, verdict: String) -> Self {
+        Self {
+            candidates,
+            tried: None,
+            before: before.clone(),
+            after: None,
+            held_out: None,
+            value: None,
+            accepted: false,
+            verdict,
+        }
+    }
+}
+
 /// `diagnosis.json`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Diagnosis {
@@ -435,19 +451,14 @@ pub fn diagnose(
             .take(TRIES_PER_ROUND)
             .collect();
         if significant.is_empty() {
-            rounds.push(Round {
-                candidates: listed,
-                tried: None,
-                before: current.clone(),
-                after: None,
-                held_out: None,
-                value: None,
-                accepted: false,
-                verdict: format!(
+            rounds.push(Round::untried(
+                listed,
+                &current,
+                format!(
                     "nothing missing: no mechanism explains at least {:.0} % of the remaining misfit at p < {ALPHA}",
                     100.0 * MIN_EXPLAINED
                 ),
-            });
+            ));
             break;
         }
         // Confirm the candidates by refitting, best score first, until one passes.
@@ -459,16 +470,7 @@ pub fn diagnose(
                     top.mechanism
                 );
                 say(&verdict);
-                rounds.push(Round {
-                    candidates: listed.clone(),
-                    tried: None,
-                    before: current.clone(),
-                    after: None,
-                    held_out: None,
-                    value: None,
-                    accepted: false,
-                    verdict,
-                });
+                rounds.push(Round::untried(listed.clone(), &current, verdict));
                 break;
             }
             say(&format!("trying {}", top.words));
