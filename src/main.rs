@@ -221,8 +221,7 @@ fn main() {
             let opts = diagnosis::Options {
                 refit_evals: max_evals,
                 max_mechanisms,
-                deadline: None,
-                pace: None,
+                budget: None,
             };
             diagnose(&run, opts, threads, quiet, json)
         }

@@ -111,16 +111,6 @@ pub fn jacobian_with_steps(
     jacobian_of(eval, &all, params, columns, steps).0
 }
 
-/// The signed difference step `step` from `u` in the unit range: forward, or backward where
-/// forward would leave it.
-pub fn difference_step(u: f64, step: f64) -> f64 {
-    if u + step > 1.0 {
-        -step
-    } else {
-        step
-    }
-}
-
 /// A column's moved point: its parameters and every target's residual there.
 pub type Moved = (Vec<f64>, Vec<Residual>);
 
@@ -146,7 +136,7 @@ pub fn jacobian_of(
         .map(|(&i, &step)| {
             let p = &file.parameters[i];
             let u = to_unit(p, params[i]);
-            let h = difference_step(u, step);
+            let h = if u + step > 1.0 { -step } else { step };
             let mut moved = params.to_vec();
             moved[i] = from_unit(p, u + h);
             let touched: Vec<String> = tests

@@ -262,10 +262,12 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         let opts = crate::diagnosis::Options {
             refit_evals: DIAGNOSIS_REFIT_EVALS,
             max_mechanisms: 2,
-            deadline: Some(std::time::Instant::now() + left),
-            pace: Some(std::time::Duration::from_secs_f64(
-                best.wall_s / best.evaluations.max(1) as f64,
-            )),
+            budget: Some(crate::diagnosis::TimeBudget {
+                deadline: std::time::Instant::now() + left,
+                pace: std::time::Duration::from_secs_f64(
+                    best.wall_s / best.evaluations.max(1) as f64,
+                ),
+            }),
         };
         diagnose_run(dir, opts, |m| say(m))?;
     }

@@ -42,12 +42,17 @@ pub struct Options {
     pub refit_evals: usize,
     /// Mechanisms to add at most, one per round.
     pub max_mechanisms: usize,
-    /// When the diagnosis must be done by, if ever: a polish or refit that would not end in
-    /// time at `pace` is not started.
-    pub deadline: Option<Instant>,
+    /// The time the diagnosis must keep to, if any.
+    pub budget: Option<TimeBudget>,
+}
+
+/// A polish or refit that would not end by `deadline`, at `pace`, is not started.
+#[derive(Clone, Copy, Debug)]
+pub struct TimeBudget {
+    pub deadline: Instant,
     /// Wall time of one evaluation (all the tests at one point), as the calibration before
-    /// measured it; without it, the diagnosis's own pace so far.
-    pub pace: Option<std::time::Duration>,
+    /// measured it.
+    pub pace: std::time::Duration,
 }
 
 /// One mechanism's standing in a round.
@@ -199,24 +204,14 @@ struct Context<'a> {
     targets: &'a Targets,
     scales: Scales,
     base_free: Vec<usize>,
-    started: Instant,
-    deadline: Option<Instant>,
-    pace: Option<std::time::Duration>,
+    budget: Option<TimeBudget>,
 }
 
 impl Context<'_> {
     /// Whether `evals` more evaluations end before the deadline.
     fn in_time(&self, evals: usize) -> bool {
-        let Some(deadline) = self.deadline else {
-            return true;
-        };
-        let now = Instant::now();
-        // Unrecorded evaluations (Jacobians) make the diagnosis's own pace an overestimate.
-        let pace = self.pace.unwrap_or_else(|| {
-            let recorded = self.eval.history.lock().expect("history").len().max(1);
-            now.duration_since(self.started) / recorded as u32
-        });
-        now + pace * evals as u32 <= deadline
+        self.budget
+            .is_none_or(|b| Instant::now() + b.pace * evals as u32 <= b.deadline)
     }
 
     fn residuals(&self, x: &[f64]) -> Vec<Residual> {
@@ -333,9 +328,7 @@ pub fn diagnose(
         base_free: (0..base_targets.parameters.len())
             .filter(|&i| base_targets.parameters[i].free)
             .collect(),
-        started: start,
-        deadline: opts.deadline,
-        pace: opts.pace,
+        budget: opts.budget,
     };
     let mut x: Vec<f64> = targets
         .parameters

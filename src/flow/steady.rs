@@ -75,7 +75,10 @@ fn contact_means(model: &Model) -> ContactMeans {
 /// The open microcracks of crack closure are thin, dead-end voids: they store fluid
 /// ([`joint_volume`]) but do not carry the flow, so u here is the bond's share.
 pub fn apertures(net: &FlowNetwork, model: &Model, h: &Hydraulics) -> Vec<f64> {
-    let m = contact_means(model);
+    apertures_of(net, model, h, &contact_means(model))
+}
+
+fn apertures_of(net: &FlowNetwork, model: &Model, h: &Hydraulics, m: &ContactMeans) -> Vec<f64> {
     let tan_psi = model.physics.shear_dilation.to_radians().tan();
     net.pipes
         .iter()
@@ -92,11 +95,11 @@ pub fn apertures(net: &FlowNetwork, model: &Model, h: &Hydraulics) -> Vec<f64> {
 /// Fluid volume of the joints per unit thickness (m²): the pipes' apertures and the open
 /// microcracks' void along them.
 pub fn joint_volume(net: &FlowNetwork, model: &Model, h: &Hydraulics) -> f64 {
-    let void = contact_means(model).crack_void;
+    let m = contact_means(model);
     net.pipes
         .iter()
-        .zip(apertures(net, model, h))
-        .map(|(p, a)| (a + void[p.contact]) * p.length)
+        .zip(apertures_of(net, model, h, &m))
+        .map(|(p, a)| (a + m.crack_void[p.contact]) * p.length)
         .sum()
 }
 
