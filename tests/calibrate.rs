@@ -106,9 +106,9 @@ fn synthetic_targets_recover_the_known_parameters() {
 }
 
 #[test]
-fn a_particle_swarm_gives_the_same_result_on_any_thread_count() {
-    let run = |threads: &str| {
-        let cwd = scratch(&format!("pso{threads}"));
+fn every_method_gives_the_same_result_on_any_thread_count() {
+    let run = |method: &str, threads: &str| {
+        let cwd = scratch(&format!("{method}{threads}"));
         calibrate_ok(
             &cwd,
             &[
@@ -117,9 +117,9 @@ fn a_particle_swarm_gives_the_same_result_on_any_thread_count() {
                 "--run",
                 "r",
                 "--method",
-                "pso",
+                method,
                 "--max-evals",
-                "16",
+                "12",
                 "--threads",
                 threads,
                 "--quiet",
@@ -129,10 +129,18 @@ fn a_particle_swarm_gives_the_same_result_on_any_thread_count() {
         std::fs::remove_dir_all(&cwd).ok();
         b
     };
-    let one = run("1");
-    assert_eq!(one, run("2"));
-    // The swarm moved the parameters off their start towards the truth.
-    assert!(one["misfit"].as_f64().unwrap() < 20.0, "{}", one["misfit"]);
+    // Staged runs Levenberg–Marquardt stages (Jacobian columns and trial steps side by side),
+    // nm its initial simplex side by side, pso its particles.
+    for method in ["staged", "nm", "pso"] {
+        let one = run(method, "1");
+        assert_eq!(one, run(method, "2"), "{method}");
+        // The search moved the parameters off their start towards the truth.
+        assert!(
+            one["misfit"].as_f64().unwrap() < 20.0,
+            "{method}: {}",
+            one["misfit"]
+        );
+    }
 }
 
 #[test]

@@ -26,6 +26,24 @@ pub struct TestRecord {
     pub failure: Option<String>,
 }
 
+/// Significant digits of a parameter value as it is simulated and cached. The optimisers'
+/// unit-cube round trips move a value by an ulp or two, and a grain model's cracking is
+/// chaotic enough that such a move changes its properties (E by 0.1 %) and misses the cache:
+/// the same point simulated twice, with two answers.
+const SIGNIFICANT_DIGITS: usize = 12;
+
+/// `params` rounded to [`SIGNIFICANT_DIGITS`].
+fn canonical(params: &[f64]) -> Vec<f64> {
+    params
+        .iter()
+        .map(|v| {
+            format!("{v:.*e}", SIGNIFICANT_DIGITS - 1)
+                .parse()
+                .unwrap_or(*v)
+        })
+        .collect()
+}
+
 /// Cache key: the exact bits of the parameters, the test, the seed and the code version.
 /// Mechanism parameters (`physics.*`) enter by name and only when on, so the base model
 /// has one key whichever mechanisms a parameter space lists (the diagnosis extends the
@@ -100,6 +118,7 @@ impl<'a> Evaluator<'a> {
 
     /// [`Evaluator::properties`] on the specimens of another `seed`.
     pub fn properties_on(&self, params: &[f64], tests: &[String], seed: u64) -> TestProperties {
+        let params = &canonical(params);
         let missing: Vec<&String> = {
             let cache = self.cache.lock().expect("cache lock");
             tests

@@ -36,7 +36,9 @@ pub(super) fn minimise(problem: &StageProblem, x0: Vec<f64>, budget: usize) -> (
     let mut jac_at_x = false;
     while used + 2 <= budget {
         // A fresh Jacobian where the budget allows; otherwise the last one, still a fair
-        // guide one step away.
+        // guide one step away. Its columns' points are evaluations too, and compete with
+        // the Gauss–Newton steps (taking the best column alone would creep a step at a time).
+        let mut columns = None;
         if !jac_at_x && (jac.is_none() || used + n + 2 <= budget) {
             let (j, moved) = jacobian_of(
                 eval,
@@ -48,14 +50,7 @@ pub(super) fn minimise(problem: &StageProblem, x0: Vec<f64>, budget: usize) -> (
             used += n;
             jac = Some(j);
             jac_at_x = true;
-            // The columns' points are evaluations too; one may already be better.
-            if let Some((p, r, c)) = best_moved(problem, &moved) {
-                if c < cost {
-                    (x, at, cost) = (p, r, c);
-                    jac_at_x = false;
-                    continue;
-                }
-            }
+            columns = best_moved(problem, &x, &moved);
         }
         let Some(j) = &jac else { break };
         let trials: Vec<Vec<f64>> = [damping, damping * DAMPING_RATIO]
@@ -70,16 +65,21 @@ pub(super) fn minimise(problem: &StageProblem, x0: Vec<f64>, budget: usize) -> (
             .enumerate()
             .min_by(|a, b| a.1.total_cmp(b.1))
             .expect("two trials");
-        if c < cost {
-            x = trials[k].clone();
-            at = residuals_at(problem, &x);
-            cost = c;
-            jac_at_x = false;
-            if k == 0 {
-                damping /= DAMPING_RATIO;
+        match columns {
+            Some((p, r, cc)) if cc < c.min(cost) => {
+                (x, at, cost) = (p, r, cc);
+                jac_at_x = false;
             }
-        } else {
-            damping *= DAMPING_RATIO * DAMPING_RATIO;
+            _ if c < cost => {
+                x = trials[k].clone();
+                at = residuals_at(problem, &x);
+                cost = c;
+                jac_at_x = false;
+                if k == 0 {
+                    damping /= DAMPING_RATIO;
+                }
+            }
+            _ => damping *= DAMPING_RATIO * DAMPING_RATIO,
         }
     }
     (x, cost)
@@ -107,20 +107,24 @@ fn record(stage: &Stage, eval: &super::evaluator::Evaluator, res: &[Residual]) -
     m
 }
 
-/// The best of a Jacobian's moved points (recorded as evaluations), in the unit cube.
-fn best_moved(problem: &StageProblem, moved: &[Moved]) -> Option<(Vec<f64>, Vec<Residual>, f64)> {
+/// The best of a Jacobian's moved points (recorded as evaluations), in the unit cube: `x`
+/// with the column's coordinate moved (the others exactly as they were, so that they map to
+/// the same parameter values).
+fn best_moved(
+    problem: &StageProblem,
+    x: &[f64],
+    moved: &[Moved],
+) -> Option<(Vec<f64>, Vec<Residual>, f64)> {
     let targets = &problem.eval.targets.parameters;
     moved
         .iter()
-        .map(|(p, r)| {
-            let c = record(problem.stage, problem.eval, r);
-            let x: Vec<f64> = problem
-                .stage
-                .params
-                .iter()
-                .map(|&i| crate::targets::misfit::to_unit(&targets[i], p[i]))
-                .collect();
-            (x, r.clone(), c)
+        .zip(&problem.stage.params)
+        .enumerate()
+        .map(|(c, ((p, r), &i))| {
+            let cost = record(problem.stage, problem.eval, r);
+            let mut at = x.to_vec();
+            at[c] = crate::targets::misfit::to_unit(&targets[i], p[i]);
+            (at, r.clone(), cost)
         })
         .min_by(|a, b| a.2.total_cmp(&b.2))
 }

@@ -344,6 +344,8 @@ pub fn diagnose(
     let (calibrated, _) = ctx.standing(&x, ctx.base_free.len());
     // The extended model's refit gets a fresh budget; the base model gets the same first, so
     // what the comparison credits to a mechanism is not simply more optimisation.
+    // What each round's polish started from: a refit may start there as well.
+    let mut unpolished = x.clone();
     if ctx.in_time(polish_budget(ctx.base_free.len(), opts)) {
         x = polish(&ctx, x, &ctx.base_free, opts)?;
     }
@@ -372,6 +374,7 @@ pub fn diagnose(
             if !ctx.in_time(polish_budget(free.len(), opts)) {
                 break;
             }
+            unpolished = x.clone();
             x = polish(&ctx, x, &free, opts)?;
             (current, current_res) = ctx.standing(&x, free.len());
         }
@@ -467,7 +470,7 @@ pub fn diagnose(
                 break;
             }
             say(&format!("trying {}", top.words));
-            let refitted = refit(&ctx, &x, &free, *m_idx, top_score, opts)?;
+            let refitted = refit(&ctx, [&x, &unpolished], &free, *m_idx, top_score, opts)?;
             let (after, held_out) = (&refitted.after, &refitted.held_out);
             let accepted = after.bic < current.bic && held_out.passed;
             let verdict = format!(
@@ -601,8 +604,6 @@ fn confirmed_ranking(rounds: &[Round], accepted: &[String]) -> Vec<Candidate> {
     out
 }
 
-/// The model refitted over `free` from `x` with half a refit's budget (its best, never
-/// worse).
 /// Evaluations of a polish of `free` parameters.
 fn polish_budget(free: usize, opts: Options) -> usize {
     (opts.refit_evals / 2).max(3 * (free + 1))
@@ -615,9 +616,9 @@ fn refit_budget(free: usize, opts: Options) -> usize {
     opts.refit_evals.max(3 * (free + 1))
 }
 
-/// Evaluations a refit takes in all: the two starts, the refit and the held-out check.
+/// Evaluations a refit takes in all: the three starts, the refit and the held-out check.
 fn refit_evals(free: usize, opts: Options) -> usize {
-    refit_budget(free, opts) + 4
+    refit_budget(free, opts) + 5
 }
 
 fn polish(ctx: &Context, x: Vec<f64>, free: &[usize], opts: Options) -> Result<Vec<f64>> {
@@ -647,12 +648,15 @@ struct Refit {
     residuals: Vec<Residual>,
 }
 
-/// Refits with mechanism `m` free on every target, warm-started at the better of the
-/// score's first-order step of the mechanism alone and its Gauss–Newton step with the fitted
-/// parameters' moves, and checks it on an unseen specimen.
+/// Refits with mechanism `m` free on every target and checks it on an unseen specimen. It
+/// warm-starts at the best of three: the score's first-order step of the mechanism alone and
+/// its Gauss–Newton step with the fitted parameters' moves, both from the polished fit `x`,
+/// and the step alone from the fit before that polish. The polish fits the base model to
+/// every target, so it gives up the targets the mechanism is needed for (on LdB it trades E
+/// for the hydrostatic K); the unpolished fit kept them, and the mechanism may reconcile both.
 fn refit(
     ctx: &Context,
-    x: &[f64],
+    [x, unpolished]: [&[f64]; 2],
     free: &[usize],
     m: usize,
     s: &score::Score,
@@ -660,8 +664,11 @@ fn refit(
 ) -> Result<Refit> {
     let targets = ctx.targets;
     let p = &targets.parameters[m];
+    let step = from_unit(p, s.step.clamp(0.05, 1.0));
     let mut alone = x.to_vec();
-    alone[m] = from_unit(p, s.step.clamp(0.05, 1.0));
+    alone[m] = step;
+    let mut kept = unpolished.to_vec();
+    kept[m] = step;
     let mut joint = alone.clone();
     for (&i, d) in free.iter().zip(&s.shift) {
         let q = &targets.parameters[i];
@@ -671,10 +678,15 @@ fn refit(
     all_free.push(m);
     let budget = refit_budget(all_free.len(), opts);
     let all: Vec<&Target> = targets.targets.iter().collect();
-    let costs = ctx
-        .eval
-        .misfits(&[alone.clone(), joint.clone()], &all, "refit");
-    let start = if costs[1] < costs[0] { joint } else { alone };
+    let mut starts = vec![alone, joint];
+    if kept != starts[0] {
+        starts.push(kept);
+    }
+    let costs = ctx.eval.misfits(&starts, &all, "refit");
+    let best = (0..starts.len())
+        .min_by(|&a, &b| costs[a].total_cmp(&costs[b]))
+        .unwrap_or(0);
+    let start = starts[best].clone();
     let stage = Stage {
         name: "refit",
         params: all_free.clone(),

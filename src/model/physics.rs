@@ -44,19 +44,14 @@ impl Physics {
 
     /// Refuses values outside each mechanism's physical range; `prefix` is the field path.
     pub fn validate(&self, src: &str, prefix: &str) -> Result<()> {
-        for (name, v, hi) in [
-            ("crack_closure", self.crack_closure, 50.0),
-            ("bilinear_envelope", self.bilinear_envelope, 60.0),
-            ("shear_dilation", self.shear_dilation, 45.0),
-            ("matrix_storage", self.matrix_storage, 0.3),
-            ("heterogeneity", self.heterogeneity, 2.0),
-            ("platen_friction", self.platen_friction, 1.0),
-        ] {
-            if !(v.is_finite() && (0.0..=hi).contains(&v)) {
+        for m in &MECHANISMS {
+            let mut copy = *self;
+            let v = *(m.field)(&mut copy);
+            if !(v.is_finite() && (0.0..=m.limit).contains(&v)) {
                 return Err(Error::bad(
                     src,
-                    format!("{prefix}{name}"),
-                    format!("expected 0 <= value <= {hi}, got {v}"),
+                    format!("{prefix}{}", m.id),
+                    format!("expected 0 <= value <= {}, got {v}", m.limit),
                 ));
             }
         }
@@ -74,6 +69,8 @@ pub struct Mechanism {
     pub signature: &'static str,
     pub unit: &'static str,
     pub bounds: [f64; 2],
+    /// The largest value a rock can have (a targets file's bounds must stay within it).
+    pub limit: f64,
     pub typical: f64,
     pub field: fn(&mut Physics) -> &mut f64,
     /// The tests it can change (the others give exactly the base model's results).
@@ -108,6 +105,7 @@ pub const MECHANISMS: [Mechanism; 6] = [
         signature: "low-stress compliance: concave-up start of the UCS curves, low hydrostatic K and high α against the uniaxial E",
         unit: "-",
         bounds: [0.0, 50.0],
+        limit: 50.0,
         typical: 5.0,
         field: |p| &mut p.crack_closure,
         acts_on: any_test,
@@ -118,6 +116,7 @@ pub const MECHANISMS: [Mechanism; 6] = [
         signature: "strength rising less with confinement than the linear envelope allows; UCS matched but high-σ3 peaks too high",
         unit: "deg",
         bounds: [0.0, 30.0],
+        limit: 60.0,
         typical: 15.0,
         field: |p| &mut p.bilinear_envelope,
         acts_on: any_test,
@@ -128,6 +127,7 @@ pub const MECHANISMS: [Mechanism; 6] = [
         signature: "permeability rising too little past CD and post-peak",
         unit: "deg",
         bounds: [0.0, 30.0],
+        limit: 45.0,
         typical: 10.0,
         field: |p| &mut p.shear_dilation,
         acts_on: hydraulic_test,
@@ -138,6 +138,7 @@ pub const MECHANISMS: [Mechanism; 6] = [
         signature: "Skempton B too high; undrained pore pressure rising too fast",
         unit: "-",
         bounds: [0.0, 0.02],
+        limit: 0.3,
         typical: 0.004,
         field: |p| &mut p.matrix_storage,
         acts_on: undrained_test,
@@ -148,6 +149,7 @@ pub const MECHANISMS: [Mechanism; 6] = [
         signature: "cracking starting earlier (low CI/UCS) and more gradually than the model's; Ti and UCS not both met",
         unit: "-",
         bounds: [0.0, 0.8],
+        limit: 2.0,
         typical: 0.3,
         field: |p| &mut p.heterogeneity,
         acts_on: any_test,
@@ -158,6 +160,7 @@ pub const MECHANISMS: [Mechanism; 6] = [
         signature: "peak strength and post-peak of platen tests higher than the envelope suggests; lateral strain held back",
         unit: "-",
         bounds: [0.0, 0.5],
+        limit: 1.0,
         typical: 0.2,
         field: |p| &mut p.platen_friction,
         acts_on: platen_test,

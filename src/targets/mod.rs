@@ -8,6 +8,7 @@ pub mod reach;
 
 use crate::error::{parse_json, Error, Result};
 use crate::lab::TestKind;
+use crate::model::physics::{mechanism, MECHANISMS};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -137,9 +138,10 @@ pub enum Scale {
     Log,
 }
 
-/// Names of the calibratable parameters and their physically admissible ranges; the
-/// `physics.*` ones are the mechanisms of the diagnosis's catalogue (0 = off).
-pub const PARAMETERS: [(&str, f64, f64); 15] = [
+/// Names of the calibratable micro-parameters and their physically admissible ranges. The
+/// mechanisms of the diagnosis's catalogue are calibratable too, as `physics.<id>` within
+/// [0, limit] (0 = off): see [`admissible`].
+pub const PARAMETERS: [(&str, f64, f64); 9] = [
     ("contact.stiffness_n", 0.1, 1e4),
     ("contact.ks_kn", 0.01, 2.0),
     ("contact.tensile_mpa", 0.1, 500.0),
@@ -149,13 +151,18 @@ pub const PARAMETERS: [(&str, f64, f64); 15] = [
     ("contact.kic_scale", 0.01, 20.0),
     ("hydraulics.a0_um", 1e-3, 100.0),
     ("hydraulics.ares_um", 1e-4, 100.0),
-    ("physics.crack_closure", 0.0, 50.0),
-    ("physics.bilinear_envelope", 0.0, 60.0),
-    ("physics.shear_dilation", 0.0, 45.0),
-    ("physics.matrix_storage", 0.0, 0.3),
-    ("physics.heterogeneity", 0.0, 2.0),
-    ("physics.platen_friction", 0.0, 1.0),
 ];
+
+/// The admissible range of the calibratable parameter `name`; None for an unknown name.
+fn admissible(name: &str) -> Option<(f64, f64)> {
+    match name.strip_prefix("physics.").and_then(mechanism) {
+        Some(m) => Some((0.0, m.limit)),
+        None => PARAMETERS
+            .iter()
+            .find(|(n, _, _)| *n == name)
+            .map(|&(_, lo, hi)| (lo, hi)),
+    }
+}
 
 /// The tests a targets file may name, by the `simulate` names.
 fn test_kind(name: &str) -> Option<TestKind> {
@@ -313,8 +320,12 @@ impl Targets {
         }
         for (i, p) in self.parameters.iter().enumerate() {
             let field = |f: &str| format!("parameters[{i}].{f}");
-            let Some(&(_, lo_ok, hi_ok)) = PARAMETERS.iter().find(|(n, _, _)| *n == p.name) else {
-                let names: Vec<&str> = PARAMETERS.iter().map(|p| p.0).collect();
+            let Some((lo_ok, hi_ok)) = admissible(&p.name) else {
+                let names: Vec<String> = PARAMETERS
+                    .iter()
+                    .map(|p| p.0.to_string())
+                    .chain(MECHANISMS.iter().map(|m| format!("physics.{}", m.id)))
+                    .collect();
                 return bad(
                     field("name"),
                     format!(
