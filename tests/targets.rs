@@ -1,4 +1,4 @@
-//! The targets file: the shipped LdB file is valid; malformed files are refused before any
+//! The targets file: the shipped LdB files are valid; malformed files are refused before any
 //! simulation runs, with exit status 2 and the field named.
 
 use std::process::Command;
@@ -11,11 +11,21 @@ fn evaluate(path: &str) -> std::process::Output {
 }
 
 #[test]
-fn shipped_ldb_targets_are_valid() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/targets/ldb.json");
-    let t = gbm_calibrate::targets::Targets::from_file(std::path::Path::new(path)).unwrap();
+fn shipped_targets_are_valid() {
+    let load = |name: &str| {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("targets")
+            .join(name);
+        gbm_calibrate::targets::Targets::from_file(&path).unwrap()
+    };
+    let t = load("ldb.json");
     assert!(t.targets.len() >= 15 && t.parameters.len() >= 7);
     assert!(t.targets.iter().all(|x| !x.source.is_empty()));
+    let elastic = load("ldb-elastic-closure.json");
+    assert!(elastic
+        .parameters
+        .iter()
+        .any(|p| p.name == "physics.crack_closure" && p.free));
 }
 
 #[test]
