@@ -268,3 +268,20 @@ pub fn read_log(path: &Path) -> (Vec<TestRecord>, Option<String>) {
 pub fn log_path(run: &Path) -> PathBuf {
     run.join("evaluations.jsonl")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::canonical;
+
+    #[test]
+    fn values_an_ulp_apart_are_one_point() {
+        let (a, b) = (6.154249379260693, 6.15424937926069);
+        assert_ne!(a, b);
+        assert_eq!(canonical(&[a]), canonical(&[b]));
+        // Twelve digits kept: a step of one part in 10¹¹ is still a step.
+        let moved = a * (1.0 + 1e-11);
+        assert_ne!(canonical(&[a]), canonical(&[moved]));
+        assert!((canonical(&[a])[0] / a - 1.0).abs() < 1e-12);
+        assert_eq!(canonical(&[0.0, 50.0]), vec![0.0, 50.0]);
+    }
+}
