@@ -342,10 +342,10 @@ pub fn diagnose(
         .collect();
     let ci_cd = lab_ci_cd(&targets);
     let (calibrated, _) = ctx.standing(&x, ctx.base_free.len());
-    // The extended model's refit gets a fresh budget; the base model gets the same first, so
-    // what the comparison credits to a mechanism is not simply more optimisation.
     // What each round's polish started from: a refit may start there as well.
     let mut unpolished = x.clone();
+    // The extended model's refit gets a fresh budget; the base model gets the same first, so
+    // what the comparison credits to a mechanism is not simply more optimisation.
     if ctx.in_time(polish_budget(ctx.base_free.len(), opts)) {
         x = polish(&ctx, x, &ctx.base_free, opts)?;
     }
@@ -683,10 +683,11 @@ fn refit(
         starts.push(kept);
     }
     let costs = ctx.eval.misfits(&starts, &all, "refit");
-    let best = (0..starts.len())
-        .min_by(|&a, &b| costs[a].total_cmp(&costs[b]))
-        .unwrap_or(0);
-    let start = starts[best].clone();
+    let (start, _) = starts
+        .into_iter()
+        .zip(costs)
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .expect("at least two starts");
     let stage = Stage {
         name: "refit",
         params: all_free.clone(),
