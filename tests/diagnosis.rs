@@ -2,7 +2,8 @@
 //! mechanism on (the file does not say which), the base model is calibrated on them, then
 //! `diagnose` must rank that mechanism first, recover its parameter within 25 %, at least
 //! halve the misfit and improve BIC; with nothing hidden it must change nothing; with two
-//! hidden it must find both. Coarse grains (8 mm) and few free parameters keep each case to
+//! hidden it must find both. Coarse grains (8 mm, or 6 mm where the specimen-to-specimen
+//! scatter of 8 mm grains would hide the effect) and few free parameters keep each case to
 //! seconds.
 
 use serde_json::Value;
@@ -42,6 +43,8 @@ struct Case<'a> {
     params: &'a str,
     physics: &'a str,
     tests: &'a str,
+    /// Mean grain size of the specimens (mm).
+    grain_mm: &'a str,
     /// σ3 of the recorded envelope, when it has one.
     sigma3: Option<&'a str>,
     free: &'a [&'a str],
@@ -56,7 +59,7 @@ fn synthesise(dir: &Path, case: &Case) -> String {
         "--params",
         "truth.json",
         "--grain-size",
-        "8",
+        case.grain_mm,
         "--noise",
         "0.01",
         "--tests",
@@ -139,6 +142,7 @@ fn hidden_crack_closure_is_found_and_recovered() {
         name: "closure",
         params: r#"{"contact": {"stiffness_n": 3.0, "tensile_mpa": 14.0}}"#,
         physics: "crack_closure=6",
+        grain_mm: "8",
         tests: "ucs,poroelastic",
         sigma3: None,
         free: &["contact.stiffness_n", "contact.tensile_mpa"],
@@ -162,6 +166,7 @@ fn hidden_matrix_storage_is_found_and_recovered() {
         name: "storage",
         params: "{}",
         physics: "matrix_storage=0.004",
+        grain_mm: "8",
         tests: "poroelastic",
         sigma3: None,
         free: &["contact.stiffness_n", "hydraulics.a0_um"],
@@ -182,6 +187,7 @@ fn hidden_bilinear_envelope_is_found_and_recovered() {
         name: "bilinear",
         params: "{}",
         physics: "bilinear_envelope=25",
+        grain_mm: "8",
         tests: "ucs,envelope",
         sigma3: Some("5,20,40"),
         free: &["contact.tensile_mpa", "contact.cc_tc"],
@@ -195,6 +201,7 @@ fn hidden_platen_friction_is_found() {
         name: "platen",
         params: "{}",
         physics: "platen_friction=0.15",
+        grain_mm: "8",
         tests: "ucs,brazilian",
         sigma3: None,
         free: &["contact.tensile_mpa", "contact.cc_tc"],
@@ -215,11 +222,31 @@ fn hidden_platen_friction_is_found() {
 }
 
 #[test]
+fn hidden_heterogeneity_is_found_and_recovered() {
+    // At 8 mm the specimen-to-specimen scatter of CI (179 grains) is as large as the effect
+    // of strength scatter on it (heterogeneity 0.5–0.7 then scores p = 0.01–0.14); 6 mm
+    // grains resolve it.
+    let (d, _) = run(&Case {
+        name: "heterogeneity",
+        params: "{}",
+        physics: "heterogeneity=0.5",
+        grain_mm: "6",
+        tests: "ucs,brazilian",
+        sigma3: None,
+        free: &["contact.tensile_mpa"],
+    });
+    assert_recovered(&d, "heterogeneity", 0.5, 0.25);
+    // Located: cracking starts too late in the base model.
+    assert_eq!(d["mismatches"][0]["quantity"], "CI/UCS", "{d:#}");
+}
+
+#[test]
 fn nothing_hidden_changes_nothing() {
     let (d, _) = run(&Case {
         name: "null",
         params: r#"{"contact": {"stiffness_n": 4.0, "tensile_mpa": 15.0}}"#,
         physics: "",
+        grain_mm: "8",
         tests: "ucs,poroelastic",
         sigma3: None,
         free: &["contact.stiffness_n", "contact.tensile_mpa"],
@@ -236,6 +263,7 @@ fn two_hidden_mechanisms_are_both_found() {
         name: "two",
         params: r#"{"contact": {"stiffness_n": 3.0, "tensile_mpa": 14.0}}"#,
         physics: "crack_closure=6,matrix_storage=0.004",
+        grain_mm: "8",
         tests: "ucs,poroelastic",
         sigma3: None,
         free: &[
@@ -275,6 +303,7 @@ fn the_automatic_diagnosis_keeps_to_the_time_budget() {
             name: "budget",
             params: "{}",
             physics: "platen_friction=0.15",
+            grain_mm: "8",
             tests: "ucs",
             sigma3: None,
             free: &["contact.tensile_mpa", "contact.cc_tc"],
