@@ -241,6 +241,23 @@ fn hidden_heterogeneity_is_found_and_recovered() {
 }
 
 #[test]
+fn hidden_shear_dilation_is_found_and_recovered() {
+    // Dilating boundaries harden the specimen (UCS +25 % at ψ = 20°); the plain fit
+    // compensates with weaker bonds, which the Brazilian test and the shape of the UCS
+    // curves then contradict. At 15° on the UCS test alone the plain fit absorbs it.
+    let (d, _) = run(&Case {
+        name: "dilation",
+        params: "{}",
+        physics: "shear_dilation=20",
+        grain_mm: "8",
+        tests: "ucs,brazilian",
+        sigma3: None,
+        free: &["contact.tensile_mpa"],
+    });
+    assert_recovered(&d, "shear_dilation", 20.0, 0.25);
+}
+
+#[test]
 fn nothing_hidden_changes_nothing() {
     let (d, _) = run(&Case {
         name: "null",

@@ -1,10 +1,7 @@
 //! The catalogue's mechanisms against closed forms, and each caught when switched off (the
 //! contact-law ones, closure and the bilinear envelope, are checked in the law's unit tests).
 
-use gbm_calibrate::flow::network::FlowNetwork;
-use gbm_calibrate::flow::steady::{apertures, Hydraulics};
 use gbm_calibrate::lab::{self, loading::platens, Conditions, LabSetup, TestKind};
-use gbm_calibrate::model::contact_law::CrackMode;
 use gbm_calibrate::model::params::MicroParams;
 use gbm_calibrate::model::physics::Physics;
 use gbm_calibrate::model::DOF;
@@ -135,35 +132,22 @@ fn platen_friction_confines_the_specimen_ends() {
 }
 
 #[test]
-fn shear_dilation_opens_cracked_contacts_by_slip_times_tan_psi() {
-    let psi = 10.0f64;
-    let mut model = rectangle(Physics {
-        shear_dilation: psi,
-        ..Physics::default()
-    });
-    let net = FlowNetwork::new(&model);
-    let h = Hydraulics::default();
-    let (u, s) = (1e-8, 4e-6);
-    model.points.opening.fill(u);
-    model.points.slip.fill(s);
-    let intact = apertures(&net, &model, &h);
-    for c in &mut model.contacts {
-        c.mode = CrackMode::Shear;
-    }
-    let cracked = apertures(&net, &model, &h);
-    let want_intact = h.initial_aperture + u;
-    let want_cracked = want_intact + s * psi.to_radians().tan();
-    for (a, b) in intact.iter().zip(&cracked) {
-        assert!(
-            (a - want_intact).abs() < 1e-18,
-            "intact contacts do not dilate"
-        );
-        assert!((b - want_cracked).abs() < 1e-15, "{b} vs {want_cracked}");
-    }
-    model.physics.shear_dilation = 0.0;
-    assert!(apertures(&net, &model, &h)
-        .iter()
-        .all(|a| (a - want_intact).abs() < 1e-18));
+fn shear_dilation_hardens_the_specimen() {
+    // Broken boundaries that open as they slide, against the grains around them, press
+    // harder and rub harder (the law's unit test checks the opening against tan ψ·slip).
+    let ucs = |psi: f64| {
+        lab::run(
+            TestKind::Ucs,
+            &setup(Physics {
+                shear_dilation: psi,
+                ..Physics::default()
+            }),
+            &Conditions::default(),
+        )
+        .properties["UCS_MPa"]
+    };
+    let (plain, dilated) = (ucs(0.0), ucs(20.0));
+    assert!(dilated > 1.1 * plain, "UCS {plain} → {dilated}");
 }
 
 #[test]

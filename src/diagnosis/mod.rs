@@ -390,18 +390,19 @@ pub fn diagnose(
                 (u, 1.0 - u)
             })
             .collect();
-        // Each mechanism's signature is the secant to its typical magnitude: several of
-        // them (friction, scatter) act only past a threshold, so a small step can miss them.
+        // Each mechanism's signature is the secant to its probe magnitude: several of them
+        // (friction, scatter, dilation) act only past a threshold, so a small step can miss
+        // them.
         let steps: Vec<f64> = idle
             .iter()
             .map(|&i| {
                 let p = &targets.parameters[i];
-                let typical = p
+                let probe = p
                     .name
                     .strip_prefix("physics.")
                     .and_then(mechanism)
-                    .map_or(p.bounds[1] * 0.1, |m| m.typical);
-                to_unit(p, typical).clamp(0.01, 1.0)
+                    .map_or(p.bounds[1] * 0.1, |m| m.probe);
+                to_unit(p, probe).clamp(0.01, 1.0)
             })
             .collect();
         let sens = ctx
@@ -457,8 +458,10 @@ pub fn diagnose(
             ));
             break;
         }
-        // Confirm the candidates by refitting, best score first, until one passes.
-        let mut found = None;
+        // Confirm the candidates by refitting each (best score first) and take, of those that
+        // pass, the one that fits best: the score is first order, and two mechanisms with
+        // alike signatures (closure's and dilation's compliance) are told apart by their fits.
+        let mut trials: Vec<(usize, String, Refit, bool)> = Vec::new();
         for (m_idx, top, top_score) in significant {
             if !ctx.in_time(refit_evals(free.len() + 1, opts)) {
                 let verdict = format!(
@@ -466,27 +469,38 @@ pub fn diagnose(
                     top.mechanism
                 );
                 say(&verdict);
-                rounds.push(Round::untried(listed.clone(), &current, verdict));
+                if trials.is_empty() {
+                    rounds.push(Round::untried(listed.clone(), &current, verdict));
+                }
                 break;
             }
             say(&format!("trying {}", top.words));
             let refitted = refit(&ctx, [&x, &unpolished], &free, *m_idx, top_score, opts)?;
+            let passes = refitted.after.bic < current.bic && refitted.held_out.passed;
+            trials.push((*m_idx, top.mechanism.clone(), refitted, passes));
+        }
+        let best = trials
+            .iter()
+            .enumerate()
+            .filter(|(_, t)| t.3)
+            .min_by(|a, b| a.1 .2.after.bic.total_cmp(&b.1 .2.after.bic))
+            .map(|(k, _)| k);
+        for (k, (_, mechanism, refitted, passes)) in trials.iter().enumerate() {
             let (after, held_out) = (&refitted.after, &refitted.held_out);
-            let accepted = after.bic < current.bic && held_out.passed;
+            let accepted = best == Some(k);
+            let outcome = match (accepted, passes, best) {
+                (true, ..) => "accepted".to_string(),
+                (false, true, Some(b)) => format!("passes, but {} fits better", trials[b].1),
+                _ => "rejected".to_string(),
+            };
             let verdict = format!(
-                "{} {}: BIC {:.1} → {:.1}, held-out {} χ² {:.1} → {:.1}",
-                top.mechanism,
-                if accepted { "accepted" } else { "rejected" },
-                current.bic,
-                after.bic,
-                held_out.test,
-                held_out.chi2_before,
-                held_out.chi2_after
+                "{mechanism} {outcome}: BIC {:.1} → {:.1}, held-out {} χ² {:.1} → {:.1}",
+                current.bic, after.bic, held_out.test, held_out.chi2_before, held_out.chi2_after
             );
             say(&verdict);
             rounds.push(Round {
                 candidates: listed.clone(),
-                tried: Some(top.mechanism.clone()),
+                tried: Some(mechanism.clone()),
                 before: current.clone(),
                 after: Some(after.clone()),
                 held_out: Some(held_out.clone()),
@@ -494,12 +508,9 @@ pub fn diagnose(
                 accepted,
                 verdict,
             });
-            if accepted {
-                found = Some((*m_idx, refitted));
-                break;
-            }
         }
-        let Some((m_idx, refitted)) = found else {
+        let found = best.map(|k| trials.swap_remove(k));
+        let Some((m_idx, _, refitted, _)) = found else {
             break;
         };
         active.push(m_idx);

@@ -3,7 +3,6 @@
 //! fill-reducing ordering).
 
 use super::network::FlowNetwork;
-use crate::model::contact_law::CrackMode;
 use crate::model::Model;
 use faer::prelude::*;
 use faer::sparse::{SparseColMat, Triplet};
@@ -35,11 +34,10 @@ impl Default for Hydraulics {
 }
 
 /// Per contact, the mean over its points of the normal displacement the bond takes (the
-/// total opening less the open microcracks' closure), of the slip, and of the microcracks'
+/// total opening less the open microcracks' closure) and of the microcracks'
 /// remaining void.
 struct ContactMeans {
     bond_opening: Vec<f64>,
-    slip: Vec<f64>,
     crack_void: Vec<f64>,
 }
 
@@ -47,47 +45,42 @@ fn contact_means(model: &Model) -> ContactMeans {
     let n = model.contacts.len();
     let mut m = ContactMeans {
         bond_opening: vec![0.0; n],
-        slip: vec![0.0; n],
         crack_void: vec![0.0; n],
     };
     let mut count = vec![0u32; n];
     let p = &model.points;
     for (k, &c) in p.contact.iter().enumerate() {
         let (c, law) = (c as usize, &model.laws[p.law[k] as usize]);
-        let void = law.crack_void(p.opening[k]);
+        // The microcracks close under the normal spring's compression, which shear
+        // dilation has moved by the opening it gave.
+        let void = law.crack_void(p.opening[k] - p.state[k].dilation);
         m.bond_opening[c] += p.opening[k] + law.crack_opening() - void;
-        m.slip[c] += p.slip[k];
         m.crack_void[c] += void;
         count[c] += 1;
     }
     for (c, &k) in count.iter().enumerate() {
         let k = k.max(1) as f64;
         m.bond_opening[c] /= k;
-        m.slip[c] /= k;
         m.crack_void[c] /= k;
     }
     m
 }
 
-/// Hydraulic aperture of every pipe, a = max(ares, a0 + u + |s|·tan ψ) (at most
-/// `max_aperture`), from its contact's mean normal opening u at the last force evaluation
-/// (closure negative) and, on cracked contacts under shear dilation ψ, its mean slip s.
-/// The open microcracks of crack closure are thin, dead-end voids: they store fluid
-/// ([`joint_volume`]) but do not carry the flow, so u here is the bond's share.
+/// Hydraulic aperture of every pipe, a = max(ares, a0 + u) (at most `max_aperture`), from
+/// its contact's mean normal opening u at the last force evaluation (closure negative; shear
+/// dilation opens broken contacts mechanically, so u includes it). The open microcracks of
+/// crack closure are thin, dead-end voids: they store fluid ([`joint_volume`]) but do not
+/// carry the flow, so u here is the bond's share.
 pub fn apertures(net: &FlowNetwork, model: &Model, h: &Hydraulics) -> Vec<f64> {
-    apertures_of(net, model, h, &contact_means(model))
+    apertures_of(net, h, &contact_means(model))
 }
 
-fn apertures_of(net: &FlowNetwork, model: &Model, h: &Hydraulics, m: &ContactMeans) -> Vec<f64> {
-    let tan_psi = model.physics.shear_dilation.to_radians().tan();
+fn apertures_of(net: &FlowNetwork, h: &Hydraulics, m: &ContactMeans) -> Vec<f64> {
     net.pipes
         .iter()
         .map(|p| {
-            let mut a = h.initial_aperture + m.bond_opening[p.contact];
-            if tan_psi > 0.0 && model.contacts[p.contact].mode != CrackMode::Intact {
-                a += m.slip[p.contact].abs() * tan_psi;
-            }
-            a.clamp(h.residual_aperture, h.max_aperture)
+            (h.initial_aperture + m.bond_opening[p.contact])
+                .clamp(h.residual_aperture, h.max_aperture)
         })
         .collect()
 }
@@ -98,7 +91,7 @@ pub fn joint_volume(net: &FlowNetwork, model: &Model, h: &Hydraulics) -> f64 {
     let m = contact_means(model);
     net.pipes
         .iter()
-        .zip(apertures_of(net, model, h, &m))
+        .zip(apertures_of(net, h, &m))
         .map(|(p, a)| (a + m.crack_void[p.contact]) * p.length)
         .sum()
 }

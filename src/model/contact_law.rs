@@ -17,7 +17,11 @@
 //! - residual openings from the fracture energies: ures = up + GIc/(∫χ·Tc),
 //!   sres = sp + GIIc/(∫χ·(fsh − fres)); the shear softening runs from fsh down to the
 //!   residual friction fres = σc·tanφres, so the work beyond friction is exactly GIIc;
-//! - at D = 1 the point is broken: no tension, Coulomb friction fres with elastic stiffness ks.
+//! - at D = 1 the point is broken: no tension, Coulomb friction fres with elastic stiffness ks;
+//! - shear dilation ψ: under compression, slip past the shear peak (softening, then sliding
+//!   once broken) opens the point by tan ψ per unit of slip, up to a critical slip, and the
+//!   opening is kept on reversal. The normal spring sees u − dilation, so where the grains
+//!   cannot move apart the dilation is taken up as normal stress.
 //!
 //! A point counts as cracked from the moment it passes its peak (D > 0), with the mode of the
 //! damage that took it there; that is when a laboratory would hear the microcrack.
@@ -69,6 +73,8 @@ pub struct PointState {
     /// Friction stress and the slip at which it was last updated (broken points only).
     pub friction: f64,
     pub slip_prev: f64,
+    /// Normal opening gained by slip past the shear peak (shear dilation).
+    pub dilation: f64,
 }
 
 impl Default for PointState {
@@ -80,6 +86,7 @@ impl Default for PointState {
             mode: CrackMode::Intact,
             friction: 0.0,
             slip_prev: 0.0,
+            dilation: 0.0,
         }
     }
 }
@@ -216,13 +223,21 @@ impl PreparedLaw {
     #[inline]
     pub fn traction(&self, st: &mut PointState, u: f64, s: f64) -> (f64, f64) {
         let l = &self.law;
-        let sc = l.closure_stress((-u).max(0.0));
+        let sc = l.closure_stress((st.dilation - u).max(0.0));
         let stiffening = l.closure_factor(sc);
         let fres = sc * l.tan_phi_res;
         if st.damage >= 1.0 {
-            let trial = st.friction + stiffening * l.ks * (s - st.slip_prev);
+            let k = stiffening * l.ks;
+            let trial = st.friction + k * (s - st.slip_prev);
             st.friction = trial.clamp(-fres, fres);
             st.slip_prev = s;
+            if sc > 0.0 && st.dilation < l.dilation_limit {
+                // The slip taken by sliding, not by the spring, rides the asperities.
+                let slid = (trial.abs() - fres) / k;
+                if slid > 0.0 {
+                    st.dilation = (st.dilation + l.tan_psi * slid).min(l.dilation_limit);
+                }
+            }
             return (-sc, st.friction);
         }
 
@@ -233,6 +248,11 @@ impl PreparedLaw {
         let a = s.abs();
         let d1 = ((u - self.up) * self.inv_du).max(0.0);
         let d2 = ((a - sp) * inv_ds).max(0.0);
+        if d2 > 0.0 && sc > 0.0 {
+            // Past its peak in shear the boundary rides its asperities.
+            let ridden = (l.tan_psi * (a - sp)).min(l.dilation_limit);
+            st.dilation = st.dilation.max(ridden);
+        }
         if d1 > 0.0 || d2 > 0.0 {
             if st.mode == CrackMode::Intact {
                 st.mode = CrackMode::of(d1, d2);
@@ -307,6 +327,62 @@ mod tests {
         let l = law();
         let (s, _) = l.traction(&mut PointState::default(), l.law.peak_opening(), 0.0);
         assert!((s / l.law.tc - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_broken_point_dilates_by_tan_psi_per_unit_of_slid_slip_up_to_the_critical_slip() {
+        use crate::model::physics::DILATION_SLIP;
+        let psi = 15f64.to_radians();
+        let mut law = MicroParams::default().law(0, 0.0032);
+        law.tan_psi = psi.tan();
+        law.dilation_limit = psi.tan() * DILATION_SLIP;
+        let l: PreparedLaw = law.into();
+        // Held at a closure c (the grains cannot move apart), sliding in small steps.
+        let c = 1e6 / law.kn;
+        let broken = PointState {
+            damage: 1.0,
+            mode: CrackMode::Shear,
+            ..PointState::default()
+        };
+        let mut st = broken;
+        let ds = DILATION_SLIP / 400.0;
+        let mut s = 0.0;
+        for _ in 0..200 {
+            s += ds;
+            l.traction(&mut st, -c, s);
+        }
+        // The slip the spring does not take, s − τ/ks, was slid: d = tan ψ·(s − τ/ks), and
+        // the normal spring, seeing u − d, carries kn·(c + d).
+        let (sigma, tau) = l.traction(&mut st, -c, s);
+        let d = psi.tan() * (s - tau / law.ks);
+        assert!(
+            (st.dilation / d - 1.0).abs() < 1e-9,
+            "{} vs {d}",
+            st.dilation
+        );
+        assert!((-sigma / (law.kn * (c + d)) - 1.0).abs() < 1e-9);
+        assert!(
+            tau > 1.5 * 1e6 * law.tan_phi_res,
+            "the friction rises with it"
+        );
+        // Past the critical slip it dilates no more.
+        for _ in 0..400 {
+            s += ds;
+            l.traction(&mut st, -c, s);
+        }
+        assert!((st.dilation / law.dilation_limit - 1.0).abs() < 1e-12);
+        // An open point slides freely without riding asperities.
+        let mut open = broken;
+        l.traction(&mut open, 1e-7, DILATION_SLIP);
+        assert_eq!(open.dilation, 0.0);
+        // ψ = 0: the base law.
+        let base: PreparedLaw = MicroParams::default().law(0, 0.0032).into();
+        let mut st = broken;
+        for k in 1..=200 {
+            base.traction(&mut st, -c, k as f64 * ds);
+        }
+        assert_eq!(st.dilation, 0.0);
+        assert!((-base.traction(&mut st, -c, 200.0 * ds).0 / 1e6 - 1.0).abs() < 1e-12);
     }
 
     #[test]

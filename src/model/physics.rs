@@ -9,6 +9,10 @@ use serde::{Deserialize, Serialize};
 /// paper's σT ≈ 30 MPa, after Backers 2005).
 pub const TRANSITION_STRESS: f64 = 30e6;
 
+/// Slip over which a broken grain boundary dilates (m), UDEC's critical shear displacement
+/// zdil: once its asperities are ridden over, further slip opens it no more.
+pub const DILATION_SLIP: f64 = 5e-6;
+
 /// Mechanism parameters; zero is off.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -21,8 +25,11 @@ pub struct Physics {
     /// Bilinear peak envelope: φc − φc,2nd (degrees) above [`TRANSITION_STRESS`]. Flattens the
     /// strength envelope at high confinement.
     pub bilinear_envelope: f64,
-    /// Shear dilation of cracked contacts: the hydraulic aperture gains |slip|·tan ψ (ψ in
-    /// degrees). Permeability rise past CD and post-peak.
+    /// Shear dilation of broken contacts: sliding under compression opens them by
+    /// |slip|·tan ψ (ψ in degrees), up to [`DILATION_SLIP`] of slip. Against confinement the
+    /// opening is resisted, so it raises the normal stress and the friction; the hydraulic
+    /// aperture follows the opening. Earlier volumetric reversal (CD), more lateral strain,
+    /// strength rising faster with confinement, permeability rising past CD.
     pub shear_dilation: f64,
     /// Fluid stored in the grains' own pores: matrix porosity (fraction of the grain area,
     /// rigid pores). Lowers Skempton's B.
@@ -72,6 +79,9 @@ pub struct Mechanism {
     /// The largest value a rock can have (a targets file's bounds must stay within it).
     pub limit: f64,
     pub typical: f64,
+    /// The magnitude the diagnosis's score probes it at: its typical value, or past it
+    /// where the mechanism shows only beyond a threshold.
+    pub probe: f64,
     pub field: fn(&mut Physics) -> &mut f64,
     /// The tests it can change (the others give exactly the base model's results).
     pub acts_on: fn(&str) -> bool,
@@ -107,6 +117,7 @@ pub const MECHANISMS: [Mechanism; 6] = [
         bounds: [0.0, 50.0],
         limit: 50.0,
         typical: 5.0,
+        probe: 5.0,
         field: |p| &mut p.crack_closure,
         acts_on: any_test,
     },
@@ -118,19 +129,23 @@ pub const MECHANISMS: [Mechanism; 6] = [
         bounds: [0.0, 30.0],
         limit: 60.0,
         typical: 15.0,
+        probe: 15.0,
         field: |p| &mut p.bilinear_envelope,
         acts_on: any_test,
     },
     Mechanism {
         id: "shear_dilation",
-        what: "shear dilation of cracked grain boundaries (hydraulic aperture grows with slip)",
-        signature: "permeability rising too little past CD and post-peak",
+        what: "shear dilation of broken grain boundaries (they open as they slide, against the confinement)",
+        signature: "volumetric strain reversing too late (CD too high) and too little lateral strain past CD; peaks rising too little with confinement; permeability rising too little past CD",
         unit: "deg",
         bounds: [0.0, 30.0],
         limit: 45.0,
         typical: 10.0,
+        // Dilation hardens a specimen only once enough boundaries slide: UCS +7 % at 10°,
+        // +25 % at 20° (8 mm grains).
+        probe: 20.0,
         field: |p| &mut p.shear_dilation,
-        acts_on: hydraulic_test,
+        acts_on: any_test,
     },
     Mechanism {
         id: "matrix_storage",
@@ -140,6 +155,7 @@ pub const MECHANISMS: [Mechanism; 6] = [
         bounds: [0.0, 0.02],
         limit: 0.3,
         typical: 0.004,
+        probe: 0.004,
         field: |p| &mut p.matrix_storage,
         acts_on: undrained_test,
     },
@@ -151,6 +167,7 @@ pub const MECHANISMS: [Mechanism; 6] = [
         bounds: [0.0, 0.8],
         limit: 2.0,
         typical: 0.3,
+        probe: 0.3,
         field: |p| &mut p.heterogeneity,
         acts_on: any_test,
     },
@@ -162,6 +179,7 @@ pub const MECHANISMS: [Mechanism; 6] = [
         bounds: [0.0, 0.5],
         limit: 1.0,
         typical: 0.2,
+        probe: 0.2,
         field: |p| &mut p.platen_friction,
         acts_on: platen_test,
     },
