@@ -30,6 +30,8 @@ use std::time::Instant;
 pub const ALPHA: f64 = 0.01;
 /// Share of the remaining χ² a mechanism must explain before it is tried.
 pub const MIN_EXPLAINED: f64 = 0.1;
+/// A BIC difference below this is barely worth a mention (Kass & Raftery 1995).
+pub const DECISIVE_BIC: f64 = 2.0;
 /// Candidates refitted per round before concluding that none is missing.
 pub const TRIES_PER_ROUND: usize = 3;
 /// The unseen specimen of the held-out check, past the evidence's spread seeds.
@@ -463,6 +465,11 @@ pub fn diagnose(
         // alike signatures (closure's and dilation's compliance) are told apart by their fits.
         let mut trials: Vec<(usize, String, Refit, bool)> = Vec::new();
         for (m_idx, top, top_score) in significant {
+            // Every candidate adds one parameter, so none can beat a passing refit's BIC by
+            // more than the χ² that refit leaves.
+            if trials.iter().any(|t| t.3 && t.2.after.chi2 < DECISIVE_BIC) {
+                break;
+            }
             if !ctx.in_time(refit_evals(free.len() + 1, opts)) {
                 let verdict = format!(
                     "time budget spent before {} could be refitted: `calibrate diagnose` on this run confirms it (the simulations so far are cached)",
