@@ -107,46 +107,35 @@ fn platen_friction_holds_each_contact_point_within_coulomb() {
     assert_eq!(f_at(&mut plain, &q).1, 0.0);
 }
 
+/// UCS (MPa) of the 8 mm specimen with `physics` on.
+fn ucs(physics: Physics) -> f64 {
+    lab::run(TestKind::Ucs, &setup(physics), &Conditions::default()).properties["UCS_MPa"]
+}
+
 #[test]
 fn platen_friction_confines_the_specimen_ends() {
-    let cond = Conditions::default();
-    let run = |mu: f64| {
-        lab::run(
-            TestKind::Ucs,
-            &setup(Physics {
-                platen_friction: mu,
-                ..Physics::default()
-            }),
-            &cond,
-        )
-        .properties
-    };
-    let (free, held) = (run(0.0), run(0.3));
-    // End restraint raises the strength (a switched-off mechanism would not).
-    assert!(
-        held["UCS_MPa"] > 1.05 * free["UCS_MPa"],
-        "{} vs {}",
-        held["UCS_MPa"],
-        free["UCS_MPa"]
+    let (free, held) = (
+        ucs(Physics::default()),
+        ucs(Physics {
+            platen_friction: 0.3,
+            ..Physics::default()
+        }),
     );
+    // End restraint raises the strength (a switched-off mechanism would not).
+    assert!(held > 1.05 * free, "{held} vs {free}");
 }
 
 #[test]
 fn shear_dilation_hardens_the_specimen() {
     // Broken boundaries that open as they slide, against the grains around them, press
     // harder and rub harder (the law's unit test checks the opening against tan ψ·slip).
-    let ucs = |psi: f64| {
-        lab::run(
-            TestKind::Ucs,
-            &setup(Physics {
-                shear_dilation: psi,
-                ..Physics::default()
-            }),
-            &Conditions::default(),
-        )
-        .properties["UCS_MPa"]
-    };
-    let (plain, dilated) = (ucs(0.0), ucs(20.0));
+    let (plain, dilated) = (
+        ucs(Physics::default()),
+        ucs(Physics {
+            shear_dilation: 20.0,
+            ..Physics::default()
+        }),
+    );
     assert!(dilated > 1.1 * plain, "UCS {plain} → {dilated}");
 }
 

@@ -348,8 +348,10 @@ pub fn diagnose(
     let mut unpolished = x.clone();
     // The extended model's refit gets a fresh budget; the base model gets the same first, so
     // what the comparison credits to a mechanism is not simply more optimisation.
-    if ctx.in_time(polish_budget(ctx.base_free.len(), opts)) {
+    if ctx.in_time(polish_and_rank_evals(ctx.base_free.len(), opts)) {
         x = polish(&ctx, x, &ctx.base_free, opts)?;
+    } else {
+        say("no time left to polish the base model first: ranking at the calibrated fit");
     }
     let (first, res0) = ctx.standing(&x, ctx.base_free.len());
     if first.chi2 < calibrated.chi2 {
@@ -373,7 +375,7 @@ pub fn diagnose(
         if !active.is_empty() {
             // A score is only as good as the fit it is taken at: converge the extended
             // model before asking what else it lacks.
-            if !ctx.in_time(polish_budget(free.len(), opts)) {
+            if !ctx.in_time(polish_and_rank_evals(free.len(), opts)) {
                 break;
             }
             unpolished = x.clone();
@@ -625,6 +627,13 @@ fn confirmed_ranking(rounds: &[Round], accepted: &[String]) -> Vec<Candidate> {
 /// Evaluations of a polish of `free` parameters.
 fn polish_budget(free: usize, opts: Options) -> usize {
     (opts.refit_evals / 2).max(3 * (free + 1))
+}
+
+/// Evaluations a polish takes with the ranking that must follow it: at the polished point
+/// the ranking needs a fresh Jacobian and every mechanism's secant, so a polish is only
+/// started when both fit in the time left.
+fn polish_and_rank_evals(free: usize, opts: Options) -> usize {
+    polish_budget(free, opts) + free + MECHANISMS.len()
 }
 
 /// Evaluations of a refit of `free` parameters (the mechanism's among them) before its
