@@ -122,6 +122,7 @@ fn every_method_gives_the_same_result_on_any_thread_count() {
                 "12",
                 "--threads",
                 threads,
+                "--no-diagnose",
                 "--quiet",
             ],
         );
@@ -152,6 +153,7 @@ fn a_killed_run_resumes_to_the_identical_result() {
         "r",
         "--max-evals",
         "12",
+        "--no-diagnose",
         "--quiet",
     ];
     let whole = scratch("whole");

@@ -25,11 +25,11 @@ pub struct Physics {
     /// Bilinear peak envelope: φc − φc,2nd (degrees) above [`TRANSITION_STRESS`]. Flattens the
     /// strength envelope at high confinement.
     pub bilinear_envelope: f64,
-    /// Shear dilation of broken contacts: sliding under compression opens them by
-    /// |slip|·tan ψ (ψ in degrees), up to [`DILATION_SLIP`] of slip. Against confinement the
-    /// opening is resisted, so it raises the normal stress and the friction; the hydraulic
-    /// aperture follows the opening. Earlier volumetric reversal (CD), more lateral strain,
-    /// strength rising faster with confinement, permeability rising past CD.
+    /// Shear dilation of cracked contacts: under compression, slip past the shear peak opens
+    /// them by tan ψ per unit of slip (ψ in degrees), up to [`DILATION_SLIP`] of slip.
+    /// Against the confinement of the grains around, the opening raises the normal stress
+    /// and the friction; the hydraulic aperture follows the opening. A stronger specimen
+    /// than its bonds suggest (UCS against Ti), larger strains past CI.
     pub shear_dilation: f64,
     /// Fluid stored in the grains' own pores: matrix porosity (fraction of the grain area,
     /// rigid pores). Lowers Skempton's B.
@@ -135,8 +135,8 @@ pub const MECHANISMS: [Mechanism; 6] = [
     },
     Mechanism {
         id: "shear_dilation",
-        what: "shear dilation of broken grain boundaries (they open as they slide, against the confinement)",
-        signature: "volumetric strain reversing too late (CD too high) and too little lateral strain past CD; peaks rising too little with confinement; permeability rising too little past CD",
+        what: "shear dilation of cracked grain boundaries (they open as they slide, against the confinement)",
+        signature: "UCS too low for the bonds that give Ti; axial and lateral strains too small past CI; cracking too late against the peak (CI/UCS high)",
         unit: "deg",
         bounds: [0.0, 30.0],
         limit: 45.0,
