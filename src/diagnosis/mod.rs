@@ -69,8 +69,8 @@ pub struct Candidate {
     /// Tests whose residuals carry its evidence, largest share first.
     pub evidence: Vec<(String, f64)>,
     pub words: String,
-    /// After confirmation: "accepted", "rejected" (refitted and failed BIC or the held-out
-    /// check) or "untried".
+    /// After confirmation: "accepted", "rejected" (refitted, and failed BIC or the held-out
+    /// check, or a rival fitted better) or "untried".
     #[serde(default)]
     pub status: String,
 }
@@ -465,11 +465,14 @@ pub fn diagnose(
         // Confirm the candidates by refitting each (best score first) and take, of those that
         // pass, the one that fits best: the score is first order, and two mechanisms with
         // alike signatures (closure's and dilation's compliance) are told apart by their fits.
-        let mut trials: Vec<(usize, String, Refit, bool)> = Vec::new();
+        let mut trials: Vec<Trial> = Vec::new();
         for (m_idx, top, top_score) in significant {
             // Every candidate adds one parameter, so none can beat a passing refit's BIC by
             // more than the χ² that refit leaves.
-            if trials.iter().any(|t| t.3 && t.2.after.chi2 < DECISIVE_BIC) {
+            if trials
+                .iter()
+                .any(|t| t.passes && t.refit.after.chi2 < DECISIVE_BIC)
+            {
                 break;
             }
             if !ctx.in_time(refit_evals(free.len() + 1, opts)) {
@@ -485,44 +488,59 @@ pub fn diagnose(
             }
             say(&format!("trying {}", top.words));
             let refitted = refit(&ctx, [&x, &unpolished], &free, *m_idx, top_score, opts)?;
-            let passes = refitted.after.bic < current.bic && refitted.held_out.passed;
-            trials.push((*m_idx, top.mechanism.clone(), refitted, passes));
+            trials.push(Trial {
+                index: *m_idx,
+                mechanism: top.mechanism.clone(),
+                passes: refitted.after.bic < current.bic && refitted.held_out.passed,
+                refit: refitted,
+            });
         }
         let best = trials
             .iter()
             .enumerate()
-            .filter(|(_, t)| t.3)
-            .min_by(|a, b| a.1 .2.after.bic.total_cmp(&b.1 .2.after.bic))
+            .filter(|(_, t)| t.passes)
+            .min_by(|a, b| a.1.refit.after.bic.total_cmp(&b.1.refit.after.bic))
             .map(|(k, _)| k);
-        for (k, (_, mechanism, refitted, passes)) in trials.iter().enumerate() {
-            let (after, held_out) = (&refitted.after, &refitted.held_out);
+        for (k, t) in trials.iter().enumerate() {
+            let (after, held_out) = (&t.refit.after, &t.refit.held_out);
             let accepted = best == Some(k);
-            let outcome = match (accepted, passes, best) {
+            let outcome = match (accepted, t.passes, best) {
                 (true, ..) => "accepted".to_string(),
-                (false, true, Some(b)) => format!("passes, but {} fits better", trials[b].1),
+                (false, true, Some(b)) => {
+                    format!("passes, but {} fits better", trials[b].mechanism)
+                }
                 _ => "rejected".to_string(),
             };
             let verdict = format!(
-                "{mechanism} {outcome}: BIC {:.1} → {:.1}, held-out {} χ² {:.1} → {:.1}",
-                current.bic, after.bic, held_out.test, held_out.chi2_before, held_out.chi2_after
+                "{} {outcome}: BIC {:.1} → {:.1}, held-out {} χ² {:.1} → {:.1}",
+                t.mechanism,
+                current.bic,
+                after.bic,
+                held_out.test,
+                held_out.chi2_before,
+                held_out.chi2_after
             );
             say(&verdict);
             rounds.push(Round {
                 candidates: listed.clone(),
-                tried: Some(mechanism.clone()),
+                tried: Some(t.mechanism.clone()),
                 before: current.clone(),
                 after: Some(after.clone()),
                 held_out: Some(held_out.clone()),
-                value: Some(refitted.value),
+                value: Some(t.refit.value),
                 accepted,
                 verdict,
             });
         }
-        let found = best.map(|k| trials.swap_remove(k));
-        let Some((m_idx, _, refitted, _)) = found else {
+        let Some(Trial {
+            index,
+            refit: refitted,
+            ..
+        }) = best.map(|k| trials.swap_remove(k))
+        else {
             break;
         };
-        active.push(m_idx);
+        active.push(index);
         x = refitted.params;
         current = refitted.after;
         current_res = refitted.residuals;
@@ -663,6 +681,15 @@ fn polish(ctx: &Context, x: Vec<f64>, free: &[usize], opts: Options) -> Result<V
     } else {
         x
     })
+}
+
+/// A candidate refitted in a round: its parameter's index, its id, what the refit gave and
+/// whether it passed both BIC and the held-out check.
+struct Trial {
+    index: usize,
+    mechanism: String,
+    refit: Refit,
+    passes: bool,
 }
 
 /// What a refit with a mechanism gave.
