@@ -27,6 +27,7 @@
 //! damage that took it there; that is when a laboratory would hear the microcrack.
 
 use super::params::{ContactLaw, SOFTENING_INTEGRAL};
+use super::physics::DILATION_SLIP;
 use serde::Serialize;
 use std::f64::consts::E;
 
@@ -200,6 +201,8 @@ pub struct PreparedLaw {
     e_over_ks: f64,
     /// ∫χ/GIIc: 1/(sres − sp) = (∫χ/GIIc)·(fsh − fres).
     i_over_giic: f64,
+    /// The largest opening shear dilation gives, tan ψ · [`DILATION_SLIP`].
+    dilation_limit: f64,
 }
 
 impl From<ContactLaw> for PreparedLaw {
@@ -214,6 +217,7 @@ impl From<ContactLaw> for PreparedLaw {
             inv_du: 1.0 / du,
             e_over_ks: E / law.ks,
             i_over_giic: SOFTENING_INTEGRAL / law.giic,
+            dilation_limit: law.tan_psi * DILATION_SLIP,
         }
     }
 }
@@ -231,11 +235,11 @@ impl PreparedLaw {
             let trial = st.friction + k * (s - st.slip_prev);
             st.friction = trial.clamp(-fres, fres);
             st.slip_prev = s;
-            if sc > 0.0 && st.dilation < l.dilation_limit {
+            if sc > 0.0 && st.dilation < self.dilation_limit {
                 // The slip taken by sliding, not by the spring, rides the asperities.
                 let slid = (trial.abs() - fres) / k;
                 if slid > 0.0 {
-                    st.dilation = (st.dilation + l.tan_psi * slid).min(l.dilation_limit);
+                    st.dilation = (st.dilation + l.tan_psi * slid).min(self.dilation_limit);
                 }
             }
             return (-sc, st.friction);
@@ -248,9 +252,9 @@ impl PreparedLaw {
         let a = s.abs();
         let d1 = ((u - self.up) * self.inv_du).max(0.0);
         let d2 = ((a - sp) * inv_ds).max(0.0);
-        if d2 > 0.0 && sc > 0.0 {
+        if d2 > 0.0 && sc > 0.0 && l.tan_psi > 0.0 {
             // Past its peak in shear the boundary rides its asperities.
-            let ridden = (l.tan_psi * (a - sp)).min(l.dilation_limit);
+            let ridden = (l.tan_psi * (a - sp)).min(self.dilation_limit);
             st.dilation = st.dilation.max(ridden);
         }
         if d1 > 0.0 || d2 > 0.0 {
@@ -331,11 +335,9 @@ mod tests {
 
     #[test]
     fn a_broken_point_dilates_by_tan_psi_per_unit_of_slid_slip_up_to_the_critical_slip() {
-        use crate::model::physics::DILATION_SLIP;
         let psi = 15f64.to_radians();
         let mut law = MicroParams::default().law(0, 0.0032);
         law.tan_psi = psi.tan();
-        law.dilation_limit = psi.tan() * DILATION_SLIP;
         let l: PreparedLaw = law.into();
         // Held at a closure c (the grains cannot move apart), sliding in small steps.
         let c = 1e6 / law.kn;
@@ -370,7 +372,7 @@ mod tests {
             s += ds;
             l.traction(&mut st, -c, s);
         }
-        assert!((st.dilation / law.dilation_limit - 1.0).abs() < 1e-12);
+        assert!((st.dilation / (psi.tan() * DILATION_SLIP) - 1.0).abs() < 1e-12);
         // An open point slides freely without riding asperities.
         let mut open = broken;
         l.traction(&mut open, 1e-7, DILATION_SLIP);

@@ -4,7 +4,7 @@
 //! toughness, stiffness through the minerals' moduli) spread them over the ten contact types,
 //! and any type may override any scalar. Units in the file are engineering units (MPa, °).
 
-use super::physics::{Physics, DILATION_SLIP, TRANSITION_STRESS};
+use super::physics::{Physics, TRANSITION_STRESS};
 use crate::error::{parse_json, Error, Result};
 use crate::specimen::mineral::{contact_type_minerals, contact_type_name, CONTACT_TYPES};
 use serde::{Deserialize, Serialize};
@@ -103,10 +103,8 @@ pub struct ContactLaw {
     /// Normal stress where the peak envelope changes slope (Pa); infinite for one line.
     pub sigma_transition: f64,
     pub tan_phi_2nd: f64,
-    /// Shear dilation of broken points: tan ψ, and the largest opening it gives,
-    /// tan ψ · [`DILATION_SLIP`] (0: no dilation).
+    /// Shear dilation past the shear peak: tan ψ (0: no dilation).
     pub tan_psi: f64,
-    pub dilation_limit: f64,
 }
 
 impl ContactScalars {
@@ -242,7 +240,6 @@ impl MicroParams {
             sigma_transition,
             tan_phi_2nd: phi_2nd.to_radians().tan(),
             tan_psi: physics.shear_dilation.to_radians().tan(),
-            dilation_limit: physics.shear_dilation.to_radians().tan() * DILATION_SLIP,
         }
     }
 }
