@@ -232,3 +232,56 @@ fn a_failing_simulation_does_not_stop_the_calibration() {
     );
     std::fs::remove_dir_all(&cwd).ok();
 }
+
+#[test]
+fn targets_that_no_parameters_meet_together_are_reported_as_conflicting() {
+    // Two measurements of E, 4 tolerances apart, and one stiffness to meet both: whatever the
+    // fit, at least one is outside, and the report must say that they conflict.
+    let cwd = scratch("conflict");
+    let mut t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(SYNTHETIC).unwrap()).unwrap();
+    t["parameters"] = serde_json::json!([
+        { "name": "contact.stiffness_n", "initial": 8.0, "bounds": [2.0, 20.0], "scale": "log" }
+    ]);
+    t["tests"] = serde_json::json!({ "ucs": {} });
+    t["targets"] = serde_json::json!([
+        { "name": "E static", "test": "ucs", "property": "E_GPa", "value": 66.8, "tol": 1.0, "unit": "GPa", "source": "model" },
+        { "name": "E dynamic", "test": "ucs", "property": "E_GPa", "value": 70.8, "tol": 1.0, "unit": "GPa", "source": "model" }
+    ]);
+    std::fs::write(cwd.join("t.json"), t.to_string()).unwrap();
+    calibrate_ok(
+        &cwd,
+        &[
+            "--targets",
+            "t.json",
+            "--run",
+            "r",
+            "--max-evals",
+            "6",
+            "--no-diagnose",
+            "--quiet",
+        ],
+    );
+    let b = best(&cwd.join("runs/r"));
+    let rows = b["conflict"]["rows"]
+        .as_array()
+        .expect("a conflict analysis");
+    assert_eq!(rows.len(), 2);
+    for r in rows {
+        assert_eq!(r["conflicting"], true, "{r}");
+        // E is smooth in the stiffness: the simulation bears the prediction out.
+        let (p, s) = (
+            r["predicted_z"].as_f64().unwrap(),
+            r["simulated_z"].as_f64().unwrap(),
+        );
+        assert!((p - s).abs() < 0.5, "{r}");
+        // The least excess is midway: 2 tolerances from each.
+        assert!((p.abs() - 2.0).abs() < 0.05, "{r}");
+    }
+    let report = std::fs::read_to_string(cwd.join("runs/r/report.md")).unwrap();
+    assert!(
+        report.contains("**E static, E dynamic**: predicted and simulated outside"),
+        "{report}"
+    );
+    std::fs::remove_dir_all(&cwd).ok();
+}

@@ -3,6 +3,7 @@
 //! result), `best.json` and `report.md`. Every file but the append-only log is written
 //! atomically.
 
+use super::conflict::{self, Conflict};
 use super::evaluator::{log_path, read_log, Evaluator};
 use super::evidence::{self, Sensitivity, Spread};
 use super::{calibrate, plots, stages, Fit, Method};
@@ -66,6 +67,10 @@ pub struct Best {
     /// the others (`targets::reach`).
     #[serde(default)]
     pub out_of_reach: Vec<OutOfReach>,
+    /// Whether the targets still outside tolerance could come inside together with the
+    /// rest, or conflict (`conflict`); absent when every fitted target is within.
+    #[serde(default)]
+    pub conflict: Option<Conflict>,
 }
 
 fn fnv1a(bytes: &[u8]) -> String {
@@ -192,7 +197,7 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
     let aside = out_of_reach(&targets);
     let plan = stages(&targets, manifest.method, manifest.max_evals, &aside);
     let free = targets.parameters.iter().filter(|p| p.free).count();
-    eval.progress = progress_bar(quiet, (manifest.max_evals + free + 2) as u64);
+    eval.progress = progress_bar(quiet, (manifest.max_evals + free + 3) as u64);
     let bar = eval.progress.clone();
     let say = |m: &str| {
         if !quiet {
@@ -216,13 +221,14 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
     say("evidence: the best parameters on more specimen seeds, and their sensitivities");
     let spread = evidence::spread(&eval, &fit.params);
     let sensitivity = evidence::sensitivity(&eval, &fit.params);
-    bar.finish_and_clear();
     let props = eval.properties(&fit.params, &tests_of(&targets.targets));
     let residuals: Vec<Residual> = targets
         .targets
         .iter()
         .map(|t| residual(t, &props))
         .collect();
+    let conflict = conflict::analyse(&eval, &fit.params, &sensitivity, &residuals, &aside);
+    bar.finish_and_clear();
     let best = Best {
         params: targets
             .parameters
@@ -239,6 +245,7 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         spread,
         sensitivity,
         out_of_reach: aside,
+        conflict,
     };
     write_plots(
         dir,
@@ -508,18 +515,102 @@ pub fn report_md(targets: &Targets, best: &Best) -> String {
             let _ = writeln!(s, "- **{}**: {}.", o.target, o.reason);
         }
     }
+    not_reached(&mut s, best);
+    s
+}
+
+/// The targets within reach but outside tolerance, and whether they conflict.
+fn not_reached(s: &mut String, best: &Best) {
     let missed: Vec<&str> = best
         .targets
         .iter()
         .filter(|r| !r.within && !is_set_aside(&best.out_of_reach, &r.name))
         .map(|r| r.name.as_str())
         .collect();
-    if !missed.is_empty() {
+    if missed.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "\n## Not reached\n\n{}: not ruled out by the model's physics, but outside tolerance at the best fit. The seed-to-seed spread above shows which of them the grain pattern alone can move; the diagnosis says what the misfit points to.",
+        missed.join(", ")
+    );
+    let Some(c) = &best.conflict else {
+        return;
+    };
+    let conflicting = c.names(|r| r.conflicting && r.confirmed());
+    let binding = c.names(|r| r.binding);
+    let rough = c.names(|r| !r.confirmed());
+    let _ = writeln!(
+        s,
+        "\n### Can they come inside together with the rest?\n\nOn the local sensitivities above, with each parameter moved at most {} of its range, the point with the least total excess over tolerance (aiming at {} of each) was found and simulated:\n",
+        conflict::TRUST,
+        conflict::EDGE
+    );
+    if c.rows.iter().all(|r| !r.conflicting) {
+        let _ = writeln!(s, "- the sensitivities predict every fitted target inside its tolerance there: the fit has not converged, and more evaluations (`--max-evals`) may find such a point.");
+    }
+    if !conflicting.is_empty() {
         let _ = writeln!(
             s,
-            "\n## Not reached\n\n{}: within the model's reach but outside tolerance at the best fit. The seed-to-seed spread above shows which of them the grain pattern alone can move; the diagnosis says what the misfit points to.",
-            missed.join(", ")
+            "- **{}**: predicted and simulated outside there. In this model {} conflict with {}: any nearby move that brings them in pushes those to or past their tolerance.",
+            conflicting.join(", "),
+            if conflicting.len() == 1 { "it would" } else { "they" },
+            if binding.is_empty() {
+                "the other targets".to_string()
+            } else {
+                binding.join(", ")
+            }
         );
     }
-    s
+    if !rough.is_empty() {
+        let _ = writeln!(
+            s,
+            "- {}: the simulation lands more than {} tolerance from the prediction, so these respond too roughly on this scale for the sensitivities to say (compare their seed-to-seed spread).",
+            rough.join(", "),
+            conflict::CHECK
+        );
+    }
+    if !c.at_bounds.is_empty() {
+        let b: Vec<String> = c
+            .at_bounds
+            .iter()
+            .map(|(n, v)| format!("{n} at {v}"))
+            .collect();
+        let _ = writeln!(
+            s,
+            "- the move is stopped by bounds of the targets file: {}. Wider bounds may help, where they are physically admissible.",
+            b.join(", ")
+        );
+    }
+    let within = best
+        .targets
+        .iter()
+        .filter(|r| r.within && !is_set_aside(&best.out_of_reach, &r.name))
+        .count();
+    let _ = writeln!(
+        s,
+        "\nSimulated at that point (a check of the linearisation): misfit {:.4} against {:.4} at the best fit; {} fitted targets within tolerance against {within}.\n\n| target | z at best fit | predicted | simulated |\n|---|---|---|---|",
+        c.simulated_misfit, best.misfit, c.simulated_within
+    );
+    for r in &c.rows {
+        let mark = match (r.conflicting, r.binding, r.confirmed()) {
+            (true, _, true) => " (conflicting)",
+            (_, true, _) => " (binding)",
+            (_, _, false) => " (not borne out)",
+            _ => "",
+        };
+        let _ = writeln!(
+            s,
+            "| {}{mark} | {:.2} | {:.2} | {:.2} |",
+            r.name, r.best_z, r.predicted_z, r.simulated_z
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\n| parameter | best fit | least-excess point |\n|---|---|---|"
+    );
+    for ((n, v), (_, p)) in best.params.iter().zip(&c.params) {
+        let _ = writeln!(s, "| {n} | {v:.5} | {p:.5} |");
+    }
 }
