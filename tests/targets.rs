@@ -85,6 +85,22 @@ fn malformed_targets_exit_2_naming_the_field() {
             good.replacen("[36.0, 70.0]", "[36.0, 95.0]", 1),
             "parameters[4].bounds",
         ),
+        (
+            "unknown contact type",
+            good.replacen("contact.ks_kn", "types.quartz-granite.ks_kn", 1),
+            "parameters[1].name",
+        ),
+        (
+            "unknown field of a contact type",
+            good.replacen("contact.ks_kn", "types.quartz-biotite.ks", 1),
+            "parameters[1].name",
+        ),
+        (
+            "impossible bound of a contact type",
+            good.replacen("contact.phi_c_deg", "types.biotite-biotite.phi_c_deg", 1)
+                .replacen("[36.0, 70.0]", "[36.0, 95.0]", 1),
+            "parameters[4].bounds",
+        ),
     ];
     for (what, text, field) in cases {
         assert_ne!(text, good, "{what}: the case changes the file");

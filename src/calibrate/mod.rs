@@ -18,7 +18,7 @@ pub mod run;
 
 use crate::targets::misfit::{from_unit, to_unit};
 use crate::targets::reach::{is_set_aside, OutOfReach};
-use crate::targets::{Target, Targets};
+use crate::targets::{contact_field, Target, Targets};
 use argmin::core::{CostFunction, Error as ArgminError, Executor, State};
 use argmin::solver::neldermead::NelderMead;
 use argmin::solver::particleswarm::ParticleSwarm;
@@ -60,9 +60,9 @@ fn target_stage(t: &Target) -> &'static str {
 
 /// The stage a parameter belongs to.
 fn param_stage(name: &str) -> &'static str {
-    match name {
-        "contact.stiffness_n" | "contact.ks_kn" => "elastic",
-        n if n.starts_with("hydraulics.") => "hydraulic",
+    match contact_field(name) {
+        Some((_, "stiffness_n" | "ks_kn")) => "elastic",
+        _ if name.starts_with("hydraulics.") => "hydraulic",
         _ => "strength",
     }
 }

@@ -471,7 +471,7 @@ pub fn report_md(targets: &Targets, best: &Best) -> String {
     );
     let _ = writeln!(
         s,
-        "## Fitted micro-parameters (scalars of all contact types)\n\n| parameter | value |\n|---|---|"
+        "## Fitted micro-parameters\n\n`contact.*` set every contact type, `types.<type>.*` one of them; the laws they give each type are below.\n\n| parameter | value |\n|---|---|"
     );
     for (n, v) in &best.params {
         let _ = writeln!(s, "| {n} | {v:.5} |");

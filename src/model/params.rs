@@ -107,19 +107,50 @@ pub struct ContactLaw {
     pub tan_psi: f64,
 }
 
-impl ContactScalars {
-    fn apply(&self, o: &ContactOverride) -> Self {
-        Self {
-            stiffness_n: o.stiffness_n.unwrap_or(self.stiffness_n),
-            ks_kn: o.ks_kn.unwrap_or(self.ks_kn),
-            tensile_mpa: o.tensile_mpa.unwrap_or(self.tensile_mpa),
-            cc_tc: o.cc_tc.unwrap_or(self.cc_tc),
-            phi_c_deg: o.phi_c_deg.unwrap_or(self.phi_c_deg),
-            phi_res_deg: o.phi_res_deg.unwrap_or(self.phi_res_deg),
-            kic_scale: o.kic_scale.unwrap_or(self.kic_scale),
-        }
-    }
+/// One list of the contact fields gives their file names, access by name to a scalar and to
+/// an override, and the application of an override: the three cannot drift apart.
+macro_rules! contact_fields {
+    ($($f:ident),*) => {
+        /// The fields of [`ContactScalars`] and [`ContactOverride`] by their file names.
+        pub const CONTACT_FIELDS: &[&str] = &[$(stringify!($f)),*];
 
+        impl ContactScalars {
+            /// The field named `name` (one of [`CONTACT_FIELDS`]).
+            pub fn field_mut(&mut self, name: &str) -> Option<&mut f64> {
+                match name {
+                    $(stringify!($f) => Some(&mut self.$f),)*
+                    _ => None,
+                }
+            }
+
+            fn apply(&self, o: &ContactOverride) -> Self {
+                Self { $($f: o.$f.unwrap_or(self.$f)),* }
+            }
+        }
+
+        impl ContactOverride {
+            /// The override of the field named `name` (one of [`CONTACT_FIELDS`]).
+            pub fn field_mut(&mut self, name: &str) -> Option<&mut Option<f64>> {
+                match name {
+                    $(stringify!($f) => Some(&mut self.$f),)*
+                    _ => None,
+                }
+            }
+        }
+    };
+}
+
+contact_fields!(
+    stiffness_n,
+    ks_kn,
+    tensile_mpa,
+    cc_tc,
+    phi_c_deg,
+    phi_res_deg,
+    kic_scale
+);
+
+impl ContactScalars {
     /// Refuses values no rock can have; `prefix` is the field path.
     fn validate(&self, src: &str, prefix: &str) -> Result<()> {
         let field = |name: &str| format!("{prefix}{name}");

@@ -1,6 +1,6 @@
 //! From simulated properties to standardised residuals and one finite misfit.
 
-use super::{curves, Parameter, Scale, Target, Targets};
+use super::{contact_field, curves, Parameter, Scale, Target, Targets};
 use crate::lab::{self, LabSetup, Outcome, TestKind};
 use crate::model::physics::mechanism;
 use rayon::prelude::*;
@@ -89,22 +89,24 @@ pub fn misfit(residuals: &[Residual]) -> f64 {
     }
 }
 
-/// Sets a calibratable parameter (names of [`super::PARAMETERS`]) on a setup.
+/// Sets a calibratable parameter (names of [`super::PARAMETERS`], one contact type's
+/// `types.<type>.<field>`, or `physics.<id>`) on a setup.
 pub fn apply(setup: &mut LabSetup, name: &str, value: f64) {
-    let c = &mut setup.params.contact;
-    match name {
-        "contact.stiffness_n" => c.stiffness_n = value,
-        "contact.ks_kn" => c.ks_kn = value,
-        "contact.tensile_mpa" => c.tensile_mpa = value,
-        "contact.cc_tc" => c.cc_tc = value,
-        "contact.phi_c_deg" => c.phi_c_deg = value,
-        "contact.phi_res_deg" => c.phi_res_deg = value,
-        "contact.kic_scale" => c.kic_scale = value,
-        "hydraulics.a0_um" => setup.hydraulics.initial_aperture = value * 1e-6,
-        "hydraulics.ares_um" => setup.hydraulics.residual_aperture = value * 1e-6,
-        _ => match name.strip_prefix("physics.").and_then(mechanism) {
-            Some(m) => *(m.field)(&mut setup.params.physics) = value,
-            None => unreachable!("parameter names are validated with the targets file"),
+    const VALIDATED: &str = "parameter names are validated with the targets file";
+    let params = &mut setup.params;
+    match contact_field(name) {
+        Some((None, field)) => *params.contact.field_mut(field).expect(VALIDATED) = value,
+        Some((Some(ty), field)) => {
+            let o = params.types.entry(ty.to_string()).or_default();
+            *o.field_mut(field).expect(VALIDATED) = Some(value);
+        }
+        None => match name {
+            "hydraulics.a0_um" => setup.hydraulics.initial_aperture = value * 1e-6,
+            "hydraulics.ares_um" => setup.hydraulics.residual_aperture = value * 1e-6,
+            _ => match name.strip_prefix("physics.").and_then(mechanism) {
+                Some(m) => *(m.field)(&mut params.physics) = value,
+                None => unreachable!("{VALIDATED}"),
+            },
         },
     }
 }
@@ -251,6 +253,31 @@ mod tests {
         );
         assert_eq!(missing.z, FAILED_Z);
         assert!(misfit(&[missing]).is_finite());
+    }
+
+    #[test]
+    fn a_contact_type_parameter_sets_that_type_alone() {
+        use crate::specimen::mineral::{contact_type_name, CONTACT_TYPES};
+        let mut setup = LabSetup::default();
+        apply(&mut setup, "contact.tensile_mpa", 20.0);
+        apply(&mut setup, "types.quartz-biotite.tensile_mpa", 5.0);
+        let g = setup.grain_size;
+        let plain = LabSetup::default().params;
+        for t in 0..CONTACT_TYPES {
+            let (now, was) = (setup.params.law(t, g).tc, plain.law(t, g).tc);
+            let expect = if contact_type_name(t) == "quartz-biotite" {
+                5.0
+            } else {
+                20.0
+            };
+            // The mineral factors still scale the type's strength.
+            let ratio = now / was * plain.contact.tensile_mpa;
+            assert!(
+                (ratio - expect).abs() < 1e-9,
+                "{}: {ratio}",
+                contact_type_name(t)
+            );
+        }
     }
 
     #[test]

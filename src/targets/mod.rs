@@ -8,7 +8,9 @@ pub mod reach;
 
 use crate::error::{parse_json, Error, Result};
 use crate::lab::TestKind;
+use crate::model::params::CONTACT_FIELDS;
 use crate::model::physics::{mechanism, MECHANISMS};
+use crate::specimen::mineral::{contact_type_name, CONTACT_TYPES};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -116,7 +118,8 @@ pub fn tests_of<'a>(targets: impl IntoIterator<Item = &'a Target>) -> Vec<String
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Parameter {
-    /// `contact.<field>` of the params file, or `hydraulics.a0_um` / `hydraulics.ares_um`.
+    /// `contact.<field>` of the params file (every contact type), `types.<type>.<field>`
+    /// (one contact type), `hydraulics.a0_um` / `hydraulics.ares_um`, or `physics.<id>`.
     pub name: String,
     pub initial: f64,
     pub bounds: [f64; 2],
@@ -153,15 +156,31 @@ pub const PARAMETERS: [(&str, f64, f64); 9] = [
     ("hydraulics.ares_um", 1e-4, 100.0),
 ];
 
-/// The admissible range of the calibratable parameter `name`; None for an unknown name.
-fn admissible(name: &str) -> Option<(f64, f64)> {
-    match name.strip_prefix("physics.").and_then(mechanism) {
-        Some(m) => Some((0.0, m.limit)),
-        None => PARAMETERS
-            .iter()
-            .find(|(n, _, _)| *n == name)
-            .map(|&(_, lo, hi)| (lo, hi)),
+/// The contact field a parameter sets, and the one contact type it sets it for:
+/// `contact.<field>` (every type) or `types.<type>.<field>`; None for other names.
+pub fn contact_field(name: &str) -> Option<(Option<&str>, &str)> {
+    if let Some(field) = name.strip_prefix("contact.") {
+        return CONTACT_FIELDS.contains(&field).then_some((None, field));
     }
+    let (ty, field) = name.strip_prefix("types.")?.split_once('.')?;
+    let known = (0..CONTACT_TYPES).any(|t| contact_type_name(t) == ty);
+    (known && CONTACT_FIELDS.contains(&field)).then_some((Some(ty), field))
+}
+
+/// The admissible range of the calibratable parameter `name`; None for an unknown name. One
+/// contact type's field has the range of the field for all of them.
+fn admissible(name: &str) -> Option<(f64, f64)> {
+    if let Some(m) = name.strip_prefix("physics.").and_then(mechanism) {
+        return Some((0.0, m.limit));
+    }
+    let name = match contact_field(name) {
+        Some((_, field)) => format!("contact.{field}"),
+        None => name.to_string(),
+    };
+    PARAMETERS
+        .iter()
+        .find(|(n, _, _)| *n == name)
+        .map(|&(_, lo, hi)| (lo, hi))
 }
 
 /// The tests a targets file may name, by the `simulate` names.
@@ -326,12 +345,15 @@ impl Targets {
                     .map(|p| p.0.to_string())
                     .chain(MECHANISMS.iter().map(|m| format!("physics.{}", m.id)))
                     .collect();
+                let types: Vec<String> = (0..CONTACT_TYPES).map(contact_type_name).collect();
                 return bad(
                     field("name"),
                     format!(
-                        "unknown parameter `{}`; expected one of {}",
+                        "unknown parameter `{}`; expected one of {}, or types.<type>.<field> for one contact type, with a type of {} and a field of {}",
                         p.name,
-                        names.join(", ")
+                        names.join(", "),
+                        types.join(", "),
+                        CONTACT_FIELDS.join(", ")
                     ),
                 );
             };
