@@ -196,18 +196,15 @@ fn a_killed_run_resumes_to_the_identical_result() {
     std::fs::remove_dir_all(&cut).ok();
 }
 
-#[test]
-fn a_failing_simulation_does_not_stop_the_calibration() {
-    // Start at φc = 22° under the default φres = 25°: invalid parameters, so the first
-    // simulations fail; the simplex's other vertices (φc ≥ 25°) are valid.
-    let cwd = scratch("failing");
+/// A six-evaluation calibration, without diagnosis, of the synthetic file's UCS test alone
+/// with `parameters` and `targets` in place of its own; the scratch directory it ran in.
+fn ucs_only(name: &str, parameters: serde_json::Value, targets: serde_json::Value) -> PathBuf {
+    let cwd = scratch(name);
     let mut t: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(SYNTHETIC).unwrap()).unwrap();
-    t["parameters"] = serde_json::json!([
-        { "name": "contact.phi_c_deg", "initial": 22.0, "bounds": [20.0, 40.0] }
-    ]);
+    t["parameters"] = parameters;
     t["tests"] = serde_json::json!({ "ucs": {} });
-    t["targets"] = serde_json::json!([t["targets"][1].clone()]);
+    t["targets"] = targets;
     std::fs::write(cwd.join("t.json"), t.to_string()).unwrap();
     calibrate_ok(
         &cwd,
@@ -221,6 +218,22 @@ fn a_failing_simulation_does_not_stop_the_calibration() {
             "--no-diagnose",
             "--quiet",
         ],
+    );
+    cwd
+}
+
+#[test]
+fn a_failing_simulation_does_not_stop_the_calibration() {
+    // Start at φc = 22° under the default φres = 25°: invalid parameters, so the first
+    // simulations fail; the simplex's other vertices (φc ≥ 25°) are valid.
+    let synthetic: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(SYNTHETIC).unwrap()).unwrap();
+    let cwd = ucs_only(
+        "failing",
+        serde_json::json!([
+            { "name": "contact.phi_c_deg", "initial": 22.0, "bounds": [20.0, 40.0] }
+        ]),
+        serde_json::json!([synthetic["targets"][1].clone()]),
     );
     let log = std::fs::read_to_string(cwd.join("runs/r/evaluations.jsonl")).unwrap();
     assert!(log.contains("\"failure\""), "the failure is logged");
@@ -237,30 +250,15 @@ fn a_failing_simulation_does_not_stop_the_calibration() {
 fn targets_that_no_parameters_meet_together_are_reported_as_conflicting() {
     // Two measurements of E, 4 tolerances apart, and one stiffness to meet both: whatever the
     // fit, at least one is outside, and the report must say that they conflict.
-    let cwd = scratch("conflict");
-    let mut t: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(SYNTHETIC).unwrap()).unwrap();
-    t["parameters"] = serde_json::json!([
-        { "name": "contact.stiffness_n", "initial": 8.0, "bounds": [2.0, 20.0], "scale": "log" }
-    ]);
-    t["tests"] = serde_json::json!({ "ucs": {} });
-    t["targets"] = serde_json::json!([
-        { "name": "E static", "test": "ucs", "property": "E_GPa", "value": 66.8, "tol": 1.0, "unit": "GPa", "source": "model" },
-        { "name": "E dynamic", "test": "ucs", "property": "E_GPa", "value": 70.8, "tol": 1.0, "unit": "GPa", "source": "model" }
-    ]);
-    std::fs::write(cwd.join("t.json"), t.to_string()).unwrap();
-    calibrate_ok(
-        &cwd,
-        &[
-            "--targets",
-            "t.json",
-            "--run",
-            "r",
-            "--max-evals",
-            "6",
-            "--no-diagnose",
-            "--quiet",
-        ],
+    let cwd = ucs_only(
+        "conflict",
+        serde_json::json!([
+            { "name": "contact.stiffness_n", "initial": 8.0, "bounds": [2.0, 20.0], "scale": "log" }
+        ]),
+        serde_json::json!([
+            { "name": "E static", "test": "ucs", "property": "E_GPa", "value": 66.8, "tol": 1.0, "unit": "GPa", "source": "model" },
+            { "name": "E dynamic", "test": "ucs", "property": "E_GPa", "value": 70.8, "tol": 1.0, "unit": "GPa", "source": "model" }
+        ]),
     );
     let b = best(&cwd.join("runs/r"));
     let rows = b["conflict"]["rows"]
