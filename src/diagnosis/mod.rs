@@ -22,6 +22,7 @@ use crate::model::physics::{mechanism, MECHANISMS};
 use crate::targets::misfit::{from_unit, misfit, residual, to_unit, Residual, FAILED_Z};
 use crate::targets::{tests_of, Parameter, Scale, Target, Targets};
 use locate::Mismatch;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::time::Instant;
@@ -34,8 +35,13 @@ pub const MIN_EXPLAINED: f64 = 0.1;
 pub const DECISIVE_BIC: f64 = 2.0;
 /// Candidates refitted per round before concluding that none is missing.
 pub const TRIES_PER_ROUND: usize = 3;
-/// The unseen specimen of the held-out check, past the evidence's spread seeds.
+/// The first unseen specimen of the held-out check, past the evidence's spread seeds.
 pub const FRESH_SEED_OFFSET: u64 = crate::calibrate::evidence::SPREAD_SEEDS + 1;
+/// Unseen specimens of the held-out check. One alone is a noisy judge where the specimens
+/// scatter: with crack closure and a bilinear envelope hidden (8 mm grains, envelope peaks
+/// recorded), the envelope's χ² fell on two specimens (34 → 6, 94 → 8) and rose on the
+/// third (33 → 39), which alone had rejected it.
+pub const FRESH_SEEDS: u64 = 3;
 
 /// How far to look.
 #[derive(Clone, Copy, Debug)]
@@ -243,6 +249,18 @@ impl Context<'_> {
             within: res.iter().filter(|r| r.within).count(),
         };
         (s, res)
+    }
+
+    /// χ² at `a` and at `b` summed over the [`FRESH_SEEDS`] unseen specimens from `first`
+    /// (simulated side by side).
+    fn chi2_pair_unseen(&self, a: &[f64], b: &[f64], first: u64, name: &str) -> (f64, f64) {
+        let pairs: Vec<(f64, f64)> = (first..first + FRESH_SEEDS)
+            .into_par_iter()
+            .map(|seed| self.chi2_pair_on(a, b, seed, name))
+            .collect();
+        pairs
+            .iter()
+            .fold((0.0, 0.0), |(sa, sb), (pa, pb)| (sa + pa, sb + pb))
     }
 
     /// χ² at `a` and at `b` on the specimens of `seed`, over the targets of the tests that
@@ -661,9 +679,10 @@ fn refit_budget(free: usize, opts: Options) -> usize {
     opts.refit_evals.max(3 * (free + 1))
 }
 
-/// Evaluations a refit takes in all: the three starts, the refit and the held-out check.
+/// Evaluations a refit takes in all: the three starts, the refit and the held-out check
+/// (both models on each unseen specimen).
 fn refit_evals(free: usize, opts: Options) -> usize {
-    refit_budget(free, opts) + 5
+    refit_budget(free, opts) + 3 + 2 * FRESH_SEEDS as usize
 }
 
 fn polish(ctx: &Context, x: Vec<f64>, free: &[usize], opts: Options) -> Result<Vec<f64>> {
@@ -702,7 +721,7 @@ struct Refit {
     residuals: Vec<Residual>,
 }
 
-/// Refits with mechanism `m` free on every target and checks it on an unseen specimen. It
+/// Refits with mechanism `m` free on every target and checks it on unseen specimens. It
 /// warm-starts at the best of three: the score's first-order step of the mechanism alone and
 /// its Gauss–Newton step with the fitted parameters' moves, both from the polished fit `x`,
 /// and the step alone from the fit before that polish. The polish fits the base model to
@@ -751,14 +770,17 @@ fn refit(
     let polished = calibrate(&ctx.eval, &[stage], Method::Lm, start, |_| {})
         .map(|f| f.params)
         .map_err(|e| Error::Internal(e.to_string()))?;
-    // The held-out check: the extended model's prediction on a specimen neither fit has seen,
+    // The held-out check: the extended model's prediction on specimens neither fit has seen,
     // over the tests the mechanism acts on. Leaving a test out instead fails where it matters
     // most: a mechanism that resolves a conflict between two tests (closure: the UCS test's
     // E against the hydrostatic K) has no evidence left in either alone.
     let fresh = targets.seed + FRESH_SEED_OFFSET;
-    let (before, after) = ctx.chi2_pair_on(x, &polished, fresh, &p.name);
+    let (before, after) = ctx.chi2_pair_unseen(x, &polished, fresh, &p.name);
     let held_out = HeldOut {
-        test: format!("the tests it acts on, on an unseen specimen (seed {fresh})"),
+        test: format!(
+            "the tests it acts on, on {FRESH_SEEDS} unseen specimens (seeds {fresh}–{})",
+            fresh + FRESH_SEEDS - 1
+        ),
         chi2_before: before,
         chi2_after: after,
         passed: after < before,
