@@ -417,6 +417,7 @@ fn report(dir: &std::path::Path, json: bool) -> Result<()> {
             "misfit": best.misfit,
             "evaluations": best.evaluations,
             "wall_s": best.wall_s,
+            "conflict": best.conflict,
             "diagnosis": diagnosis,
         });
         println!("{v}");
