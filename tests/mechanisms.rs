@@ -107,20 +107,19 @@ fn platen_friction_holds_each_contact_point_within_coulomb() {
     assert_eq!(f_at(&mut plain, &q).1, 0.0);
 }
 
-/// UCS (MPa) of the 8 mm specimen with `physics` on.
-fn ucs(physics: Physics) -> f64 {
-    lab::run(TestKind::Ucs, &setup(physics), &Conditions::default()).properties["UCS_MPa"]
+/// UCS (MPa) of the 8 mm specimen of the base model, and with `switch_on` applied.
+fn ucs_without_and_with(switch_on: impl FnOnce(&mut Physics)) -> (f64, f64) {
+    let ucs = |physics: Physics| {
+        lab::run(TestKind::Ucs, &setup(physics), &Conditions::default()).properties["UCS_MPa"]
+    };
+    let mut on = Physics::default();
+    switch_on(&mut on);
+    (ucs(Physics::default()), ucs(on))
 }
 
 #[test]
 fn platen_friction_confines_the_specimen_ends() {
-    let (free, held) = (
-        ucs(Physics::default()),
-        ucs(Physics {
-            platen_friction: 0.3,
-            ..Physics::default()
-        }),
-    );
+    let (free, held) = ucs_without_and_with(|p| p.platen_friction = 0.3);
     // End restraint raises the strength (a switched-off mechanism would not).
     assert!(held > 1.05 * free, "{held} vs {free}");
 }
@@ -129,13 +128,7 @@ fn platen_friction_confines_the_specimen_ends() {
 fn shear_dilation_hardens_the_specimen() {
     // Broken boundaries that open as they slide, against the grains around them, press
     // harder and rub harder (the law's unit test checks the opening against tan ψ·slip).
-    let (plain, dilated) = (
-        ucs(Physics::default()),
-        ucs(Physics {
-            shear_dilation: 20.0,
-            ..Physics::default()
-        }),
-    );
+    let (plain, dilated) = ucs_without_and_with(|p| p.shear_dilation = 20.0);
     assert!(dilated > 1.1 * plain, "UCS {plain} → {dilated}");
 }
 

@@ -21,6 +21,9 @@ pub const TRUST: f64 = 0.1;
 /// The least-excess point aims at this fraction of each tolerance, so that the simulated
 /// point keeps some slack for the curvature the linearisation leaves out.
 pub const EDGE: f64 = 0.9;
+/// How near the edge a pushed target counts as sitting on it (the solver converges to
+/// about this).
+const EDGE_SLACK: f64 = 0.02;
 /// A prediction is borne out when the simulation lands within this many tolerances of it.
 pub const CHECK: f64 = 0.5;
 /// Iterations of the accelerated projected gradient (the problem has ~10 unknowns).
@@ -149,10 +152,14 @@ pub fn analyse(
         .filter(|&i| file.parameters[i].free)
         .collect();
     // Rows a failed simulation left without a slope cannot be moved; they are left as found.
+    let slope = |j: usize| {
+        let row = &sens.jacobian[j];
+        (best[j].z.is_finite() && row.iter().all(|v| v.is_finite())).then_some(row)
+    };
     let usable: Vec<usize> = fitted
         .iter()
         .copied()
-        .filter(|&j| best[j].z.is_finite() && sens.jacobian[j].iter().all(|v| v.is_finite()))
+        .filter(|&j| slope(j).is_some())
         .collect();
     let x0: Vec<f64> = free
         .iter()
@@ -187,10 +194,9 @@ pub fn analyse(
         .zip(&simulated)
         .map(|(&j, sim)| {
             let b = &best[j];
-            let predicted_z = match usable.iter().position(|&u| u == j) {
-                Some(r) => b.z + jac[r].iter().zip(&delta).map(|(a, d)| a * d).sum::<f64>(),
-                None => b.z,
-            };
+            let moved =
+                slope(j).map_or(0.0, |row| row.iter().zip(&delta).map(|(a, d)| a * d).sum());
+            let predicted_z = b.z + moved;
             Row {
                 name: b.name.clone(),
                 best_z: b.z,
@@ -198,7 +204,7 @@ pub fn analyse(
                 simulated_z: sim.z,
                 conflicting: predicted_z.abs() > 1.0,
                 binding: predicted_z.abs() <= 1.0
-                    && predicted_z.abs() >= EDGE - 0.02
+                    && predicted_z.abs() >= EDGE - EDGE_SLACK
                     && predicted_z.abs() > b.z.abs(),
             }
         })

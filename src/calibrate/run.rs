@@ -197,6 +197,7 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
     let aside = out_of_reach(&targets);
     let plan = stages(&targets, manifest.method, manifest.max_evals, &aside);
     let free = targets.parameters.iter().filter(|p| p.free).count();
+    // The budget, then the evidence (the spread seeds and a Jacobian) and the conflict check.
     eval.progress = progress_bar(quiet, (manifest.max_evals + free + 3) as u64);
     let bar = eval.progress.clone();
     let say = |m: &str| {
