@@ -196,7 +196,7 @@ fn hidden_bilinear_envelope_is_found_and_recovered() {
 }
 
 #[test]
-fn hidden_platen_friction_is_found() {
+fn hidden_platen_friction_is_found_and_recovered() {
     let (d, _) = run(&Case {
         name: "platen",
         params: "{}",
@@ -206,12 +206,9 @@ fn hidden_platen_friction_is_found() {
         sigma3: None,
         free: &["contact.tensile_mpa", "contact.cc_tc"],
     });
-    // Found, but its value is not asserted. Friction the plain fit cannot hide (0.15) keeps
-    // this 8 mm specimen carrying load long after it has failed (recorded ν 1.6, CD at 38 %
-    // of the peak), and there the peak jumps between 360 and 620 MPa from one step to the
-    // next: the refit lands on 0.15–0.5 (Tc and cc/Tc compensating) by its path. At 0.08
-    // the plain fit absorbs it (misfit 5.4, nothing systematic).
-    assert_found(&d, "platen_friction");
+    // Its evidence is the lateral strain the gripped ends hold back (ν 0.32 → 0.29), which
+    // the strengths left free cannot give back.
+    assert_recovered(&d, "platen_friction", 0.15, 0.25);
     // End restraint alone: nothing else is switched on to soak up what is left.
     assert_eq!(
         d["accepted"].as_array().unwrap().len(),

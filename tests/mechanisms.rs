@@ -5,6 +5,7 @@ use gbm_calibrate::lab::{self, loading::platens, Conditions, LabSetup, TestKind}
 use gbm_calibrate::model::params::MicroParams;
 use gbm_calibrate::model::physics::Physics;
 use gbm_calibrate::model::DOF;
+use std::collections::BTreeMap;
 
 fn setup(physics: Physics) -> LabSetup {
     LabSetup {
@@ -107,10 +108,12 @@ fn platen_friction_holds_each_contact_point_within_coulomb() {
     assert_eq!(f_at(&mut plain, &q).1, 0.0);
 }
 
-/// UCS (MPa) of the 8 mm specimen of the base model, and with `switch_on` applied.
-fn ucs_without_and_with(switch_on: impl FnOnce(&mut Physics)) -> (f64, f64) {
+/// UCS test properties of the 8 mm specimen of the base model, and with `switch_on` applied.
+fn ucs_without_and_with(
+    switch_on: impl FnOnce(&mut Physics),
+) -> (BTreeMap<String, f64>, BTreeMap<String, f64>) {
     let ucs = |physics: Physics| {
-        lab::run(TestKind::Ucs, &setup(physics), &Conditions::default()).properties["UCS_MPa"]
+        lab::run(TestKind::Ucs, &setup(physics), &Conditions::default()).properties
     };
     let mut on = Physics::default();
     switch_on(&mut on);
@@ -118,10 +121,25 @@ fn ucs_without_and_with(switch_on: impl FnOnce(&mut Physics)) -> (f64, f64) {
 }
 
 #[test]
-fn platen_friction_confines_the_specimen_ends() {
+fn platen_friction_holds_back_the_lateral_strain_but_not_the_strength_at_failure() {
     let (free, held) = ucs_without_and_with(|p| p.platen_friction = 0.3);
-    // End restraint raises the strength (a switched-off mechanism would not).
-    assert!(held > 1.05 * free, "{held} vs {free}");
+    // Stuck ends hold back the specimen's lateral expansion (measured ν 0.32 → 0.28; a
+    // switched-off mechanism would not move it).
+    assert!(
+        held["nu"] < 0.95 * free["nu"],
+        "ν {} → {}",
+        free["nu"],
+        held["nu"]
+    );
+    // The 2.5:1 specimen fails in its middle at nearly the same load (206 → 201 MPa). The
+    // load its gripped fragments carry afterwards (up to 630 MPa) is not its strength.
+    let ratio = held["UCS_MPa"] / free["UCS_MPa"];
+    assert!(
+        (ratio - 1.0).abs() < 0.05,
+        "UCS {} → {}",
+        free["UCS_MPa"],
+        held["UCS_MPa"]
+    );
 }
 
 #[test]
@@ -129,6 +147,7 @@ fn shear_dilation_hardens_the_specimen() {
     // Broken boundaries that open as they slide, against the grains around them, press
     // harder and rub harder (the law's unit test checks the opening against tan ψ·slip).
     let (plain, dilated) = ucs_without_and_with(|p| p.shear_dilation = 20.0);
+    let (plain, dilated) = (plain["UCS_MPa"], dilated["UCS_MPa"]);
     assert!(dilated > 1.1 * plain, "UCS {plain} → {dilated}");
 }
 

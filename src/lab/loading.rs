@@ -22,6 +22,14 @@ const SERVO_STEPS: f64 = 300.0;
 const SERVO_MODULUS: f64 = 50e9;
 /// Steps after the start of loading before a maximum can count as the peak.
 const SETTLE_STEPS: f64 = 4.0 * RAMP_STEPS;
+/// Fall of the load below its peak that marks an unconfined specimen's failure: from then on
+/// the peak stays where it was. A failed column whose ends platen friction holds can carry more
+/// load later (its small-displacement contacts never let the fragments slide apart, as they do
+/// in the laboratory, where the strength is the load at failure); a quasi-static pre-peak
+/// record never falls this far. Under confinement the largest stress stays the peak: there σ3,
+/// not the platens, holds a shear band that locks again, and the record's maximum is what a
+/// confined laboratory test reports.
+const FAILURE_DROP: f64 = 0.05;
 /// Most steps of the loading stage, whatever the strain reached (a disc that fell apart
 /// carries no load and would otherwise creep on at the servo's slowest speed).
 const MAX_LOADING_STEPS: u64 = 150_000;
@@ -182,6 +190,7 @@ pub fn run_observed(
     let mut counts = [0usize; 3];
     let mut seen = solver.cracks.len();
     let mut peak = (0usize, 0.0f64);
+    let mut failed = false;
     let step_limit = MAX_LOADING_STEPS;
     let solver_start = solver.steps as f64;
     let mut stop = StopReason::StepLimit;
@@ -243,12 +252,13 @@ pub fn run_observed(
             unbalanced,
         });
         observe(&mut solver, &samples[samples.len() - 1]);
-        if stress > peak.1 {
+        if !failed && stress > peak.1 {
             peak = (samples.len() - 1, stress);
         }
         let peak_strain = samples[peak.0].axial_strain;
         // Nothing counts as a peak while the platens accelerate and the servo settles.
         let loaded = samples[peak.0].step as f64 > solver_start + SETTLE_STEPS;
+        failed |= confinement == 0.0 && loaded && stress < (1.0 - FAILURE_DROP) * peak.1;
         // The drop counts in deviatoric stress: a confined residual keeps most of σ3.
         let dropped =
             loaded && stress - confinement < loading.stop_fraction * (peak.1 - confinement);

@@ -174,7 +174,7 @@ pub const MECHANISMS: [Mechanism; 6] = [
     Mechanism {
         id: "platen_friction",
         what: "end friction between the loading platens and the specimen",
-        signature: "peak strength and post-peak of platen tests higher than the envelope suggests; lateral strain held back",
+        signature: "lateral strain held back (ν low for the contacts' stiffness ratio); cracking from the gripped ends (CI early); failed specimens still carrying load",
         unit: "-",
         bounds: [0.0, 0.5],
         limit: 1.0,
