@@ -269,6 +269,27 @@ fn nothing_hidden_changes_nothing() {
     assert!(d["accepted"].as_array().unwrap().is_empty());
     assert_eq!(d["misfit_before"], d["misfit_after"]);
     assert!(d["verdict"].as_str().unwrap().contains("nothing missing"));
+    // It says what these recordings could have shown, and claims no blindness to a
+    // magnitude the proofs find on the same tests (closure θ = 3 with 2 % noise, matrix
+    // storage 0.004).
+    let limit = |id: &str| {
+        let c = d["candidates"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["mechanism"] == id)
+            .unwrap();
+        c["detectable"].as_f64()
+    };
+    let closure = limit("crack_closure").expect("closure within its range");
+    let storage = limit("matrix_storage").expect("storage within its range");
+    assert!(closure > 0.0 && closure < 3.0, "closure from {closure}");
+    assert!(storage > 0.0 && storage < 0.004, "storage from {storage}");
+    assert!(
+        d["verdict"].as_str().unwrap().contains("would have shown"),
+        "{}",
+        d["verdict"]
+    );
 }
 
 #[test]

@@ -3,8 +3,8 @@
 //! - E and ν: apparent 2-D (plane-strain) values, as UDEC-type GBM calibrations report them:
 //!   least-squares slopes of σa–εa and εl–εa over the pre-peak samples with 40–60 % of the
 //!   peak stress (the ISRM "average modulus of the linear part").
-//! - Peak (UCS): the largest axial stress before the specimen fails (the load at failure; see
-//!   `lab::loading`).
+//! - Peak (UCS): the largest axial stress; in the UCS test, the largest before the specimen
+//!   fails (see `lab::ucs`).
 //! - CI: axial stress at the onset of tensile cracking, taken as the formation of the k-th
 //!   tensile crack before peak, k = max(3, 5 % of the tensile cracks at peak): the count has
 //!   then left its low initial plateau, and stray early cracks do not count as onset.

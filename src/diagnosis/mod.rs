@@ -75,6 +75,10 @@ pub struct Candidate {
     /// Tests whose residuals carry its evidence, largest share first.
     pub evidence: Vec<(String, f64)>,
     pub words: String,
+    /// The smallest magnitude (its own unit) that these recordings would have shown on their
+    /// own at this round's significance, to first order; None beyond its range.
+    #[serde(default)]
+    pub detectable: Option<f64>,
     /// After confirmation: "accepted", "rejected" (refitted, and failed BIC or the held-out
     /// check, or a rival fitted better) or "untried".
     #[serde(default)]
@@ -317,6 +321,37 @@ fn candidate_words(id: &str, s: &score::Score, evidence: &[(String, f64)]) -> St
     )
 }
 
+/// What the recordings could have shown: each mechanism's smallest detectable magnitude.
+fn detection_limits(candidates: &[Candidate]) -> String {
+    let limit = |c: &Candidate| {
+        let unit = match mechanism(&c.mechanism).map_or("-", |m| m.unit) {
+            "deg" => "°",
+            "-" => "",
+            u => u,
+        };
+        c.detectable
+            .map(|v| format!("{} from {v:.3}{unit}", c.mechanism))
+    };
+    let shown: Vec<String> = candidates.iter().filter_map(limit).collect();
+    let beyond: Vec<&str> = candidates
+        .iter()
+        .filter(|c| c.detectable.is_none())
+        .map(|c| c.mechanism.as_str())
+        .collect();
+    let mut out = format!(
+        "to first order these recordings would have shown {}",
+        if shown.is_empty() {
+            "no mechanism within its range".to_string()
+        } else {
+            shown.join(", ")
+        }
+    );
+    if !beyond.is_empty() && !shown.is_empty() {
+        out += &format!(", but not {} within its range", beyond.join(" or "));
+    }
+    out
+}
+
 /// Diagnoses the finished run in `dir` (its targets and best fit), writing `diagnosis.json`.
 pub fn diagnose(
     dir: &Path,
@@ -430,12 +465,20 @@ pub fn diagnose(
         let sens = ctx
             .scales
             .rows(jacobian_with_steps(&ctx.eval, &x, &idle, &steps));
+        // What a mechanism must score to be tried, had it made the recordings alone on top
+        // of what is left: significant, and its share of the grown misfit large enough.
+        let chi2_now: f64 = e.iter().map(|v| v * v).sum();
+        let lm_needed =
+            score::lm_for_p(ALPHA).max(chi2_now * MIN_EXPLAINED / (1.0 - MIN_EXPLAINED));
         let mut candidates: Vec<(usize, Candidate, score::Score)> = idle
             .iter()
             .enumerate()
             .map(|(c, &i)| {
                 let g: Vec<f64> = sens.iter().map(|row| row[c]).collect();
                 let s = score::score(&e, &jac, &room, &g);
+                let p = &targets.parameters[i];
+                let detectable =
+                    score::detectable(&jac, &room, &g, lm_needed).map(|u| from_unit(p, u));
                 let mut evidence: Vec<(String, f64)> = Vec::new();
                 for (share, t) in s.shares.iter().zip(&targets.targets) {
                     match evidence.iter_mut().find(|(n, _)| *n == t.test) {
@@ -445,10 +488,7 @@ pub fn diagnose(
                 }
                 evidence.retain(|(_, f)| *f > 0.0);
                 evidence.sort_by(|a, b| b.1.total_cmp(&a.1));
-                let id = targets.parameters[i]
-                    .name
-                    .trim_start_matches("physics.")
-                    .to_string();
+                let id = p.name.trim_start_matches("physics.").to_string();
                 let words = candidate_words(&id, &s, &evidence);
                 let cand = Candidate {
                     mechanism: id,
@@ -457,6 +497,7 @@ pub fn diagnose(
                     explained: s.explained,
                     evidence,
                     words,
+                    detectable,
                     status: "untried".into(),
                 };
                 (i, cand, s)
@@ -470,14 +511,12 @@ pub fn diagnose(
             .take(TRIES_PER_ROUND)
             .collect();
         if significant.is_empty() {
-            rounds.push(Round::untried(
-                listed,
-                &current,
-                format!(
-                    "nothing missing: no mechanism explains at least {:.0} % of the remaining misfit at p < {ALPHA}",
-                    100.0 * MIN_EXPLAINED
-                ),
-            ));
+            let verdict = format!(
+                "nothing missing: no mechanism explains at least {:.0} % of the remaining misfit at p < {ALPHA}; {}",
+                100.0 * MIN_EXPLAINED,
+                detection_limits(&listed)
+            );
+            rounds.push(Round::untried(listed, &current, verdict));
             break;
         }
         // Confirm the candidates by refitting each (best score first) and take, of those that

@@ -16,6 +16,7 @@ pub fn contract_json(d: &Diagnosis) -> Value {
         "candidates": d.candidates.iter().map(|c| json!({
             "mechanism": c.mechanism, "score": c.score, "p_value": c.p_value,
             "explained": c.explained, "status": c.status, "words": c.words,
+            "detectable": c.detectable,
         })).collect::<Vec<_>>(),
         "chosen": d.chosen,
         "accepted": d.accepted,
@@ -64,8 +65,9 @@ pub fn markdown(d: &Diagnosis) -> String {
         "\nRanking after confirmation by refitting: {}.",
         ranking.join(", ")
     );
+    let _ = writeln!(s, "\n\"Would show from\": the smallest magnitude of each mechanism that, had it made these recordings alone, would score enough to be tried (to first order, from the secant to its probe).");
     for (k, r) in d.rounds.iter().enumerate() {
-        let _ = writeln!(s, "\n### Round {}: which physics is missing\n\n| rank | mechanism | LM score | p | explains | evidence |\n|---|---|---|---|---|---|", k + 1);
+        let _ = writeln!(s, "\n### Round {}: which physics is missing\n\n| rank | mechanism | LM score | p | explains | evidence | would show from |\n|---|---|---|---|---|---|---|", k + 1);
         for (i, c) in r.candidates.iter().enumerate() {
             let ev: Vec<String> = c
                 .evidence
@@ -75,13 +77,15 @@ pub fn markdown(d: &Diagnosis) -> String {
                 .collect();
             let _ = writeln!(
                 s,
-                "| {} | {} | {:.2} | {:.2e} | {:.0} % | {} |",
+                "| {} | {} | {:.2} | {:.2e} | {:.0} % | {} | {} |",
                 i + 1,
                 c.mechanism,
                 c.score,
                 c.p_value,
                 100.0 * c.explained,
-                ev.join(", ")
+                ev.join(", "),
+                c.detectable
+                    .map_or("beyond its range".to_string(), |v| format!("{v:.3}"))
             );
         }
         if let Some(c) = r.candidates.first() {

@@ -78,6 +78,64 @@ fn box_least_squares(e: &[f64], cols: &[Vec<f64>], lo: &[f64], hi: &[f64]) -> (V
     (r, d)
 }
 
+fn sq(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum()
+}
+
+/// The fitted parameters' sensitivity columns and the box (in units of their ranges) they
+/// may still move in.
+type FittedBox = (Vec<Vec<f64>>, Vec<f64>, Vec<f64>);
+
+fn fitted_box(jac: &[Vec<f64>], room: &[(f64, f64)]) -> FittedBox {
+    let cols = (0..room.len())
+        .map(|c| jac.iter().map(|r| r[c]).collect())
+        .collect();
+    let lo = room.iter().map(|r| -r.0).collect();
+    let hi = room.iter().map(|r| r.1).collect();
+    (cols, lo, hi)
+}
+
+/// The LM statistic a score must reach for a one-sided p-value below `alpha`.
+pub fn lm_for_p(alpha: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0f64, 100.0f64);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if 0.5 * erfc((mid / 2.0).sqrt()) < alpha {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hi
+}
+
+/// The smallest magnitude (unit of its range) at which a mechanism of signature `g` would
+/// score `lm_needed` on recordings it alone made: its residual is then gθ, of which the
+/// fitted parameters absorb what they can within their bounds, so LM(θ) = min |gθ + Jδ|²,
+/// which never falls as θ grows (B convex and holding 0: LM(tθ) ≤ t²·LM(θ)). None when
+/// even its whole range falls short. First order: for a mechanism that acts only past a
+/// threshold, a secant measured at its probe promises detection below the threshold.
+pub fn detectable(jac: &[Vec<f64>], room: &[(f64, f64)], g: &[f64], lm_needed: f64) -> Option<f64> {
+    let (cols, lo, hi) = fitted_box(jac, room);
+    let lm = |theta: f64| {
+        let e: Vec<f64> = g.iter().map(|v| v * theta).collect();
+        sq(&box_least_squares(&e, &cols, &lo, &hi).0)
+    };
+    if lm(1.0) < lm_needed {
+        return None;
+    }
+    let (mut a, mut b) = (0.0, 1.0);
+    for _ in 0..40 {
+        let mid = 0.5 * (a + b);
+        if lm(mid) >= lm_needed {
+            b = mid;
+        } else {
+            a = mid;
+        }
+    }
+    Some(b)
+}
+
 /// The score of a mechanism whose residual sensitivity (per unit of its range) is `g`,
 /// given residuals `e` and the fitted parameters' sensitivities `jac` (rows: residuals;
 /// columns: parameters, each of which may still move by `room[k] = (down, up)` in its unit
@@ -85,15 +143,12 @@ fn box_least_squares(e: &[f64], cols: &[Vec<f64>], lo: &[f64], hi: &[f64]) -> (V
 /// do within their bounds: a parameter held at a bound absorbs nothing beyond it.
 pub fn score(e: &[f64], jac: &[Vec<f64>], room: &[(f64, f64)], g: &[f64]) -> Score {
     let k = room.len();
-    let cols: Vec<Vec<f64>> = (0..k).map(|c| jac.iter().map(|r| r[c]).collect()).collect();
-    let lo: Vec<f64> = room.iter().map(|r| -r.0).collect();
-    let hi: Vec<f64> = room.iter().map(|r| r.1).collect();
+    let (cols, lo, hi) = fitted_box(jac, room);
     let (r0, _) = box_least_squares(e, &cols, &lo, &hi);
     let mut with = cols.clone();
     with.push(g.to_vec());
     let (lo1, hi1) = ([lo, vec![0.0]].concat(), [hi, vec![1.0]].concat());
     let (r1, d1) = box_least_squares(e, &with, &lo1, &hi1);
-    let sq = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>();
     let (chi0, chi1, chi2) = (sq(&r0), sq(&r1), sq(e));
     let lm = (chi0 - chi1).max(0.0);
     let shares = r0
@@ -151,5 +206,24 @@ mod tests {
         assert!((new.explained - 1.0).abs() < 1e-9 && new.p_value < 0.01);
         // The same signature pointing the wrong way (the parameter cannot go negative).
         assert_eq!(score(&e, &jac, &room, &[0.0, 0.0, -4.0]).lm, 0.0);
+    }
+
+    #[test]
+    fn the_smallest_detectable_magnitude_is_where_its_own_signature_scores_enough() {
+        // χ²(1) one-sided at p = 0.01: z = 2.326, LM = z².
+        assert!((lm_for_p(0.01) - 2.326_348_f64.powi(2)).abs() < 1e-3);
+        let jac = vec![vec![1.0], vec![2.0], vec![0.0]];
+        let room = [(1.0, 1.0)];
+        // A new signature of length 4: LM(θ) = 16 θ², so LM 9 at θ = 0.75.
+        let theta = detectable(&jac, &room, &[0.0, 0.0, 4.0], 9.0).unwrap();
+        assert!((theta - 0.75).abs() < 1e-9, "{theta}");
+        // The fitted parameter's own signature is absorbed at any magnitude...
+        assert_eq!(detectable(&jac, &room, &[1.0, 2.0, 0.0], 9.0), None);
+        // ...unless its bound stops it: with 0.25 of its range left below, what it cannot
+        // absorb is 5(θ − 0.25)² (|g|² = 5): 0.3125 at θ = 0.5, at most 2.8125 (θ = 1).
+        let held = [(0.25, 1.0)];
+        let theta = detectable(&jac, &held, &[1.0, 2.0, 0.0], 0.3125).unwrap();
+        assert!((theta - 0.5).abs() < 1e-9, "{theta}");
+        assert_eq!(detectable(&jac, &held, &[1.0, 2.0, 0.0], 3.0), None);
     }
 }

@@ -22,14 +22,6 @@ const SERVO_STEPS: f64 = 300.0;
 const SERVO_MODULUS: f64 = 50e9;
 /// Steps after the start of loading before a maximum can count as the peak.
 const SETTLE_STEPS: f64 = 4.0 * RAMP_STEPS;
-/// Fall of the load below its peak that marks an unconfined specimen's failure: from then on
-/// the peak stays where it was. A failed column whose ends platen friction holds can carry more
-/// load later (its small-displacement contacts never let the fragments slide apart, as they do
-/// in the laboratory, where the strength is the load at failure); a quasi-static pre-peak
-/// record never falls this far. Under confinement the largest stress stays the peak: there σ3,
-/// not the platens, holds a shear band that locks again, and the record's maximum is what a
-/// confined laboratory test reports.
-const FAILURE_DROP: f64 = 0.05;
 /// Most steps of the loading stage, whatever the strain reached (a disc that fell apart
 /// carries no load and would otherwise creep on at the servo's slowest speed).
 const MAX_LOADING_STEPS: u64 = 150_000;
@@ -54,6 +46,9 @@ pub struct Loading {
     pub post_peak_strain: f64,
     /// Stop at this axial strain whatever happens.
     pub max_strain: f64,
+    /// Once the load falls this fraction below the peak (in deviatoric stress) the specimen
+    /// has failed and the peak stays where it was; 0: the largest stress is the peak.
+    pub failure_drop: f64,
     /// Record a sample every this many steps.
     pub sample_every: u64,
     /// Unbalanced-force ratio the servo holds: the platens slow down when the sample is
@@ -69,6 +64,7 @@ impl Default for Loading {
             stop_fraction: 0.7,
             post_peak_strain: 1.5,
             max_strain: 0.012,
+            failure_drop: 0.0,
             sample_every: 10,
             equilibrium_ratio: 5e-4,
         }
@@ -258,7 +254,9 @@ pub fn run_observed(
         let peak_strain = samples[peak.0].axial_strain;
         // Nothing counts as a peak while the platens accelerate and the servo settles.
         let loaded = samples[peak.0].step as f64 > solver_start + SETTLE_STEPS;
-        failed |= confinement == 0.0 && loaded && stress < (1.0 - FAILURE_DROP) * peak.1;
+        failed |= loading.failure_drop > 0.0
+            && loaded
+            && stress - confinement < (1.0 - loading.failure_drop) * (peak.1 - confinement);
         // The drop counts in deviatoric stress: a confined residual keeps most of σ3.
         let dropped =
             loaded && stress - confinement < loading.stop_fraction * (peak.1 - confinement);
