@@ -321,6 +321,16 @@ fn candidate_words(id: &str, s: &score::Score, evidence: &[(String, f64)]) -> St
     )
 }
 
+/// `v` to three significant figures.
+pub(crate) fn three_figures(v: f64) -> String {
+    let decimals = if v == 0.0 || !v.is_finite() {
+        0
+    } else {
+        (2 - v.abs().log10().floor() as i32).max(0) as usize
+    };
+    format!("{v:.decimals$}")
+}
+
 /// What the recordings could have shown: each mechanism's smallest detectable magnitude.
 fn detection_limits(candidates: &[Candidate]) -> String {
     let limit = |c: &Candidate| {
@@ -330,7 +340,7 @@ fn detection_limits(candidates: &[Candidate]) -> String {
             u => u,
         };
         c.detectable
-            .map(|v| format!("{} from {v:.3}{unit}", c.mechanism))
+            .map(|v| format!("{} from {}{unit}", c.mechanism, three_figures(v)))
     };
     let shown: Vec<String> = candidates.iter().filter_map(limit).collect();
     let beyond: Vec<&str> = candidates

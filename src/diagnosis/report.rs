@@ -85,7 +85,7 @@ pub fn markdown(d: &Diagnosis) -> String {
                 100.0 * c.explained,
                 ev.join(", "),
                 c.detectable
-                    .map_or("beyond its range".to_string(), |v| format!("{v:.3}"))
+                    .map_or("beyond its range".to_string(), super::three_figures)
             );
         }
         if let Some(c) = r.candidates.first() {
