@@ -477,9 +477,8 @@ pub fn diagnose(
             .rows(jacobian_with_steps(&ctx.eval, &x, &idle, &steps));
         // What a mechanism must score to be tried, had it made the recordings alone on top
         // of what is left: significant, and its share of the grown misfit large enough.
-        let chi2_now: f64 = e.iter().map(|v| v * v).sum();
         let lm_needed =
-            score::lm_for_p(ALPHA).max(chi2_now * MIN_EXPLAINED / (1.0 - MIN_EXPLAINED));
+            score::lm_for_p(ALPHA).max(score::sq(&e) * MIN_EXPLAINED / (1.0 - MIN_EXPLAINED));
         let mut candidates: Vec<(usize, Candidate, score::Score)> = idle
             .iter()
             .enumerate()

@@ -78,7 +78,8 @@ fn box_least_squares(e: &[f64], cols: &[Vec<f64>], lo: &[f64], hi: &[f64]) -> (V
     (r, d)
 }
 
-fn sq(v: &[f64]) -> f64 {
+/// χ² of standardised residuals: their sum of squares.
+pub fn sq(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum()
 }
 
