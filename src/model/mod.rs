@@ -247,15 +247,31 @@ impl Model {
     /// Adds the contact forces for displacements `q` to `f`, updating point histories and
     /// appending new cracks to `cracks`.
     pub fn add_contact_forces(&mut self, q: &[f64], f: &mut [f64], cracks: &mut Vec<CrackEvent>) {
+        self.update_tractions(q, cracks);
+        // Apart from the tractions: without stores to `f` in it, the law's long dependency
+        // chains of consecutive points overlap.
+        let p = &self.points;
+        for k in 0..p.contact.len() {
+            let (ga, gb) = (p.grain_a[k] as usize * DOF, p.grain_b[k] as usize * DOF);
+            let n = p.normal[k];
+            // Tension pulls b back towards a; shear resists the slip of b relative to a; the
+            // joint's fluid pushes the faces apart.
+            let pore = self.joint_pressure[p.contact[k] as usize];
+            let force = (n * (p.sigma[k] - pore) + n.perp() * p.tau[k]) * p.weight[k];
+            add_point_force(&mut f[gb..gb + DOF], p.offset_b[k], -force);
+            add_point_force(&mut f[ga..ga + DOF], p.offset_a[k], force);
+        }
+    }
+
+    /// Every point's opening, slip and tractions for displacements `q`, its history updated.
+    fn update_tractions(&mut self, q: &[f64], cracks: &mut Vec<CrackEvent>) {
         let p = &mut self.points;
         for k in 0..p.contact.len() {
             let (ga, gb) = (p.grain_a[k] as usize * DOF, p.grain_b[k] as usize * DOF);
-            let (da, db) = (p.offset_a[k], p.offset_b[k]);
-            let jump =
-                point_displacement(&q[gb..gb + DOF], db) - point_displacement(&q[ga..ga + DOF], da);
+            let jump = point_displacement(&q[gb..gb + DOF], p.offset_b[k])
+                - point_displacement(&q[ga..ga + DOF], p.offset_a[k]);
             let n = p.normal[k];
-            let t = n.perp();
-            let (u, s) = (jump.dot(n), jump.dot(t));
+            let (u, s) = (jump.dot(n), jump.dot(n.perp()));
             let law = &self.prepared[p.law[k] as usize];
             let state = &mut p.state[k];
             let was_intact = state.mode == CrackMode::Intact;
@@ -274,12 +290,6 @@ impl Model {
             p.slip[k] = s;
             p.sigma[k] = sigma;
             p.tau[k] = tau;
-            // Tension pulls b back towards a; shear resists the slip of b relative to a; the
-            // joint's fluid pushes the faces apart.
-            let pore = self.joint_pressure[p.contact[k] as usize];
-            let force = (n * (sigma - pore) + t * tau) * p.weight[k];
-            add_point_force(&mut f[gb..gb + DOF], db, -force);
-            add_point_force(&mut f[ga..ga + DOF], da, force);
         }
     }
 
