@@ -131,7 +131,7 @@ fn every_method_gives_the_same_result_on_any_thread_count() {
         b
     };
     // Staged runs Levenberg–Marquardt stages (Jacobian columns and trial steps side by side),
-    // nm its initial simplex side by side, pso its particles.
+    // nm its initial simplex and its moving vertices side by side, pso its particles.
     for method in ["staged", "nm", "pso"] {
         let one = run(method, "1");
         assert_eq!(one, run(method, "2"), "{method}");

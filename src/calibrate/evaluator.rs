@@ -212,15 +212,6 @@ impl<'a> Evaluator<'a> {
             .collect()
     }
 
-    /// Simulates what the cache lacks for `targets` at each point, side by side, recording
-    /// nothing: a later [`Evaluator::misfit`] there is then free.
-    pub fn prefetch(&self, points: &[Vec<f64>], targets: &[&Target]) {
-        let tests = tests_of(targets.iter().copied());
-        points.par_iter().for_each(|p| {
-            self.properties(p, &tests);
-        });
-    }
-
     /// Counts one evaluation of `stage` with misfit `m` and `within` of `of` targets met.
     pub fn record(&self, stage: &str, m: f64, within: usize, of: usize) {
         self.history

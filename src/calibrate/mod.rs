@@ -15,12 +15,12 @@ pub mod evidence;
 mod levenberg;
 pub mod plots;
 pub mod run;
+mod simplex;
 
 use crate::targets::misfit::{from_unit, to_unit};
 use crate::targets::reach::{is_set_aside, OutOfReach};
 use crate::targets::{contact_field, Target, Targets};
 use argmin::core::{CostFunction, Error as ArgminError, Executor, State};
-use argmin::solver::neldermead::NelderMead;
 use argmin::solver::particleswarm::ParticleSwarm;
 use evaluator::Evaluator;
 use rand::SeedableRng;
@@ -184,25 +184,31 @@ pub struct Fit {
     pub stages: Vec<(String, f64)>,
 }
 
+/// Vertices a simplex moves side by side, at most half of them: the simulator gets several
+/// points per call without the simplex losing its shape (Lee & Wiswall 2007 find little
+/// loss per evaluation up to about half).
+const SIMPLEX_MOVERS: usize = 2;
+
 /// Nelder–Mead from `x0` within `budget` evaluations: the best point (unit cube) and cost.
 fn simplex(
     problem: StageProblem,
     x0: Vec<f64>,
     budget: usize,
 ) -> Result<(Vec<f64>, f64), ArgminError> {
-    // Initial simplex: the start and a step of 0.15 of the range along each parameter; its
-    // vertices are simulated side by side before argmin visits them one by one.
+    // Initial simplex: the start and a step of 0.15 of the range along each parameter, all
+    // simulated side by side.
     let mut vertices = vec![x0.clone()];
     for k in 0..x0.len() {
         let mut v = x0.clone();
         v[k] += if v[k] > 0.8 { -0.15 } else { 0.15 };
         vertices.push(v);
     }
-    let points: Vec<Vec<f64>> = vertices.iter().map(|v| problem.full(v)).collect();
-    problem.eval.prefetch(&points, &problem.stage.targets);
-    // The simplex costs n + 1 evaluations; each iteration about 1.5 more.
-    let iters = ((budget.saturating_sub(vertices.len()) as f64 / 1.5) as u64).max(1);
-    let solver = NelderMead::new(vertices).with_sd_tolerance(1e-4)?;
+    let first = vertices.len();
+    let movers = SIMPLEX_MOVERS.min(x0.len() / 2).max(1);
+    let solver = simplex::ParallelSimplex::new(vertices, movers, 1e-4);
+    // Each iteration takes a reflection per mover and a second point for most of them.
+    let per_iteration = 0.75 * solver.evaluations_per_iteration() as f64;
+    let iters = ((budget.saturating_sub(first) as f64 / per_iteration) as u64).max(1);
     let res = Executor::new(problem, solver)
         .configure(|s| s.max_iters(iters))
         .run()?;
