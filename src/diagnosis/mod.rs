@@ -25,7 +25,7 @@ use locate::Mismatch;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// Significance a mechanism's score must reach before it is tried.
 pub const ALPHA: f64 = 0.01;
@@ -220,10 +220,19 @@ struct Context<'a> {
 }
 
 impl Context<'_> {
+    /// Evaluations that still end before the deadline at `pace` (the calibration's where
+    /// None, or slower); None without a deadline.
+    fn evals_left(&self, pace: Option<Duration>) -> Option<usize> {
+        self.budget.map(|b| {
+            let pace = pace.map_or(b.pace, |p| p.max(b.pace));
+            let left = b.deadline.saturating_duration_since(Instant::now());
+            (left.as_secs_f64() / pace.as_secs_f64().max(1e-9)) as usize
+        })
+    }
+
     /// Whether `evals` more evaluations end before the deadline.
     fn in_time(&self, evals: usize) -> bool {
-        self.budget
-            .is_none_or(|b| Instant::now() + b.pace * evals as u32 <= b.deadline)
+        self.evals_left(None).is_none_or(|left| evals <= left)
     }
 
     fn residuals(&self, x: &[f64]) -> Vec<Residual> {
@@ -541,7 +550,10 @@ pub fn diagnose(
             {
                 break;
             }
-            if !ctx.in_time(refit_evals(free.len() + 1, opts)) {
+            // Short of time a refit searches with what its starts and held-out check leave
+            // (see `refit`): a first confirmation now beats none, and `calibrate diagnose`
+            // goes on from the cached simulations.
+            if !ctx.in_time(REFIT_OVERHEAD) {
                 let verdict = format!(
                     "time budget spent before {} could be refitted: `calibrate diagnose` on this run confirms it (the simulations so far are cached)",
                     top.mechanism
@@ -553,10 +565,13 @@ pub fn diagnose(
                 break;
             }
             say(&format!("trying {}", top.words));
-            let refitted = refit(&ctx, [&x, &unpolished], &free, *m_idx, top_score, opts)?;
+            let full = refit_budget(free.len() + 1, opts);
+            let refitted = refit(&ctx, [&x, &unpolished], &free, *m_idx, top_score, full)?;
+            let shortened = (refitted.searched < full).then_some((refitted.searched, full));
             trials.push(Trial {
                 index: *m_idx,
                 mechanism: top.mechanism.clone(),
+                shortened,
                 passes: refitted.after.bic < current.bic && refitted.held_out.passed,
                 refit: refitted,
             });
@@ -577,7 +592,7 @@ pub fn diagnose(
                 }
                 _ => "rejected".to_string(),
             };
-            let verdict = format!(
+            let mut verdict = format!(
                 "{} {outcome}: BIC {:.1} → {:.1}, held-out {} χ² {:.1} → {:.1}",
                 t.mechanism,
                 current.bic,
@@ -586,6 +601,11 @@ pub fn diagnose(
                 held_out.chi2_before,
                 held_out.chi2_after
             );
+            if let Some((had, full)) = t.shortened {
+                verdict += &format!(
+                    " (a short refit: {had} of its {full} evaluations, what the time budget left; `calibrate diagnose` on this run refits in full from the cached simulations)"
+                );
+            }
             say(&verdict);
             rounds.push(Round {
                 candidates: listed.clone(),
@@ -727,10 +747,22 @@ fn refit_budget(free: usize, opts: Options) -> usize {
     opts.refit_evals.max(3 * (free + 1))
 }
 
-/// Evaluations a refit takes in all: the three starts, the refit and the held-out check
-/// (both models on each unseen specimen).
-fn refit_evals(free: usize, opts: Options) -> usize {
-    refit_budget(free, opts) + 3 + 2 * FRESH_SEEDS as usize
+/// Evaluations of a refit's held-out check: both models on each unseen specimen.
+const HELD_OUT_EVALS: usize = 2 * FRESH_SEEDS as usize;
+/// Evaluations a refit takes besides its search: its three starts and the held-out check.
+const REFIT_OVERHEAD: usize = 3 + HELD_OUT_EVALS;
+
+/// The search a refit of `free` parameters gets, its starts done, out of the `left`
+/// evaluations the deadline allows (None: no deadline): its `full` budget, or what the
+/// held-out check leaves, down to one Levenberg–Marquardt iteration (its start, a Jacobian
+/// and two trial steps); 0 when not even that fits, and the best start stands.
+fn refit_share(full: usize, free: usize, left: Option<usize>) -> usize {
+    let share = left.map_or(full, |l| full.min(l.saturating_sub(HELD_OUT_EVALS)));
+    if share >= free + 3 {
+        share
+    } else {
+        0
+    }
 }
 
 fn polish(ctx: &Context, x: Vec<f64>, free: &[usize], opts: Options) -> Result<Vec<f64>> {
@@ -755,6 +787,8 @@ fn polish(ctx: &Context, x: Vec<f64>, free: &[usize], opts: Options) -> Result<V
 struct Trial {
     index: usize,
     mechanism: String,
+    /// The evaluations its refit had and would have had, where the time budget cut it short.
+    shortened: Option<(usize, usize)>,
     refit: Refit,
     passes: bool,
 }
@@ -767,6 +801,8 @@ struct Refit {
     held_out: HeldOut,
     params: Vec<f64>,
     residuals: Vec<Residual>,
+    /// Evaluations its search had.
+    searched: usize,
 }
 
 /// Refits with mechanism `m` free on every target and checks it on unseen specimens. It
@@ -781,7 +817,7 @@ fn refit(
     free: &[usize],
     m: usize,
     s: &score::Score,
-    opts: Options,
+    full: usize,
 ) -> Result<Refit> {
     let targets = ctx.targets;
     let p = &targets.parameters[m];
@@ -797,13 +833,17 @@ fn refit(
     }
     let mut all_free: Vec<usize> = free.to_vec();
     all_free.push(m);
-    let budget = refit_budget(all_free.len(), opts);
     let all: Vec<&Target> = targets.targets.iter().collect();
     let mut starts = vec![alone, joint];
     if kept != starts[0] {
         starts.push(kept);
     }
+    let started = Instant::now();
     let costs = ctx.eval.misfits(&starts, &all, "refit");
+    // The extended model's evaluations may be slower than the calibration's (crack closure's
+    // compliant contacts take more steps): the starts measure them.
+    let pace = started.elapsed() / starts.len() as u32;
+    let budget = refit_share(full, all_free.len(), ctx.evals_left(Some(pace)));
     let (start, _) = starts
         .into_iter()
         .zip(costs)
@@ -815,9 +855,13 @@ fn refit(
         targets: all,
         budget,
     };
-    let polished = calibrate(&ctx.eval, &[stage], Method::Lm, start, |_| {})
-        .map(|f| f.params)
-        .map_err(|e| Error::Internal(e.to_string()))?;
+    let polished = if budget == 0 {
+        start
+    } else {
+        calibrate(&ctx.eval, &[stage], Method::Lm, start, |_| {})
+            .map(|f| f.params)
+            .map_err(|e| Error::Internal(e.to_string()))?
+    };
     // The held-out check: the extended model's prediction on specimens neither fit has seen,
     // over the tests the mechanism acts on. Leaving a test out instead fails where it matters
     // most: a mechanism that resolves a conflict between two tests (closure: the UCS test's
@@ -840,5 +884,23 @@ fn refit(
         held_out,
         params: polished,
         residuals: res,
+        searched: budget,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_refit_short_of_time_searches_with_what_is_left_down_to_one_iteration() {
+        // Ten parameters: one iteration is its start, ten Jacobian columns and two steps.
+        assert_eq!(refit_share(33, 10, None), 33);
+        assert_eq!(refit_share(33, 10, Some(100)), 33);
+        assert_eq!(refit_share(33, 10, Some(HELD_OUT_EVALS + 20)), 20);
+        assert_eq!(refit_share(33, 10, Some(HELD_OUT_EVALS + 13)), 13);
+        // Short of one iteration the best start stands.
+        assert_eq!(refit_share(33, 10, Some(HELD_OUT_EVALS + 12)), 0);
+        assert_eq!(refit_share(33, 10, Some(0)), 0);
+    }
 }
