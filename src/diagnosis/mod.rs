@@ -602,8 +602,12 @@ pub fn diagnose(
                 held_out.chi2_after
             );
             if let Some((had, full)) = t.shortened {
+                let search = match had {
+                    0 => format!("its best start, without the search's {full} evaluations"),
+                    _ => format!("{had} of its search's {full} evaluations"),
+                };
                 verdict += &format!(
-                    " (a short refit: {had} of its {full} evaluations, what the time budget left; `calibrate diagnose` on this run refits in full from the cached simulations)"
+                    " (a short refit, what the time budget left: {search}; `calibrate diagnose` on this run refits in full from the cached simulations)"
                 );
             }
             say(&verdict);
