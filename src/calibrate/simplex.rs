@@ -18,6 +18,8 @@ const CONTRACT: f64 = 0.5;
 const SHRINK: f64 = 0.5;
 
 type Vertex = (Vec<f64>, f64);
+/// argmin's state for a cost-only solver on a vector.
+type Iterate = IterState<Vec<f64>, (), (), (), (), f64>;
 
 pub struct ParallelSimplex {
     vertices: Vec<Vertex>,
@@ -47,10 +49,7 @@ impl ParallelSimplex {
         self.vertices.sort_by(|a, b| a.1.total_cmp(&b.1));
     }
 
-    fn state(
-        &self,
-        state: IterState<Vec<f64>, (), (), (), (), f64>,
-    ) -> IterState<Vec<f64>, (), (), (), (), f64> {
+    fn state(&self, state: Iterate) -> Iterate {
         let (x, cost) = &self.vertices[0];
         state.param(x.clone()).cost(*cost)
     }
@@ -96,7 +95,7 @@ impl Next {
     }
 }
 
-impl<O> Solver<O, IterState<Vec<f64>, (), (), (), (), f64>> for ParallelSimplex
+impl<O> Solver<O, Iterate> for ParallelSimplex
 where
     O: CostFunction<Param = Vec<f64>, Output = f64> + SyncAlias,
 {
@@ -107,8 +106,8 @@ where
     fn init(
         &mut self,
         problem: &mut Problem<O>,
-        state: IterState<Vec<f64>, (), (), (), (), f64>,
-    ) -> Result<(IterState<Vec<f64>, (), (), (), (), f64>, Option<KV>), Error> {
+        state: Iterate,
+    ) -> Result<(Iterate, Option<KV>), Error> {
         let points: Vec<&Vec<f64>> = self.vertices.iter().map(|v| &v.0).collect();
         let costs = problem.bulk_cost(&points)?;
         for (v, c) in self.vertices.iter_mut().zip(costs) {
@@ -121,8 +120,8 @@ where
     fn next_iter(
         &mut self,
         problem: &mut Problem<O>,
-        state: IterState<Vec<f64>, (), (), (), (), f64>,
-    ) -> Result<(IterState<Vec<f64>, (), (), (), (), f64>, Option<KV>), Error> {
+        state: Iterate,
+    ) -> Result<(Iterate, Option<KV>), Error> {
         let n = self.vertices.len();
         let kept = n - self.movers;
         let dim = self.vertices[0].0.len();
@@ -192,10 +191,7 @@ where
         Ok((self.state(state), None))
     }
 
-    fn terminate(
-        &mut self,
-        _state: &IterState<Vec<f64>, (), (), (), (), f64>,
-    ) -> TerminationStatus {
+    fn terminate(&mut self, _state: &Iterate) -> TerminationStatus {
         let n = self.vertices.len() as f64;
         let mean = self.vertices.iter().map(|v| v.1).sum::<f64>() / n;
         let var = self
