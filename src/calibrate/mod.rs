@@ -207,7 +207,7 @@ fn simplex(
     let movers = SIMPLEX_MOVERS.min(x0.len() / 2).max(1);
     let solver = simplex::ParallelSimplex::new(vertices, movers, 1e-4);
     // Each iteration takes a reflection per mover and a second point for most of them.
-    let per_iteration = 0.75 * solver.evaluations_per_iteration() as f64;
+    let per_iteration = 1.5 * movers as f64;
     let iters = ((budget.saturating_sub(first) as f64 / per_iteration) as u64).max(1);
     let res = Executor::new(problem, solver)
         .configure(|s| s.max_iters(iters))

@@ -40,11 +40,6 @@ impl ParallelSimplex {
         }
     }
 
-    /// Evaluations one iteration takes at most: a reflection and a second point per mover.
-    pub fn evaluations_per_iteration(&self) -> usize {
-        2 * self.movers
-    }
-
     fn sort(&mut self) {
         self.vertices.sort_by(|a, b| a.1.total_cmp(&b.1));
     }

@@ -541,6 +541,8 @@ pub fn diagnose(
         // pass, the one that fits best: the score is first order, and two mechanisms with
         // alike signatures (closure's and dilation's compliance) are told apart by their fits.
         let mut trials: Vec<Trial> = Vec::new();
+        // Each refit frees one parameter more than this round fits: every search has one budget.
+        let full = refit_budget(free.len() + 1, opts);
         for (m_idx, top, top_score) in significant {
             // Every candidate adds one parameter, so none can beat a passing refit's BIC by
             // more than the χ² that refit leaves.
@@ -565,13 +567,10 @@ pub fn diagnose(
                 break;
             }
             say(&format!("trying {}", top.words));
-            let full = refit_budget(free.len() + 1, opts);
             let refitted = refit(&ctx, [&x, &unpolished], &free, *m_idx, top_score, full)?;
-            let shortened = (refitted.searched < full).then_some((refitted.searched, full));
             trials.push(Trial {
                 index: *m_idx,
                 mechanism: top.mechanism.clone(),
-                shortened,
                 passes: refitted.after.bic < current.bic && refitted.held_out.passed,
                 refit: refitted,
             });
@@ -601,10 +600,10 @@ pub fn diagnose(
                 held_out.chi2_before,
                 held_out.chi2_after
             );
-            if let Some((had, full)) = t.shortened {
-                let search = match had {
+            if t.refit.searched < full {
+                let search = match t.refit.searched {
                     0 => format!("its best start, without the search's {full} evaluations"),
-                    _ => format!("{had} of its search's {full} evaluations"),
+                    had => format!("{had} of its search's {full} evaluations"),
                 };
                 verdict += &format!(
                     " (a short refit, what the time budget left: {search}; `calibrate diagnose` on this run refits in full from the cached simulations)"
@@ -791,8 +790,6 @@ fn polish(ctx: &Context, x: Vec<f64>, free: &[usize], opts: Options) -> Result<V
 struct Trial {
     index: usize,
     mechanism: String,
-    /// The evaluations its refit had and would have had, where the time budget cut it short.
-    shortened: Option<(usize, usize)>,
     refit: Refit,
     passes: bool,
 }
@@ -805,7 +802,8 @@ struct Refit {
     held_out: HeldOut,
     params: Vec<f64>,
     residuals: Vec<Residual>,
-    /// Evaluations its search had.
+    /// Evaluations its search had: fewer than its full budget where the time budget cut it
+    /// short.
     searched: usize,
 }
 
