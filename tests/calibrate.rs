@@ -283,3 +283,57 @@ fn targets_that_no_parameters_meet_together_are_reported_as_conflicting() {
     );
     std::fs::remove_dir_all(&cwd).ok();
 }
+
+#[test]
+fn a_target_no_parameter_reaches_is_out_of_reach_and_traded_ones_are_a_trade() {
+    // One stiffness against two E measurements 4 tolerances apart, and a ν that the
+    // stiffness cannot move (kn and ks scale together): ν is out of reach, and each E comes
+    // inside only where the other is out.
+    let cwd = ucs_only(
+        "reach",
+        serde_json::json!([
+            { "name": "contact.stiffness_n", "initial": 8.0, "bounds": [2.0, 20.0], "scale": "log" }
+        ]),
+        serde_json::json!([
+            { "name": "E static", "test": "ucs", "property": "E_GPa", "value": 66.8, "tol": 1.0, "unit": "GPa", "source": "model" },
+            { "name": "E dynamic", "test": "ucs", "property": "E_GPa", "value": 70.8, "tol": 1.0, "unit": "GPa", "source": "model" },
+            { "name": "nu", "test": "ucs", "property": "nu", "value": 0.1, "tol": 0.02, "unit": "-", "source": "model" }
+        ]),
+    );
+    let b = best(&cwd.join("runs/r"));
+    let row = |name: &str| -> serde_json::Value {
+        b["attained"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|a| a["name"] == name)
+            .unwrap_or_else(|| panic!("{name} in {}", b["attained"]))
+            .clone()
+    };
+    let nu = row("nu");
+    assert_eq!(nu["within"], 0, "{nu}");
+    let sought: Vec<&serde_json::Value> = b["alone"].as_array().unwrap().iter().collect();
+    let nu_alone = sought
+        .iter()
+        .find(|a| a["name"] == "nu")
+        .expect("ν sought alone");
+    assert_eq!(nu_alone["residual"]["within"], false, "{nu_alone}");
+    for (e, other) in [("E static", "E dynamic"), ("E dynamic", "E static")] {
+        let r = row(e);
+        assert!(r["within"].as_u64().unwrap() >= 1, "{r}");
+        let by: Vec<&str> = r["excluded_by"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x["name"].as_str().unwrap())
+            .collect();
+        assert!(by.contains(&other), "{e} excluded by {by:?}");
+    }
+    let report = std::fs::read_to_string(cwd.join("runs/r/report.md")).unwrap();
+    assert!(
+        report.contains("**Out of the base model's reach from this fit: nu.**"),
+        "{report}"
+    );
+    assert!(report.contains("A trade between targets"), "{report}");
+    std::fs::remove_dir_all(&cwd).ok();
+}

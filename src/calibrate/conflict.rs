@@ -12,7 +12,7 @@ use super::evaluator::Evaluator;
 use super::evidence::Sensitivity;
 use crate::targets::misfit::{from_unit, misfit, residual, to_unit, Residual};
 use crate::targets::reach::{is_set_aside, OutOfReach};
-use crate::targets::tests_of;
+use crate::targets::{tests_of, Targets};
 use serde::{Deserialize, Serialize};
 
 /// Largest move per parameter (unit of range) the linearisation is trusted for: twice the
@@ -74,6 +74,22 @@ impl Conflict {
             .map(|r| r.name.as_str())
             .collect()
     }
+}
+
+/// The free parameters of `file` that sit on one of their bounds at `params`, with the bound.
+pub(super) fn at_bounds(file: &Targets, params: &[f64]) -> Vec<(String, f64)> {
+    file.parameters
+        .iter()
+        .zip(params)
+        .filter(|(p, _)| p.free)
+        .filter_map(|(p, &v)| {
+            let u = to_unit(p, v);
+            [(0.0, p.bounds[0]), (1.0, p.bounds[1])]
+                .into_iter()
+                .find(|(edge, _)| (u - edge).abs() < 1e-6)
+                .map(|(_, bound)| (p.name.clone(), bound))
+        })
+        .collect()
 }
 
 /// The move δ (unit of range), each within `[lo, hi]`, that minimises
@@ -173,17 +189,10 @@ pub fn analyse(
     let delta = least_excess(&jac, &z, &w, &lo, &hi, EDGE);
 
     let mut point = params.to_vec();
-    let mut at_bounds = Vec::new();
     for (k, &i) in free.iter().enumerate() {
-        let p = &file.parameters[i];
-        let u = x0[k] + delta[k];
-        point[i] = from_unit(p, u);
-        for (edge, bound) in [(0.0, p.bounds[0]), (1.0, p.bounds[1])] {
-            if (u - edge).abs() < 1e-6 {
-                at_bounds.push((p.name.clone(), bound));
-            }
-        }
+        point[i] = from_unit(&file.parameters[i], x0[k] + delta[k]);
     }
+    let at_bounds = at_bounds(file, &point);
     let props = eval.properties(&point, &tests_of(&file.targets));
     let simulated: Vec<Residual> = fitted
         .iter()

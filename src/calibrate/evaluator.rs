@@ -177,6 +177,28 @@ impl<'a> Evaluator<'a> {
         }
     }
 
+    /// Every base-model parameter point simulated on `seed`, with the properties of each test
+    /// simulated there, in the order of their keys.
+    pub fn points(&self, seed: u64) -> Vec<TestProperties> {
+        let seed = seed.to_string();
+        let mut points: BTreeMap<&str, TestProperties> = BTreeMap::new();
+        let cache = self.cache.lock().expect("cache lock");
+        for r in cache.values().filter(|r| r.failure.is_none()) {
+            // The key is `bits|test|seed|version`; a mechanism switched on shows as `id=`.
+            let mut part = r.key.split('|');
+            let (Some(bits), Some(_), Some(s)) = (part.next(), part.next(), part.next()) else {
+                continue;
+            };
+            if s == seed && !bits.contains('=') {
+                points
+                    .entry(bits)
+                    .or_default()
+                    .insert(r.test.clone(), r.properties.clone());
+            }
+        }
+        points.into_values().collect()
+    }
+
     /// Misfit of `targets` (a subset of the file's) at `params`, always finite, and how many
     /// of them are within tolerance. Not recorded in the history.
     pub fn score(&self, params: &[f64], targets: &[&Target]) -> (f64, usize) {

@@ -9,6 +9,8 @@
 //! (instantly) and carries on from where the log ends; it finishes exactly as an uninterrupted
 //! run would.
 
+pub mod alone;
+pub mod attained;
 pub mod conflict;
 pub mod evaluator;
 pub mod evidence;

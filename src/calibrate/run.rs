@@ -3,6 +3,8 @@
 //! result), `best.json` and `report.md`. Every file but the append-only log is written
 //! atomically.
 
+use super::alone::{self, Alone};
+use super::attained::{attained, Attained};
 use super::conflict::{self, Conflict};
 use super::evaluator::{log_path, read_log, Evaluator};
 use super::evidence::{self, Sensitivity, Spread};
@@ -12,7 +14,7 @@ use crate::output::write_atomic;
 use crate::specimen::mineral::{contact_type_name, CONTACT_TYPES};
 use crate::targets::misfit::{residual, run_outcome, setup_for, Residual};
 use crate::targets::reach::{is_set_aside, out_of_reach, OutOfReach};
-use crate::targets::{tests_of, Targets};
+use crate::targets::{tests_of, Target, Targets};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -71,6 +73,14 @@ pub struct Best {
     /// rest, or conflict (`conflict`); absent when every fitted target is within.
     #[serde(default)]
     pub conflict: Option<Conflict>,
+    /// The targets outside tolerance at the best fit over every point the run simulated:
+    /// how near each came, and which others were out wherever it was in (`attained`).
+    #[serde(default)]
+    pub attained: Vec<Attained>,
+    /// Each target outside tolerance at the best fit searched for alone: whether the base
+    /// model reaches it at all, and what it costs the rest (`alone`).
+    #[serde(default)]
+    pub alone: Vec<Alone>,
 }
 
 fn fnv1a(bytes: &[u8]) -> String {
@@ -219,6 +229,8 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
     let start_at = targets.parameters.iter().map(|p| p.initial).collect();
     let fit: Fit = calibrate(&eval, &plan, manifest.method, start_at, say)
         .map_err(|e| Error::Internal(e.to_string()))?;
+    // The fit's evaluations; the searches on single targets below are not full ones.
+    let evaluations = eval.history.lock().expect("history").len();
     say("evidence: the best parameters on more specimen seeds, and their sensitivities");
     let spread = evidence::spread(&eval, &fit.params);
     let sensitivity = evidence::sensitivity(&eval, &fit.params);
@@ -229,6 +241,25 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         .map(|t| residual(t, &props))
         .collect();
     let conflict = conflict::analyse(&eval, &fit.params, &sensitivity, &residuals, &aside);
+    let fitted: Vec<&Target> = targets
+        .targets
+        .iter()
+        .filter(|t| !is_set_aside(&aside, &t.name))
+        .collect();
+    let missed: Vec<&Target> = fitted
+        .iter()
+        .zip(residuals.iter().filter(|r| !is_set_aside(&aside, &r.name)))
+        .filter(|(_, r)| !r.within)
+        .map(|(t, _)| *t)
+        .collect();
+    // What the search never brought inside is sought alone; the record then holds that too.
+    let never: Vec<&Target> = attained(&eval, &missed, &fitted)
+        .iter()
+        .filter(|a| a.within == 0)
+        .filter_map(|a| missed.iter().find(|t| t.name == a.name).copied())
+        .collect();
+    let alone = alone::alone(&eval, &fit.params, &never);
+    let attained = attained(&eval, &missed, &fitted);
     bar.finish_and_clear();
     let best = Best {
         params: targets
@@ -240,13 +271,15 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         misfit: fit.misfit,
         stages: fit.stages,
         targets: residuals,
-        evaluations: eval.history.lock().expect("history").len(),
+        evaluations,
         simulations_run: *eval.runs.lock().expect("runs"),
         wall_s: start.elapsed().as_secs_f64(),
         spread,
         sensitivity,
         out_of_reach: aside,
         conflict,
+        attained,
+        alone,
     };
     write_plots(
         dir,
@@ -533,9 +566,10 @@ fn not_reached(s: &mut String, best: &Best) {
     }
     let _ = writeln!(
         s,
-        "\n## Not reached\n\n{}: not ruled out by the model's physics, but outside tolerance at the best fit. The seed-to-seed spread above shows which of them the grain pattern alone can move; the diagnosis says what the misfit points to.",
+        "\n## Not reached\n\n{}: outside tolerance at the best fit, though no closed-form relation of the model rules them out. The seed-to-seed spread above shows which of them the grain pattern alone can move; below, whether the search could reach them at all; the diagnosis says what the misfit points to.",
         missed.join(", ")
     );
+    reach_table(s, &best.attained, &best.alone);
     let Some(c) = &best.conflict else {
         return;
     };
@@ -613,5 +647,80 @@ fn not_reached(s: &mut String, best: &Best) {
     );
     for ((n, v), (_, p)) in best.params.iter().zip(&c.params) {
         let _ = writeln!(s, "| {n} | {v:.5} | {p:.5} |");
+    }
+}
+
+/// Whether each missed target can be reached at all: the run's record (`attained`), and the
+/// search alone for those it never brought inside (`alone`).
+fn reach_table(s: &mut String, rows: &[Attained], alone: &[Alone]) {
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "\n### Can each be reached at all?\n\nOver every point this run simulated (all stages, the sensitivities' steps, the check below): where each came within tolerance, and which targets were outside at every such point. A target never within is then sought alone: Levenberg–Marquardt on its own residual, every free parameter within the targets file's bounds, from the best fit ({} damped steps after the evidence's Jacobian).\n\n| target | points | within at | nearest z | sought alone: z (on a bound) | outside wherever it was within (nearest z, points) |\n|---|---|---|---|---|---|",
+        alone::STEPS
+    );
+    for a in rows {
+        let sought = alone.iter().find(|x| x.name == a.name).map_or_else(
+            || "–".to_string(),
+            |x| {
+                let bounds: Vec<String> = x
+                    .at_bounds
+                    .iter()
+                    .map(|(n, v)| format!("{n} {v}"))
+                    .collect();
+                if bounds.is_empty() {
+                    format!("{:.2}", x.residual.z)
+                } else {
+                    format!("{:.2} ({})", x.residual.z, bounds.join(", "))
+                }
+            },
+        );
+        let by: Vec<String> = a
+            .excluded_by
+            .iter()
+            .map(|e| format!("{} ({:.2}, {})", e.name, e.closest_z, e.points))
+            .collect();
+        let by = match (a.within, by.is_empty()) {
+            (0, _) => "never within".to_string(),
+            (_, true) => "none".to_string(),
+            _ => by.join(", "),
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.2} | {sought} | {by} |",
+            a.name, a.points, a.within, a.closest_z
+        );
+    }
+    let names = |pick: &dyn Fn(&Attained) -> bool| -> String {
+        rows.iter()
+            .filter(|a| pick(a))
+            .map(|a| a.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let out = names(&|a| a.within == 0);
+    let traded = names(&|a| a.within > 0 && !a.excluded_by.is_empty());
+    let free = names(&|a| a.within > 0 && a.excluded_by.is_empty());
+    if !out.is_empty() {
+        let _ = writeln!(
+            s,
+            "\n- **Out of the base model's reach from this fit: {out}.** No point of the search brought {them} inside, nor did seeking {them} alone, at the cost of every other target; the diagnosis below looks for the physics {they}.",
+            them = if out.contains(", ") { "them" } else { "it" },
+            they = if out.contains(", ") { "they need" } else { "it needs" },
+        );
+    }
+    if !traded.is_empty() {
+        let _ = writeln!(
+            s,
+            "- Within at some points, but only where the targets beside them were outside: {traded}. A trade between targets, not a limit of the model's physics."
+        );
+    }
+    if !free.is_empty() {
+        let _ = writeln!(
+            s,
+            "- Within at some points, and no single other target outside at all of them: {free}. No one target stands in their way; whether several together do, the check below says."
+        );
     }
 }

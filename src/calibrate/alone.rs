@@ -1,0 +1,88 @@
+//! Can a target that the search never brought inside its tolerance be reached at all?
+//!
+//! `attained` reads the run's record; a target that was never within at any of its points may
+//! simply lie where the search did not go. So each such target is searched for alone:
+//! Levenberg–Marquardt on its residual by itself, over every free parameter within the file's
+//! bounds, from the best fit. Its first Jacobian is the evidence's (the same steps, so
+//! cached), and the search costs a few simulations of the target's own tests. Where it comes
+//! inside, every test is simulated there too, so the record shows what that costs the rest.
+//! A target still outside is beyond the base model's reach as far as a directed search can
+//! tell.
+
+use super::conflict::at_bounds;
+use super::evaluator::Evaluator;
+use super::levenberg::minimise;
+use super::{Stage, StageProblem};
+use crate::targets::misfit::{to_unit, Residual};
+use crate::targets::{tests_of, Target};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Damped steps the search on one target may take after its (cached) Jacobian, each two
+/// trials side by side.
+pub const STEPS: usize = 3;
+
+/// What the search on one target alone found.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Alone {
+    pub name: String,
+    /// Its residual where the search on it alone ended.
+    pub residual: Residual,
+    /// Every parameter's value there.
+    pub params: Vec<(String, f64)>,
+    /// Free parameters on a bound of the targets file there.
+    pub at_bounds: Vec<(String, f64)>,
+}
+
+/// Searches for each of `targets` alone from `best` (every parameter's value).
+pub fn alone(eval: &Evaluator, best: &[f64], targets: &[&Target]) -> Vec<Alone> {
+    let file = eval.targets;
+    let free: Vec<usize> = (0..file.parameters.len())
+        .filter(|&i| file.parameters[i].free)
+        .collect();
+    // The start, the Jacobian's columns, then the steps' trials.
+    let budget = 1 + free.len() + 2 * STEPS;
+    let found: Vec<Alone> = targets
+        .iter()
+        .map(|&t| {
+            let stage = Stage {
+                name: "alone",
+                params: free.clone(),
+                targets: vec![t],
+                budget,
+            };
+            let problem = StageProblem {
+                eval,
+                stage: &stage,
+                base: best.to_vec(),
+            };
+            let x0 = free
+                .iter()
+                .map(|&i| to_unit(&file.parameters[i], best[i]))
+                .collect();
+            let (x, _) = minimise(&problem, x0, budget);
+            let end = problem.full(&x);
+            Alone {
+                name: t.name.clone(),
+                residual: eval.residuals(&end, &[t]).remove(0),
+                at_bounds: at_bounds(file, &end),
+                params: file
+                    .parameters
+                    .iter()
+                    .map(|q| q.name.clone())
+                    .zip(end)
+                    .collect(),
+            }
+        })
+        .collect();
+    // Every test where a target came inside, those points side by side.
+    let all = tests_of(&file.targets);
+    found
+        .par_iter()
+        .filter(|a| a.residual.within)
+        .for_each(|a| {
+            let p: Vec<f64> = a.params.iter().map(|(_, v)| *v).collect();
+            eval.properties(&p, &all);
+        });
+    found
+}

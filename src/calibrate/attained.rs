@@ -1,0 +1,143 @@
+//! What the search itself attained: which targets it ever brought inside their tolerance, and
+//! which others were out at every point where one of them was in.
+//!
+//! The conflict check (`conflict`) asks a local question, on the sensitivities at the best
+//! fit. This one asks the run's own record, with no new simulation: every parameter point the
+//! run simulated (each stage's steps, the Jacobian's, the conflict check's) is a sample of
+//! what the base model does. A target never within tolerance at any of them, or within only
+//! where another target was out, is a trade the search measured, not one assumed.
+
+use super::evaluator::Evaluator;
+use crate::targets::misfit::residual;
+use crate::targets::Target;
+use serde::{Deserialize, Serialize};
+
+/// Another target that was outside tolerance at every point where this one was within.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Excluded {
+    pub name: String,
+    /// The points where both were simulated and this one within.
+    pub points: usize,
+    /// Its signed z nearest to zero at those points.
+    pub closest_z: f64,
+}
+
+/// One target outside tolerance at the best fit, over the run's simulated points.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Attained {
+    pub name: String,
+    /// Points of the run that simulated this target's test.
+    pub points: usize,
+    /// Of them, those where it was within tolerance.
+    pub within: usize,
+    /// Its signed z nearest to zero over all points.
+    pub closest_z: f64,
+    /// Targets outside tolerance at every point where this one was within.
+    pub excluded_by: Vec<Excluded>,
+}
+
+/// The record of each `missed` target against the `fitted` ones, over every base-model point
+/// the evaluator holds on the run's specimen seed.
+pub fn attained(eval: &Evaluator, missed: &[&Target], fitted: &[&Target]) -> Vec<Attained> {
+    let points = eval.points(eval.targets.seed);
+    // z of every fitted target at every point (None where its test was not simulated).
+    let z: Vec<Vec<Option<(f64, bool)>>> = points
+        .iter()
+        .map(|props| {
+            fitted
+                .iter()
+                .map(|t| {
+                    props.contains_key(&t.test).then(|| {
+                        let r = residual(t, props);
+                        (r.z, r.within)
+                    })
+                })
+                .collect()
+        })
+        .collect();
+    let closest = |zs: &mut dyn Iterator<Item = f64>| {
+        zs.fold(f64::NAN, |a, b| if a.abs() <= b.abs() { a } else { b })
+    };
+    missed
+        .iter()
+        .filter_map(|m| fitted.iter().position(|t| t.name == m.name))
+        .map(|i| {
+            let measured: Vec<usize> = (0..points.len()).filter(|&p| z[p][i].is_some()).collect();
+            let inside: Vec<usize> = measured
+                .iter()
+                .copied()
+                .filter(|&p| z[p][i].is_some_and(|(_, w)| w))
+                .collect();
+            let excluded_by = (0..fitted.len())
+                .filter(|&j| j != i)
+                .filter_map(|j| {
+                    let both: Vec<(f64, bool)> = inside.iter().filter_map(|&p| z[p][j]).collect();
+                    (!both.is_empty() && both.iter().all(|&(_, w)| !w)).then(|| Excluded {
+                        name: fitted[j].name.clone(),
+                        points: both.len(),
+                        closest_z: closest(&mut both.iter().map(|&(z, _)| z)),
+                    })
+                })
+                .collect();
+            Attained {
+                name: fitted[i].name.clone(),
+                points: measured.len(),
+                within: inside.len(),
+                closest_z: closest(&mut measured.iter().filter_map(|&p| z[p][i].map(|v| v.0))),
+                excluded_by,
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::calibrate::evaluator::{key, TestRecord};
+    use crate::targets::Targets;
+
+    fn record(t: &Targets, params: &[f64], test: &str, props: &[(&str, f64)]) -> TestRecord {
+        TestRecord {
+            key: key(&t.parameters, params, test, t.seed),
+            test: test.into(),
+            params: params.to_vec(),
+            properties: props.iter().map(|&(k, v)| (k.to_string(), v)).collect(),
+            wall_s: 0.0,
+            failure: None,
+        }
+    }
+
+    /// UCS and Ti traded against each other at three points (LdB's tolerances: UCS 200 ± 20,
+    /// Ti 9.3 ± 1.5); E is met everywhere.
+    #[test]
+    fn a_target_within_only_where_another_is_out_is_excluded_by_it() {
+        let t = Targets::from_file(std::path::Path::new("targets/ldb.json")).expect("ldb");
+        let p = |x: f64| {
+            let mut v: Vec<f64> = t.parameters.iter().map(|p| p.initial).collect();
+            v[0] = x;
+            v
+        };
+        let ucs = |u: f64| [("E_GPa", 69.0), ("nu", 0.26), ("UCS_MPa", u)];
+        let mut log = Vec::new();
+        for (x, u, ti) in [(1.0, 150.0, 9.0), (2.0, 170.0, 10.0), (3.0, 200.0, 13.0)] {
+            log.push(record(&t, &p(x), "ucs", &ucs(u)));
+            log.push(record(&t, &p(x), "brazilian", &[("Ti_MPa", ti)]));
+        }
+        // A point on another seed is another specimen, not a point of the search.
+        let mut other = record(&t, &p(4.0), "brazilian", &[("Ti_MPa", 9.3)]);
+        other.key = other.key.replace("|brazilian|1|", "|brazilian|2|");
+        log.push(other);
+        let eval = Evaluator::new(&t, None, log).expect("evaluator");
+        let by = |n: &str| t.targets.iter().find(|x| x.name == n).expect("target");
+        let fitted = [by("E"), by("UCS"), by("Ti")];
+        let a = attained(&eval, &[by("Ti"), by("UCS")], &fitted);
+        assert_eq!((a[0].points, a[0].within), (3, 2));
+        assert!((a[0].closest_z - (-0.2)).abs() < 1e-9, "{}", a[0].closest_z);
+        assert_eq!(a[0].excluded_by.len(), 1, "{:?}", a[0].excluded_by);
+        let ex = &a[0].excluded_by[0];
+        assert_eq!((ex.name.as_str(), ex.points), ("UCS", 2));
+        assert!((ex.closest_z - (-1.5)).abs() < 1e-9, "{}", ex.closest_z);
+        // UCS was within once, where Ti was 2.47 tolerances high.
+        assert_eq!((a[1].within, a[1].excluded_by[0].name.as_str()), (1, "Ti"));
+    }
+}
