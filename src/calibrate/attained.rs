@@ -8,7 +8,7 @@
 //! where another target was out, is a trade the search measured, not one assumed.
 
 use super::evaluator::Evaluator;
-use crate::targets::misfit::residual;
+use crate::targets::misfit::{misfit, residual, Residual};
 use crate::targets::Target;
 use serde::{Deserialize, Serialize};
 
@@ -36,25 +36,62 @@ pub struct Attained {
     pub excluded_by: Vec<Excluded>,
 }
 
-/// The record of each `missed` target against the `fitted` ones, over every base-model point
-/// the evaluator holds on the run's specimen seed.
-pub fn attained(eval: &Evaluator, missed: &[&Target], fitted: &[&Target]) -> Vec<Attained> {
-    let points = eval.points(eval.targets.seed);
-    // z of every fitted target at every point (None where its test was not simulated).
-    let z: Vec<Vec<Option<(f64, bool)>>> = points
+/// The residual of every fitted target at every base-model point the evaluator holds on the
+/// run's specimen seed (None where its test was not simulated there).
+fn record(eval: &Evaluator, fitted: &[&Target]) -> Vec<Vec<Option<Residual>>> {
+    eval.points(eval.targets.seed)
         .iter()
         .map(|props| {
             fitted
                 .iter()
-                .map(|t| {
-                    props.contains_key(&t.test).then(|| {
-                        let r = residual(t, props);
-                        (r.z, r.within)
-                    })
-                })
+                .map(|t| props.contains_key(&t.test).then(|| residual(t, props)))
+                .collect()
+        })
+        .collect()
+}
+
+/// The point of the record with the most fitted targets within tolerance.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MostWithin {
+    pub within: usize,
+    /// Its misfit over the fitted targets.
+    pub misfit: f64,
+    /// The fitted targets outside there, with their z.
+    pub outside: Vec<(String, f64)>,
+}
+
+/// Of the points where every `fitted` target was simulated, the one with the most within
+/// (of equals, the lowest misfit): least squares may trade a target's coming inside for
+/// smaller residuals elsewhere, and the engineer should see that point too.
+pub fn most_within(eval: &Evaluator, fitted: &[&Target]) -> Option<MostWithin> {
+    record(eval, fitted)
+        .into_iter()
+        .filter_map(|row| row.into_iter().collect::<Option<Vec<Residual>>>())
+        .map(|res| MostWithin {
+            within: res.iter().filter(|r| r.within).count(),
+            misfit: misfit(&res),
+            outside: res
+                .iter()
+                .filter(|r| !r.within)
+                .map(|r| (r.name.clone(), r.z))
+                .collect(),
+        })
+        .min_by(|a, b| b.within.cmp(&a.within).then(a.misfit.total_cmp(&b.misfit)))
+}
+
+/// The record of each `missed` target against the `fitted` ones, over every base-model point
+/// the evaluator holds on the run's specimen seed.
+pub fn attained(eval: &Evaluator, missed: &[&Target], fitted: &[&Target]) -> Vec<Attained> {
+    let record = record(eval, fitted);
+    let z: Vec<Vec<Option<(f64, bool)>>> = record
+        .iter()
+        .map(|row| {
+            row.iter()
+                .map(|r| r.as_ref().map(|r| (r.z, r.within)))
                 .collect()
         })
         .collect();
+    let points = &record;
     let closest = |zs: &mut dyn Iterator<Item = f64>| {
         zs.fold(f64::NAN, |a, b| if a.abs() <= b.abs() { a } else { b })
     };
@@ -110,7 +147,7 @@ mod tests {
     /// UCS and Ti traded against each other at three points (LdB's tolerances: UCS 200 ± 20,
     /// Ti 9.3 ± 1.5); E is met everywhere.
     #[test]
-    fn a_target_within_only_where_another_is_out_is_excluded_by_it() {
+    fn the_record_shows_where_each_target_came_within_what_was_out_there_and_the_most_within() {
         let t = Targets::from_file(std::path::Path::new("targets/ldb.json")).expect("ldb");
         let p = |x: f64| {
             let mut v: Vec<f64> = t.parameters.iter().map(|p| p.initial).collect();
@@ -139,5 +176,11 @@ mod tests {
         assert!((ex.closest_z - (-1.5)).abs() < 1e-9, "{}", ex.closest_z);
         // UCS was within once, where Ti was 2.47 tolerances high.
         assert_eq!((a[1].within, a[1].excluded_by[0].name.as_str()), (1, "Ti"));
+        // Two of three within everywhere; the middle point has the least misfit.
+        let most = most_within(&eval, &fitted).expect("full points");
+        assert_eq!(most.within, 2);
+        assert_eq!(most.outside.len(), 1);
+        assert_eq!(most.outside[0].0, "UCS");
+        assert!((most.outside[0].1 - (-1.5)).abs() < 1e-9);
     }
 }

@@ -4,7 +4,7 @@
 //! atomically.
 
 use super::alone::{self, Alone};
-use super::attained::{attained, Attained};
+use super::attained::{attained, most_within, Attained, MostWithin};
 use super::conflict::{self, Conflict};
 use super::evaluator::{log_path, read_log, Evaluator};
 use super::evidence::{self, Sensitivity, Spread};
@@ -81,6 +81,9 @@ pub struct Best {
     /// model reaches it at all, and what it costs the rest (`alone`).
     #[serde(default)]
     pub alone: Vec<Alone>,
+    /// The point of the run with the most fitted targets within (`attained::most_within`).
+    #[serde(default)]
+    pub most_within: Option<MostWithin>,
 }
 
 fn fnv1a(bytes: &[u8]) -> String {
@@ -260,6 +263,7 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         .collect();
     let alone = alone::alone(&eval, &fit.params, &never);
     let attained = attained(&eval, &missed, &fitted);
+    let most_within = most_within(&eval, &fitted);
     bar.finish_and_clear();
     let best = Best {
         params: targets
@@ -280,6 +284,7 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         conflict,
         attained,
         alone,
+        most_within,
     };
     write_plots(
         dir,
@@ -570,6 +575,7 @@ fn not_reached(s: &mut String, best: &Best) {
         missed.join(", ")
     );
     reach_table(s, &best.attained, &best.alone);
+    most_within_line(s, best);
     let Some(c) = &best.conflict else {
         return;
     };
@@ -723,4 +729,34 @@ fn reach_table(s: &mut String, rows: &[Attained], alone: &[Alone]) {
             "- Within at some points, and no single other target outside at all of them: {free}. No one target stands in their way; whether several together do, the check below says."
         );
     }
+}
+
+/// The run's point with the most fitted targets within, against the best fit.
+fn most_within_line(s: &mut String, best: &Best) {
+    let Some(m) = &best.most_within else {
+        return;
+    };
+    let fitted: Vec<&Residual> = best
+        .targets
+        .iter()
+        .filter(|r| !is_set_aside(&best.out_of_reach, &r.name))
+        .collect();
+    let within = fitted.iter().filter(|r| r.within).count();
+    if m.within <= within {
+        return;
+    }
+    let outside: Vec<String> = m
+        .outside
+        .iter()
+        .map(|(n, z)| format!("{n} ({z:.2})"))
+        .collect();
+    let _ = writeln!(
+        s,
+        "- The run simulated a point with more fitted targets within: {} of {} (against {within} at the best fit), at misfit {:.3} (against {:.3}); outside there, with z: {}. The best fit is the least-squares one; that point pays for its extra targets with the residuals listed.",
+        m.within,
+        fitted.len(),
+        m.misfit,
+        best.misfit,
+        outside.join(", ")
+    );
 }
