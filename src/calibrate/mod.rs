@@ -16,6 +16,7 @@ pub mod evaluator;
 pub mod evidence;
 mod levenberg;
 pub mod plots;
+pub mod report;
 pub mod run;
 mod simplex;
 

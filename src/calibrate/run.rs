@@ -8,10 +8,10 @@ use super::attained::{attained, most_within, Attained, MostWithin};
 use super::conflict::{self, Conflict};
 use super::evaluator::{log_path, read_log, Evaluator};
 use super::evidence::{self, Sensitivity, Spread};
+use super::report::report_md;
 use super::{calibrate, plots, stages, Fit, Method};
 use crate::error::{parse_json, Error, Result};
 use crate::output::write_atomic;
-use crate::specimen::mineral::{contact_type_name, CONTACT_TYPES};
 use crate::targets::misfit::{residual, run_outcome, setup_for, Residual};
 use crate::targets::reach::{is_set_aside, out_of_reach, OutOfReach};
 use crate::targets::{tests_of, Target, Targets};
@@ -77,8 +77,8 @@ pub struct Best {
     /// how near each came, and which others were out wherever it was in (`attained`).
     #[serde(default)]
     pub attained: Vec<Attained>,
-    /// Each target outside tolerance at the best fit searched for alone: whether the base
-    /// model reaches it at all, and what it costs the rest (`alone`).
+    /// Each target the search never brought inside, sought alone: whether the base model
+    /// reaches it at all within the file's bounds (`alone`).
     #[serde(default)]
     pub alone: Vec<Alone>,
     /// The point of the run with the most fitted targets within (`attained::most_within`).
@@ -244,26 +244,7 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         .map(|t| residual(t, &props))
         .collect();
     let conflict = conflict::analyse(&eval, &fit.params, &sensitivity, &residuals, &aside);
-    let fitted: Vec<&Target> = targets
-        .targets
-        .iter()
-        .filter(|t| !is_set_aside(&aside, &t.name))
-        .collect();
-    let missed: Vec<&Target> = fitted
-        .iter()
-        .zip(residuals.iter().filter(|r| !is_set_aside(&aside, &r.name)))
-        .filter(|(_, r)| !r.within)
-        .map(|(t, _)| *t)
-        .collect();
-    // What the search never brought inside is sought alone; the record then holds that too.
-    let never: Vec<&Target> = attained(&eval, &missed, &fitted)
-        .iter()
-        .filter(|a| a.within == 0)
-        .filter_map(|a| missed.iter().find(|t| t.name == a.name).copied())
-        .collect();
-    let alone = alone::alone(&eval, &fit.params, &never);
-    let attained = attained(&eval, &missed, &fitted);
-    let most_within = most_within(&eval, &fitted);
+    let (attained, alone, most_within) = reach_check(&eval, &fit.params, &residuals, &aside);
     bar.finish_and_clear();
     let best = Best {
         params: targets
@@ -318,6 +299,41 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         diagnose_run(dir, opts, |m| say(m))?;
     }
     Ok(best)
+}
+
+/// Whether the targets outside tolerance at `best` (every parameter's value; `residuals`
+/// of every target there) can be reached at all: the run's record, each target it never
+/// brought inside sought alone, and the record's point with the most fitted targets within.
+fn reach_check(
+    eval: &Evaluator,
+    best: &[f64],
+    residuals: &[Residual],
+    aside: &[OutOfReach],
+) -> (Vec<Attained>, Vec<Alone>, Option<MostWithin>) {
+    let fitted: Vec<&Target> = eval
+        .targets
+        .targets
+        .iter()
+        .filter(|t| !is_set_aside(aside, &t.name))
+        .collect();
+    let missed: Vec<&Target> = fitted
+        .iter()
+        .zip(residuals.iter().filter(|r| !is_set_aside(aside, &r.name)))
+        .filter(|(_, r)| !r.within)
+        .map(|(t, _)| *t)
+        .collect();
+    // What the search never brought inside is sought alone; the record then holds that too.
+    let never: Vec<&Target> = attained(eval, &missed, &fitted)
+        .iter()
+        .filter(|a| a.within == 0)
+        .filter_map(|a| missed.iter().find(|t| t.name == a.name).copied())
+        .collect();
+    let alone = alone::alone(eval, best, &never);
+    (
+        attained(eval, &missed, &fitted),
+        alone,
+        most_within(eval, &fitted),
+    )
 }
 
 /// Diagnoses the finished run in `dir`: `diagnosis.json`, the report's diagnosis section and
@@ -414,349 +430,4 @@ fn read_json<T: serde::de::DeserializeOwned>(dir: &Path, name: &str, missing: &s
     let text = std::fs::read_to_string(&p)
         .map_err(|e| Error::bad(dir.display().to_string(), name, format!("{missing}: {e}")))?;
     parse_json(&p.display().to_string(), &text)
-}
-
-/// The contact laws the fitted scalars give each contact type, in engineering units.
-fn per_type_table(s: &mut String, targets: &Targets, best: &Best) {
-    let values: Vec<f64> = best.params.iter().map(|p| p.1).collect();
-    let setup = setup_for(targets, &values);
-    let _ = writeln!(s, "\n## Contact laws per contact type\n\n| contact type | kn (GPa/mm) | ks (GPa/mm) | Tc (MPa) | cc (MPa) | φc (°) | φres (°) | GIc (J/m²) |\n|---|---|---|---|---|---|---|---|");
-    for t in 0..CONTACT_TYPES {
-        let l = setup.params.law(t, setup.grain_size);
-        let _ = writeln!(
-            s,
-            "| {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",
-            contact_type_name(t),
-            l.kn * 1e-12,
-            l.ks * 1e-12,
-            l.tc / 1e6,
-            l.cc / 1e6,
-            l.tan_phi.atan().to_degrees(),
-            l.tan_phi_res.atan().to_degrees(),
-            l.gic
-        );
-    }
-}
-
-/// What is noise: each target on several specimen seeds.
-fn spread_table(s: &mut String, best: &Best) {
-    let seeds = best.spread.first().map_or(0, |r| r.values.len());
-    let _ = writeln!(s, "\n## Seed-to-seed spread\n\nThe best parameters re-run on {seeds} specimen seeds (the run's first). A spread near or above the tolerance means the target cannot be met more closely than the specimen's grain pattern allows.\n\n| target | values | mean | std | std / tol |\n|---|---|---|---|---|");
-    for r in &best.spread {
-        let v: Vec<String> = r.values.iter().map(|v| format!("{v:.4}")).collect();
-        let _ = writeln!(
-            s,
-            "| {} | {} | {:.4} | {:.4} | {:.2} |",
-            r.name,
-            v.join(", "),
-            r.mean,
-            r.std,
-            r.std_over_tol
-        );
-    }
-}
-
-/// What the data pin down: standard errors and strong correlations of the parameters, and
-/// the sensitivity of every target to every parameter.
-fn sensitivity_table(s: &mut String, sens: &Sensitivity) {
-    let _ = writeln!(s, "\n## Identifiability\n\nStandard error of each free parameter as a fraction of its (log) range, from the local sensitivities (Gauss–Newton, tolerance-weighted): below 0.1 the data pin it down; above 0.3 they hardly constrain it.\n\n| parameter | std error (fraction of range) | verdict | most correlated with |\n|---|---|---|---|");
-    for (a, name) in sens.params.iter().enumerate() {
-        let e = sens.std_unit[a];
-        let verdict = if e < 0.1 {
-            "pinned"
-        } else if e < 0.3 {
-            "loosely constrained"
-        } else {
-            "not identifiable from these targets"
-        };
-        let partner = (0..sens.params.len())
-            .filter(|&b| b != a && sens.correlation[a][b].is_finite())
-            .max_by(|&x, &y| {
-                sens.correlation[a][x]
-                    .abs()
-                    .total_cmp(&sens.correlation[a][y].abs())
-            })
-            .map_or("-".to_string(), |b| {
-                format!("{} (ρ = {:.2})", sens.params[b], sens.correlation[a][b])
-            });
-        let _ = writeln!(s, "| {name} | {e:.3} | {verdict} | {partner} |");
-    }
-    let _ = writeln!(
-        s,
-        "\n### Sensitivity: change of each standardised residual for 10 % of a parameter's range\n\n| target | {} |\n|---|{}",
-        sens.params.join(" | "),
-        "---|".repeat(sens.params.len())
-    );
-    for (row, t) in sens.jacobian.iter().zip(&sens.targets) {
-        let cells: Vec<String> = row.iter().map(|d| format!("{:.2}", 0.1 * d)).collect();
-        let _ = writeln!(s, "| {t} | {} |", cells.join(" | "));
-    }
-}
-
-/// The report an engineer reads: fitted parameters, every target against its value.
-pub fn report_md(targets: &Targets, best: &Best) -> String {
-    let mut s = String::new();
-    let _ = writeln!(s, "# Calibration report\n\n{}\n", targets.material);
-    let within = best.targets.iter().filter(|r| r.within).count();
-    let _ = writeln!(
-        s,
-        "Misfit {:.4} (weighted mean of squared standardised residuals of the {} targets fitted); {within} of {} targets within tolerance; {} evaluations, {} simulations run, {:.0} s.\n",
-        best.misfit,
-        best.targets.len() - best.out_of_reach.len(),
-        best.targets.len(),
-        best.evaluations,
-        best.simulations_run,
-        best.wall_s
-    );
-    let _ = writeln!(
-        s,
-        "## Fitted micro-parameters\n\n`contact.*` set every contact type, `types.<type>.*` one of them; the laws they give each type are below.\n\n| parameter | value |\n|---|---|"
-    );
-    for (n, v) in &best.params {
-        let _ = writeln!(s, "| {n} | {v:.5} |");
-    }
-    let _ = writeln!(s, "\n## Targets\n\n| target | value | tol | achieved | z | within | source |\n|---|---|---|---|---|---|---|");
-    for (r, t) in best.targets.iter().zip(&targets.targets) {
-        let _ = writeln!(
-            s,
-            "| {} | {:.4} | {:.4} | {:.4} | {:.2} | {} | {} |",
-            r.name,
-            r.target,
-            r.tol,
-            r.achieved,
-            r.z,
-            if r.within {
-                "yes"
-            } else if is_set_aside(&best.out_of_reach, &r.name) {
-                "**no** (set aside)"
-            } else {
-                "**no**"
-            },
-            t.source
-        );
-    }
-    per_type_table(&mut s, targets, best);
-    spread_table(&mut s, best);
-    sensitivity_table(&mut s, &best.sensitivity);
-    let _ = writeln!(
-        s,
-        "\n## Stages\n\n| stage | best misfit of its targets |\n|---|---|"
-    );
-    for (n, m) in &best.stages {
-        let _ = writeln!(s, "| {n} | {m:.4} |");
-    }
-    if !best.out_of_reach.is_empty() {
-        let _ = writeln!(
-            s,
-            "\n## Out of the base model's reach\n\nThese targets cannot be met together with the others by any micro-parameters of this model, so the fit left them out rather than let them pull the rest away. The diagnosis (below, or `calibrate diagnose`) takes them up.\n"
-        );
-        for o in &best.out_of_reach {
-            let _ = writeln!(s, "- **{}**: {}.", o.target, o.reason);
-        }
-    }
-    not_reached(&mut s, best);
-    s
-}
-
-/// The targets within reach but outside tolerance, and whether they conflict.
-fn not_reached(s: &mut String, best: &Best) {
-    let missed: Vec<&str> = best
-        .targets
-        .iter()
-        .filter(|r| !r.within && !is_set_aside(&best.out_of_reach, &r.name))
-        .map(|r| r.name.as_str())
-        .collect();
-    if missed.is_empty() {
-        return;
-    }
-    let _ = writeln!(
-        s,
-        "\n## Not reached\n\n{}: outside tolerance at the best fit, though no closed-form relation of the model rules them out. The seed-to-seed spread above shows which of them the grain pattern alone can move; below, whether the search could reach them at all; the diagnosis says what the misfit points to.",
-        missed.join(", ")
-    );
-    reach_table(s, &best.attained, &best.alone);
-    most_within_line(s, best);
-    let Some(c) = &best.conflict else {
-        return;
-    };
-    let conflicting = c.names(|r| r.conflicting && r.confirmed());
-    let binding = c.names(|r| r.binding);
-    let rough = c.names(|r| !r.confirmed());
-    let _ = writeln!(
-        s,
-        "\n### Can they come inside together with the rest?\n\nOn the local sensitivities above, with each parameter moved at most {} of its range, the point with the least total excess over tolerance (aiming at {} of each) was found and simulated:\n",
-        conflict::TRUST,
-        conflict::EDGE
-    );
-    if c.rows.iter().all(|r| !r.conflicting) {
-        let _ = writeln!(s, "- the sensitivities predict every fitted target inside its tolerance there: the fit has not converged, and more evaluations (`--max-evals`) may find such a point.");
-    }
-    if !conflicting.is_empty() {
-        let _ = writeln!(
-            s,
-            "- **{}**: predicted and simulated outside there. In this model {} conflict with {}: any nearby move that brings them in pushes those to or past their tolerance.",
-            conflicting.join(", "),
-            if conflicting.len() == 1 { "it would" } else { "they" },
-            if binding.is_empty() {
-                "the other targets".to_string()
-            } else {
-                binding.join(", ")
-            }
-        );
-    }
-    if !rough.is_empty() {
-        let _ = writeln!(
-            s,
-            "- {}: the simulation lands more than {} tolerance from the prediction, so these respond too roughly on this scale for the sensitivities to say (compare their seed-to-seed spread).",
-            rough.join(", "),
-            conflict::CHECK
-        );
-    }
-    if !c.at_bounds.is_empty() {
-        let b: Vec<String> = c
-            .at_bounds
-            .iter()
-            .map(|(n, v)| format!("{n} at {v}"))
-            .collect();
-        let _ = writeln!(
-            s,
-            "- the move is stopped by bounds of the targets file: {}. Wider bounds may help, where they are physically admissible.",
-            b.join(", ")
-        );
-    }
-    let within = best
-        .targets
-        .iter()
-        .filter(|r| r.within && !is_set_aside(&best.out_of_reach, &r.name))
-        .count();
-    let _ = writeln!(
-        s,
-        "\nSimulated at that point (a check of the linearisation): misfit {:.4} against {:.4} at the best fit; {} fitted targets within tolerance against {within}.\n\n| target | z at best fit | predicted | simulated |\n|---|---|---|---|",
-        c.simulated_misfit, best.misfit, c.simulated_within
-    );
-    for r in &c.rows {
-        let mark = match (r.conflicting, r.binding, r.confirmed()) {
-            (true, _, true) => " (conflicting)",
-            (_, true, _) => " (binding)",
-            (_, _, false) => " (not borne out)",
-            _ => "",
-        };
-        let _ = writeln!(
-            s,
-            "| {}{mark} | {:.2} | {:.2} | {:.2} |",
-            r.name, r.best_z, r.predicted_z, r.simulated_z
-        );
-    }
-    let _ = writeln!(
-        s,
-        "\n| parameter | best fit | least-excess point |\n|---|---|---|"
-    );
-    for ((n, v), (_, p)) in best.params.iter().zip(&c.params) {
-        let _ = writeln!(s, "| {n} | {v:.5} | {p:.5} |");
-    }
-}
-
-/// Whether each missed target can be reached at all: the run's record (`attained`), and the
-/// search alone for those it never brought inside (`alone`).
-fn reach_table(s: &mut String, rows: &[Attained], alone: &[Alone]) {
-    if rows.is_empty() {
-        return;
-    }
-    let _ = writeln!(
-        s,
-        "\n### Can each be reached at all?\n\nOver every point this run simulated (all stages, the sensitivities' steps, the check below): where each came within tolerance, and which targets were outside at every such point. A target never within is then sought alone: Levenberg–Marquardt on its own residual, every free parameter within the targets file's bounds, from the best fit ({} damped steps after the evidence's Jacobian).\n\n| target | points | within at | nearest z | sought alone: z (on a bound) | outside wherever it was within (nearest z, points) |\n|---|---|---|---|---|---|",
-        alone::STEPS
-    );
-    for a in rows {
-        let sought = alone.iter().find(|x| x.name == a.name).map_or_else(
-            || "–".to_string(),
-            |x| {
-                let bounds: Vec<String> = x
-                    .at_bounds
-                    .iter()
-                    .map(|(n, v)| format!("{n} {v}"))
-                    .collect();
-                if bounds.is_empty() {
-                    format!("{:.2}", x.residual.z)
-                } else {
-                    format!("{:.2} ({})", x.residual.z, bounds.join(", "))
-                }
-            },
-        );
-        let by: Vec<String> = a
-            .excluded_by
-            .iter()
-            .map(|e| format!("{} ({:.2}, {})", e.name, e.closest_z, e.points))
-            .collect();
-        let by = match (a.within, by.is_empty()) {
-            (0, _) => "never within".to_string(),
-            (_, true) => "none".to_string(),
-            _ => by.join(", "),
-        };
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {:.2} | {sought} | {by} |",
-            a.name, a.points, a.within, a.closest_z
-        );
-    }
-    let names = |pick: &dyn Fn(&Attained) -> bool| -> String {
-        rows.iter()
-            .filter(|a| pick(a))
-            .map(|a| a.name.as_str())
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    let out = names(&|a| a.within == 0);
-    let traded = names(&|a| a.within > 0 && !a.excluded_by.is_empty());
-    let free = names(&|a| a.within > 0 && a.excluded_by.is_empty());
-    if !out.is_empty() {
-        let _ = writeln!(
-            s,
-            "\n- **Out of the base model's reach from this fit: {out}.** No point of the search brought {them} inside, nor did seeking {them} alone, at the cost of every other target; the diagnosis below looks for the physics {they}.",
-            them = if out.contains(", ") { "them" } else { "it" },
-            they = if out.contains(", ") { "they need" } else { "it needs" },
-        );
-    }
-    if !traded.is_empty() {
-        let _ = writeln!(
-            s,
-            "- Within at some points, but only where the targets beside them were outside: {traded}. A trade between targets, not a limit of the model's physics."
-        );
-    }
-    if !free.is_empty() {
-        let _ = writeln!(
-            s,
-            "- Within at some points, and no single other target outside at all of them: {free}. No one target stands in their way; whether several together do, the check below says."
-        );
-    }
-}
-
-/// The run's point with the most fitted targets within, against the best fit.
-fn most_within_line(s: &mut String, best: &Best) {
-    let Some(m) = &best.most_within else {
-        return;
-    };
-    let fitted: Vec<&Residual> = best
-        .targets
-        .iter()
-        .filter(|r| !is_set_aside(&best.out_of_reach, &r.name))
-        .collect();
-    let within = fitted.iter().filter(|r| r.within).count();
-    if m.within <= within {
-        return;
-    }
-    let outside: Vec<String> = m
-        .outside
-        .iter()
-        .map(|(n, z)| format!("{n} ({z:.2})"))
-        .collect();
-    let _ = writeln!(
-        s,
-        "- The run simulated a point with more fitted targets within: {} of {} (against {within} at the best fit), at misfit {:.3} (against {:.3}); outside there, with z: {}. The best fit is the least-squares one; that point pays for its extra targets with the residuals listed.",
-        m.within,
-        fitted.len(),
-        m.misfit,
-        best.misfit,
-        outside.join(", ")
-    );
 }
