@@ -313,6 +313,21 @@ fn reach_table(s: &mut String, rows: &[Attained], alone: &[Alone]) {
             them = if out.contains(", ") { "them" } else { "it" },
             they = if out.contains(", ") { "they need" } else { "it needs" },
         );
+        let mut bounds: Vec<String> = alone
+            .iter()
+            .filter(|x| !x.residual.within)
+            .flat_map(|x| x.at_bounds.iter().map(|(n, v)| format!("{n} at {v}")))
+            .collect();
+        bounds.sort();
+        bounds.dedup();
+        if !bounds.is_empty() {
+            let _ = writeln!(
+                s,
+                "- Sought alone, {} ended on bounds of the targets file ({}): the verdict holds within them, and wider bounds may change it where they are physically admissible.",
+                if out.contains(", ") { "they" } else { "it" },
+                bounds.join(", ")
+            );
+        }
     }
     if !traded.is_empty() {
         let _ = writeln!(
