@@ -418,6 +418,9 @@ fn report(dir: &std::path::Path, json: bool) -> Result<()> {
             "evaluations": best.evaluations,
             "wall_s": best.wall_s,
             "conflict": best.conflict,
+            "attained": best.attained,
+            "alone": best.alone,
+            "most_within": best.most_within,
             "diagnosis": diagnosis,
         });
         println!("{v}");
