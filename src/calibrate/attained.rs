@@ -164,7 +164,14 @@ mod tests {
         let mut other = record(&t, &p(4.0), "brazilian", &[("Ti_MPa", 9.3)]);
         other.key = other.key.replace("|brazilian|1|", "|brazilian|2|");
         log.push(other);
+        // A point in the log that this run has not asked for (yet) is not in its record.
+        log.push(record(&t, &p(5.0), "brazilian", &[("Ti_MPa", 9.3)]));
         let eval = Evaluator::new(&t, None, log).expect("evaluator");
+        let both = ["ucs".to_string(), "brazilian".to_string()];
+        for x in [1.0, 2.0, 3.0] {
+            eval.properties(&p(x), &both);
+        }
+        eval.properties_on(&p(4.0), &both[1..], 2);
         let by = |n: &str| t.targets.iter().find(|x| x.name == n).expect("target");
         let fitted = [by("E"), by("UCS"), by("Ti")];
         let a = attained(&eval, &[by("Ti"), by("UCS")], &fitted);

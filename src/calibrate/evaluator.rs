@@ -8,7 +8,7 @@ use crate::targets::{tests_of, Parameter, Target, Targets};
 use indicatif::ProgressBar;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -71,6 +71,9 @@ pub fn key(space: &[Parameter], params: &[f64], test: &str, seed: u64) -> String
 pub struct Evaluator<'a> {
     pub targets: &'a Targets,
     cache: Mutex<HashMap<String, TestRecord>>,
+    /// Keys of the results served in this process, in whatever order: the points this run
+    /// has asked for, whether simulated now or found in the log of an earlier process.
+    served: Mutex<HashSet<String>>,
     log: Option<Mutex<std::fs::File>>,
     /// Simulations actually run (cache misses) and test results served.
     pub runs: Mutex<usize>,
@@ -102,6 +105,7 @@ impl<'a> Evaluator<'a> {
         Ok(Self {
             targets,
             cache: Mutex::new(previous.into_iter().map(|r| (r.key.clone(), r)).collect()),
+            served: Mutex::new(HashSet::new()),
             log: file,
             runs: Mutex::new(0),
             history: Mutex::new(Vec::new()),
@@ -144,15 +148,14 @@ impl<'a> Evaluator<'a> {
             }
         }
         let cache = self.cache.lock().expect("cache lock");
+        let mut served = self.served.lock().expect("served lock");
         tests
             .iter()
             .map(|t| {
-                (
-                    t.clone(),
-                    cache[&key(&self.targets.parameters, params, t, seed)]
-                        .properties
-                        .clone(),
-                )
+                let k = key(&self.targets.parameters, params, t, seed);
+                let props = cache[&k].properties.clone();
+                served.insert(k);
+                (t.clone(), props)
             })
             .collect()
     }
@@ -177,13 +180,20 @@ impl<'a> Evaluator<'a> {
         }
     }
 
-    /// Every base-model parameter point simulated on `seed`, with the properties of each test
-    /// simulated there, in the order of their keys.
+    /// Every base-model parameter point served so far on `seed`, with the properties of each
+    /// test served there, in the order of their keys. Only what this run has asked for: a
+    /// resumed run's log may hold points its earlier process reached beyond where the
+    /// replay now stands, and an uninterrupted run would not see those yet.
     pub fn points(&self, seed: u64) -> Vec<TestProperties> {
         let seed = seed.to_string();
         let mut points: BTreeMap<&str, TestProperties> = BTreeMap::new();
         let cache = self.cache.lock().expect("cache lock");
-        for r in cache.values().filter(|r| r.failure.is_none()) {
+        let served = self.served.lock().expect("served lock");
+        for r in served
+            .iter()
+            .filter_map(|k| cache.get(k))
+            .filter(|r| r.failure.is_none())
+        {
             // The key is `bits|test|seed|version`; a mechanism switched on shows as `id=`.
             let mut part = r.key.split('|');
             let (Some(bits), Some(_), Some(s)) = (part.next(), part.next(), part.next()) else {
@@ -284,7 +294,7 @@ pub fn log_path(run: &Path) -> PathBuf {
 
 #[cfg(test)]
 mod tests {
-    use super::canonical;
+    use super::*;
 
     #[test]
     fn values_an_ulp_apart_are_one_point() {
@@ -296,5 +306,37 @@ mod tests {
         assert_ne!(canonical(&[a]), canonical(&[moved]));
         assert!((canonical(&[a])[0] / a - 1.0).abs() < 1e-12);
         assert_eq!(canonical(&[0.0, 50.0]), vec![0.0, 50.0]);
+    }
+
+    #[test]
+    fn the_log_gives_back_every_result_bit_for_bit() {
+        // A resumed run must end exactly as an uninterrupted one, so the values it reads from
+        // the log must be the ones simulated. serde_json's default float parser is off by an
+        // ulp for some of these (a resumed LdB run ended 4·10⁻¹⁶ off in its misfit).
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+        let properties: BTreeMap<String, f64> = (0..20_000)
+            .map(|i| (format!("p{i}"), rng.random_range(1e-3..1e3)))
+            .collect();
+        let record = TestRecord {
+            key: "k".into(),
+            test: "ucs".into(),
+            params: vec![],
+            properties: properties.clone(),
+            wall_s: 0.0,
+            failure: None,
+        };
+        let dir = std::env::temp_dir().join(format!("gbm-log-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = log_path(&dir);
+        std::fs::write(&path, serde_json::to_string(&record).unwrap() + "\n").unwrap();
+        let (back, problem) = read_log(&path);
+        std::fs::remove_dir_all(&dir).ok();
+        assert!(problem.is_none());
+        let off = properties
+            .iter()
+            .filter(|(k, v)| back[0].properties[*k].to_bits() != v.to_bits())
+            .count();
+        assert_eq!(off, 0, "{off} of {} values changed", properties.len());
     }
 }
