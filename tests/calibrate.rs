@@ -246,20 +246,28 @@ fn a_failing_simulation_does_not_stop_the_calibration() {
     std::fs::remove_dir_all(&cwd).ok();
 }
 
+/// A UCS-only calibration with one stiffness free against two measurements of E,
+/// 4 tolerances apart, and `more` targets.
+fn rival_e_targets(name: &str, more: &[serde_json::Value]) -> PathBuf {
+    let mut targets = vec![
+        serde_json::json!({ "name": "E static", "test": "ucs", "property": "E_GPa", "value": 66.8, "tol": 1.0, "unit": "GPa", "source": "model" }),
+        serde_json::json!({ "name": "E dynamic", "test": "ucs", "property": "E_GPa", "value": 70.8, "tol": 1.0, "unit": "GPa", "source": "model" }),
+    ];
+    targets.extend_from_slice(more);
+    ucs_only(
+        name,
+        serde_json::json!([
+            { "name": "contact.stiffness_n", "initial": 8.0, "bounds": [2.0, 20.0], "scale": "log" }
+        ]),
+        serde_json::Value::Array(targets),
+    )
+}
+
 #[test]
 fn targets_that_no_parameters_meet_together_are_reported_as_conflicting() {
     // Two measurements of E, 4 tolerances apart, and one stiffness to meet both: whatever the
     // fit, at least one is outside, and the report must say that they conflict.
-    let cwd = ucs_only(
-        "conflict",
-        serde_json::json!([
-            { "name": "contact.stiffness_n", "initial": 8.0, "bounds": [2.0, 20.0], "scale": "log" }
-        ]),
-        serde_json::json!([
-            { "name": "E static", "test": "ucs", "property": "E_GPa", "value": 66.8, "tol": 1.0, "unit": "GPa", "source": "model" },
-            { "name": "E dynamic", "test": "ucs", "property": "E_GPa", "value": 70.8, "tol": 1.0, "unit": "GPa", "source": "model" }
-        ]),
-    );
+    let cwd = rival_e_targets("conflict", &[]);
     let b = best(&cwd.join("runs/r"));
     let rows = b["conflict"]["rows"]
         .as_array()
@@ -286,19 +294,19 @@ fn targets_that_no_parameters_meet_together_are_reported_as_conflicting() {
 
 #[test]
 fn a_target_no_parameter_reaches_is_out_of_reach_and_traded_ones_are_a_trade() {
-    // One stiffness against two E measurements 4 tolerances apart, and a ν that the
-    // stiffness cannot move (kn and ks scale together): ν is out of reach, and each E comes
-    // inside only where the other is out.
-    let cwd = ucs_only(
+    // One stiffness against three E measurements 2 tolerances apart, and a ν that the
+    // stiffness cannot move (kn and ks scale together). The fit meets the middle E: ν is out
+    // of reach, and each outer E comes inside only where the middle one is out.
+    let cwd = rival_e_targets(
         "reach",
-        serde_json::json!([
-            { "name": "contact.stiffness_n", "initial": 8.0, "bounds": [2.0, 20.0], "scale": "log" }
-        ]),
-        serde_json::json!([
-            { "name": "E static", "test": "ucs", "property": "E_GPa", "value": 66.8, "tol": 1.0, "unit": "GPa", "source": "model" },
-            { "name": "E dynamic", "test": "ucs", "property": "E_GPa", "value": 70.8, "tol": 1.0, "unit": "GPa", "source": "model" },
-            { "name": "nu", "test": "ucs", "property": "nu", "value": 0.1, "tol": 0.02, "unit": "-", "source": "model" }
-        ]),
+        &[
+            serde_json::json!(
+                { "name": "E mean", "test": "ucs", "property": "E_GPa", "value": 68.8, "tol": 1.0, "unit": "GPa", "source": "model" }
+            ),
+            serde_json::json!(
+                { "name": "nu", "test": "ucs", "property": "nu", "value": 0.1, "tol": 0.02, "unit": "-", "source": "model" }
+            ),
+        ],
     );
     let b = best(&cwd.join("runs/r"));
     let row = |name: &str| -> serde_json::Value {
@@ -318,9 +326,10 @@ fn a_target_no_parameter_reaches_is_out_of_reach_and_traded_ones_are_a_trade() {
         .find(|a| a["name"] == "nu")
         .expect("ν sought alone");
     assert_eq!(nu_alone["residual"]["within"], false, "{nu_alone}");
-    for (e, other) in [("E static", "E dynamic"), ("E dynamic", "E static")] {
+    for (e, other) in [("E static", "E mean"), ("E dynamic", "E mean")] {
         let r = row(e);
         assert!(r["within"].as_u64().unwrap() >= 1, "{r}");
+        assert_eq!(r["keeping"], 0, "{r}");
         let by: Vec<&str> = r["excluded_by"]
             .as_array()
             .unwrap()
@@ -334,6 +343,11 @@ fn a_target_no_parameter_reaches_is_out_of_reach_and_traded_ones_are_a_trade() {
         report.contains("**Out of the base model's reach from this fit: nu.**"),
         "{report}"
     );
-    assert!(report.contains("A trade between targets"), "{report}");
+    assert!(
+        report.contains(
+            "Within at some points, but at none with every target now within: E static, E dynamic."
+        ),
+        "{report}"
+    );
     std::fs::remove_dir_all(&cwd).ok();
 }

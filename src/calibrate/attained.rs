@@ -34,18 +34,23 @@ pub struct Attained {
     pub closest_z: f64,
     /// Targets outside tolerance at every point where this one was within.
     pub excluded_by: Vec<Excluded>,
+    /// Points where it was within and so was every target within at the best fit: it could
+    /// come inside at no cost to those.
+    #[serde(default)]
+    pub keeping: usize,
 }
 
-/// The residual of every fitted target at every base-model point the evaluator holds on the
-/// run's specimen seed (None where its test was not simulated there).
-fn record(eval: &Evaluator, fitted: &[&Target]) -> Vec<Vec<Option<Residual>>> {
+/// The parameters of every base-model point the run has asked for on its specimen seed, and
+/// the residual of every fitted target there (None where its test was not simulated).
+fn record(eval: &Evaluator, fitted: &[&Target]) -> Vec<(Vec<f64>, Vec<Option<Residual>>)> {
     eval.points(eval.targets.seed)
-        .iter()
-        .map(|props| {
-            fitted
+        .into_iter()
+        .map(|(params, props)| {
+            let res = fitted
                 .iter()
-                .map(|t| props.contains_key(&t.test).then(|| residual(t, props)))
-                .collect()
+                .map(|t| props.contains_key(&t.test).then(|| residual(t, &props)))
+                .collect();
+            (params, res)
         })
         .collect()
 }
@@ -53,6 +58,9 @@ fn record(eval: &Evaluator, fitted: &[&Target]) -> Vec<Vec<Option<Residual>>> {
 /// The point of the record with the most fitted targets within tolerance.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MostWithin {
+    /// Every parameter's value there.
+    #[serde(default)]
+    pub params: Vec<(String, f64)>,
     pub within: usize,
     /// Its misfit over the fitted targets.
     pub misfit: f64,
@@ -64,10 +72,12 @@ pub struct MostWithin {
 /// (of equals, the lowest misfit): least squares may trade a target's coming inside for
 /// smaller residuals elsewhere, and the engineer should see that point too.
 pub fn most_within(eval: &Evaluator, fitted: &[&Target]) -> Option<MostWithin> {
+    let names = eval.targets.parameters.iter().map(|p| p.name.clone());
     record(eval, fitted)
         .into_iter()
-        .filter_map(|row| row.into_iter().collect::<Option<Vec<Residual>>>())
-        .map(|res| MostWithin {
+        .filter_map(|(params, row)| Some((params, row.into_iter().collect::<Option<Vec<_>>>()?)))
+        .map(|(params, res)| MostWithin {
+            params: names.clone().zip(params).collect(),
             within: res.iter().filter(|r| r.within).count(),
             misfit: misfit(&res),
             outside: res
@@ -82,16 +92,19 @@ pub fn most_within(eval: &Evaluator, fitted: &[&Target]) -> Option<MostWithin> {
 /// The record of each `missed` target against the `fitted` ones, over every base-model point
 /// the evaluator holds on the run's specimen seed.
 pub fn attained(eval: &Evaluator, missed: &[&Target], fitted: &[&Target]) -> Vec<Attained> {
-    let record = record(eval, fitted);
-    let z: Vec<Vec<Option<(f64, bool)>>> = record
+    let z: Vec<Vec<Option<(f64, bool)>>> = record(eval, fitted)
         .iter()
-        .map(|row| {
+        .map(|(_, row)| {
             row.iter()
                 .map(|r| r.as_ref().map(|r| (r.z, r.within)))
                 .collect()
         })
         .collect();
-    let points = &record;
+    let points = &z;
+    // The targets within at the best fit: those not missed.
+    let kept: Vec<usize> = (0..fitted.len())
+        .filter(|&j| missed.iter().all(|m| m.name != fitted[j].name))
+        .collect();
     let closest = |zs: &mut dyn Iterator<Item = f64>| {
         zs.fold(f64::NAN, |a, b| if a.abs() <= b.abs() { a } else { b })
     };
@@ -116,10 +129,15 @@ pub fn attained(eval: &Evaluator, missed: &[&Target], fitted: &[&Target]) -> Vec
                     })
                 })
                 .collect();
+            let keeping = inside
+                .iter()
+                .filter(|&&p| kept.iter().all(|&j| z[p][j].is_some_and(|(_, w)| w)))
+                .count();
             Attained {
                 name: fitted[i].name.clone(),
                 points: measured.len(),
                 within: inside.len(),
+                keeping,
                 closest_z: closest(&mut measured.iter().filter_map(|&p| z[p][i].map(|v| v.0))),
                 excluded_by,
             }
@@ -181,6 +199,8 @@ mod tests {
         let ex = &a[0].excluded_by[0];
         assert_eq!((ex.name.as_str(), ex.points), ("UCS", 2));
         assert!((ex.closest_z - (-1.5)).abs() < 1e-9, "{}", ex.closest_z);
+        // E, within at the best fit, was within at both of Ti's points.
+        assert_eq!(a[0].keeping, 2);
         // UCS was within once, where Ti was 2.47 tolerances high.
         assert_eq!((a[1].within, a[1].excluded_by[0].name.as_str()), (1, "Ti"));
         // Two of three within everywhere; the middle point has the least misfit.

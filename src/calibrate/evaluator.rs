@@ -180,13 +180,13 @@ impl<'a> Evaluator<'a> {
         }
     }
 
-    /// Every base-model parameter point served so far on `seed`, with the properties of each
-    /// test served there, in the order of their keys. Only what this run has asked for: a
+    /// Every base-model parameter point served so far on `seed`, its parameters and the
+    /// properties of each test served there, in the order of their keys. Only what this run has asked for: a
     /// resumed run's log may hold points its earlier process reached beyond where the
     /// replay now stands, and an uninterrupted run would not see those yet.
-    pub fn points(&self, seed: u64) -> Vec<TestProperties> {
+    pub fn points(&self, seed: u64) -> Vec<(Vec<f64>, TestProperties)> {
         let seed = seed.to_string();
-        let mut points: BTreeMap<&str, TestProperties> = BTreeMap::new();
+        let mut points: BTreeMap<&str, (Vec<f64>, TestProperties)> = BTreeMap::new();
         let cache = self.cache.lock().expect("cache lock");
         let served = self.served.lock().expect("served lock");
         for r in served
@@ -202,7 +202,8 @@ impl<'a> Evaluator<'a> {
             if s == seed && !bits.contains('=') {
                 points
                     .entry(bits)
-                    .or_default()
+                    .or_insert_with(|| (r.params.clone(), TestProperties::new()))
+                    .1
                     .insert(r.test.clone(), r.properties.clone());
             }
         }

@@ -210,15 +210,10 @@ fn not_reached(s: &mut String, best: &Best) {
         );
     }
     if !c.at_bounds.is_empty() {
-        let b: Vec<String> = c
-            .at_bounds
-            .iter()
-            .map(|(n, v)| format!("{n} at {v}"))
-            .collect();
         let _ = writeln!(
             s,
             "- the move is stopped by bounds of the targets file: {}. Wider bounds may help, where they are physically admissible.",
-            b.join(", ")
+            listed(&c.at_bounds, |n, v| format!("{n} at {v}"))
         );
     }
     let within = best
@@ -261,22 +256,18 @@ fn reach_table(s: &mut String, rows: &[Attained], alone: &[Alone]) {
     }
     let _ = writeln!(
         s,
-        "\n### Can each be reached at all?\n\nOver every point this run simulated (all stages, the sensitivities' steps, the check below): where each came within tolerance, and which targets were outside at every such point. A target never within is then sought alone: Levenberg–Marquardt on its own residual, every free parameter within the targets file's bounds, from the best fit ({} damped steps after the evidence's Jacobian).\n\n| target | points | within at | nearest z | sought alone: z (on a bound) | outside wherever it was within (nearest z, points) |\n|---|---|---|---|---|---|",
+        "\n### Can each be reached at all?\n\nOver every point this run simulated (all stages, the sensitivities' steps, the check below): where each came within tolerance, and which targets were outside at every such point. A target never within is then sought alone: Levenberg–Marquardt on its own residual, every free parameter within the targets file's bounds, from the best fit ({} damped steps after the evidence's Jacobian).\n\n| target | points | within at | of them with every target now within | nearest z | sought alone: z (on a bound) | outside wherever it was within (nearest z, points) |\n|---|---|---|---|---|---|---|",
         alone::STEPS
     );
     for a in rows {
         let sought = alone.iter().find(|x| x.name == a.name).map_or_else(
             || "–".to_string(),
             |x| {
-                let bounds: Vec<String> = x
-                    .at_bounds
-                    .iter()
-                    .map(|(n, v)| format!("{n} {v}"))
-                    .collect();
-                if bounds.is_empty() {
+                if x.at_bounds.is_empty() {
                     format!("{:.2}", x.residual.z)
                 } else {
-                    format!("{:.2} ({})", x.residual.z, bounds.join(", "))
+                    let bounds = listed(&x.at_bounds, |n, v| format!("{n} {v}"));
+                    format!("{:.2} ({bounds})", x.residual.z)
                 }
             },
         );
@@ -292,8 +283,8 @@ fn reach_table(s: &mut String, rows: &[Attained], alone: &[Alone]) {
         };
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {:.2} | {sought} | {by} |",
-            a.name, a.points, a.within, a.closest_z
+            "| {} | {} | {} | {} | {:.2} | {sought} | {by} |",
+            a.name, a.points, a.within, a.keeping, a.closest_z
         );
     }
     let names = |pick: &dyn Fn(&Attained) -> bool| -> String {
@@ -304,8 +295,8 @@ fn reach_table(s: &mut String, rows: &[Attained], alone: &[Alone]) {
             .join(", ")
     };
     let out = names(&|a| a.within == 0);
-    let traded = names(&|a| a.within > 0 && !a.excluded_by.is_empty());
-    let free = names(&|a| a.within > 0 && a.excluded_by.is_empty());
+    let traded = names(&|a| a.within > 0 && a.keeping == 0);
+    let free = names(&|a| a.keeping > 0);
     if !out.is_empty() {
         let _ = writeln!(
             s,
@@ -332,13 +323,13 @@ fn reach_table(s: &mut String, rows: &[Attained], alone: &[Alone]) {
     if !traded.is_empty() {
         let _ = writeln!(
             s,
-            "- Within at some points, but only where the targets beside them were outside: {traded}. A trade between targets, not a limit of the model's physics."
+            "- Within at some points, but at none with every target now within: {traded}. Each comes inside only where some target met here is outside: a trade between targets, not a limit of the model's physics."
         );
     }
     if !free.is_empty() {
         let _ = writeln!(
             s,
-            "- Within at some points, and no single other target outside at all of them: {free}. No one target stands in their way; whether several together do, the check below says."
+            "- **Within at some point where every target now within stayed within: {free}.** Bringing them inside costs only larger residuals on targets already outside; the least-squares fit preferred those smaller."
         );
     }
 }
@@ -357,18 +348,23 @@ fn most_within_line(s: &mut String, best: &Best) {
     if m.within <= within {
         return;
     }
-    let outside: Vec<String> = m
-        .outside
-        .iter()
-        .map(|(n, z)| format!("{n} ({z:.2})"))
-        .collect();
+    let outside = listed(&m.outside, |n, z| format!("{n} ({z:.2})"));
     let _ = writeln!(
         s,
-        "- The run simulated a point with more fitted targets within: {} of {} (against {within} at the best fit), at misfit {:.3} (against {:.3}); outside there, with z: {}. The best fit is the least-squares one; that point pays for its extra targets with the residuals listed.",
+        "- The run simulated a point with more fitted targets within: {} of {} (against {within} at the best fit), at misfit {:.3} (against {:.3}); outside there, with z: {}. The best fit is the least-squares one; that point pays for its extra targets with the residuals listed, and its parameters are `most_within` in `best.json`.",
         m.within,
         fitted.len(),
         m.misfit,
         best.misfit,
-        outside.join(", ")
+        outside
     );
+}
+
+/// `pairs` written one by one with `each`, comma-separated.
+fn listed(pairs: &[(String, f64)], each: impl Fn(&str, f64) -> String) -> String {
+    pairs
+        .iter()
+        .map(|(n, v)| each(n, *v))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
