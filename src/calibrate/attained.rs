@@ -40,19 +40,39 @@ pub struct Attained {
     pub keeping: usize,
 }
 
-/// The parameters of every base-model point the run has asked for on its specimen seed, and
-/// the residual of every fitted target there (None where its test was not simulated).
-fn record(eval: &Evaluator, fitted: &[&Target]) -> Vec<(Vec<f64>, Vec<Option<Residual>>)> {
-    eval.points(eval.targets.seed)
-        .into_iter()
-        .map(|(params, props)| {
-            let res = fitted
+/// The run's record: the parameters of every base-model point it has asked for on its
+/// specimen seed, and the residual of every fitted target there (None where its test was
+/// not simulated). Built once per state of the cache and read by both questions below.
+pub struct Record<'t> {
+    fitted: Vec<&'t Target>,
+    names: Vec<String>,
+    points: Vec<(Vec<f64>, Vec<Option<Residual>>)>,
+}
+
+impl<'t> Record<'t> {
+    pub fn of(eval: &Evaluator, fitted: &[&'t Target]) -> Self {
+        let points = eval
+            .points(eval.targets.seed)
+            .into_iter()
+            .map(|(params, props)| {
+                let res = fitted
+                    .iter()
+                    .map(|t| props.contains_key(&t.test).then(|| residual(t, &props)))
+                    .collect();
+                (params, res)
+            })
+            .collect();
+        Self {
+            fitted: fitted.to_vec(),
+            names: eval
+                .targets
+                .parameters
                 .iter()
-                .map(|t| props.contains_key(&t.test).then(|| residual(t, &props)))
-                .collect();
-            (params, res)
-        })
-        .collect()
+                .map(|p| p.name.clone())
+                .collect(),
+            points,
+        }
+    }
 }
 
 /// The point of the record with the most fitted targets within tolerance.
@@ -71,13 +91,20 @@ pub struct MostWithin {
 /// Of the points where every `fitted` target was simulated, the one with the most within
 /// (of equals, the lowest misfit): least squares may trade a target's coming inside for
 /// smaller residuals elsewhere, and the engineer should see that point too.
-pub fn most_within(eval: &Evaluator, fitted: &[&Target]) -> Option<MostWithin> {
-    let names = eval.targets.parameters.iter().map(|p| p.name.clone());
-    record(eval, fitted)
-        .into_iter()
-        .filter_map(|(params, row)| Some((params, row.into_iter().collect::<Option<Vec<_>>>()?)))
+pub fn most_within(record: &Record) -> Option<MostWithin> {
+    record
+        .points
+        .iter()
+        .filter_map(|(params, row)| {
+            Some((params, row.iter().cloned().collect::<Option<Vec<_>>>()?))
+        })
         .map(|(params, res)| MostWithin {
-            params: names.clone().zip(params).collect(),
+            params: record
+                .names
+                .iter()
+                .cloned()
+                .zip(params.iter().copied())
+                .collect(),
             within: res.iter().filter(|r| r.within).count(),
             misfit: misfit(&res),
             outside: res
@@ -89,10 +116,12 @@ pub fn most_within(eval: &Evaluator, fitted: &[&Target]) -> Option<MostWithin> {
         .min_by(|a, b| b.within.cmp(&a.within).then(a.misfit.total_cmp(&b.misfit)))
 }
 
-/// The record of each `missed` target against the `fitted` ones, over every base-model point
-/// the evaluator holds on the run's specimen seed.
-pub fn attained(eval: &Evaluator, missed: &[&Target], fitted: &[&Target]) -> Vec<Attained> {
-    let z: Vec<Vec<Option<(f64, bool)>>> = record(eval, fitted)
+/// Each of the `missed` targets (a subset of the record's fitted ones) against the rest,
+/// over every point of the `record`.
+pub fn attained(record: &Record, missed: &[&Target]) -> Vec<Attained> {
+    let fitted = &record.fitted;
+    let z: Vec<Vec<Option<(f64, bool)>>> = record
+        .points
         .iter()
         .map(|(_, row)| {
             row.iter()
@@ -100,7 +129,6 @@ pub fn attained(eval: &Evaluator, missed: &[&Target], fitted: &[&Target]) -> Vec
                 .collect()
         })
         .collect();
-    let points = &z;
     // The targets within at the best fit: those not missed.
     let kept: Vec<usize> = (0..fitted.len())
         .filter(|&j| missed.iter().all(|m| m.name != fitted[j].name))
@@ -112,7 +140,7 @@ pub fn attained(eval: &Evaluator, missed: &[&Target], fitted: &[&Target]) -> Vec
         .iter()
         .filter_map(|m| fitted.iter().position(|t| t.name == m.name))
         .map(|i| {
-            let measured: Vec<usize> = (0..points.len()).filter(|&p| z[p][i].is_some()).collect();
+            let measured: Vec<usize> = (0..z.len()).filter(|&p| z[p][i].is_some()).collect();
             let inside: Vec<usize> = measured
                 .iter()
                 .copied()
@@ -192,7 +220,8 @@ mod tests {
         eval.properties_on(&p(4.0), &both[1..], 2);
         let by = |n: &str| t.targets.iter().find(|x| x.name == n).expect("target");
         let fitted = [by("E"), by("UCS"), by("Ti")];
-        let a = attained(&eval, &[by("Ti"), by("UCS")], &fitted);
+        let record = Record::of(&eval, &fitted);
+        let a = attained(&record, &[by("Ti"), by("UCS")]);
         assert_eq!((a[0].points, a[0].within), (3, 2));
         assert!((a[0].closest_z - (-0.2)).abs() < 1e-9, "{}", a[0].closest_z);
         assert_eq!(a[0].excluded_by.len(), 1, "{:?}", a[0].excluded_by);
@@ -204,7 +233,7 @@ mod tests {
         // UCS was within once, where Ti was 2.47 tolerances high.
         assert_eq!((a[1].within, a[1].excluded_by[0].name.as_str()), (1, "Ti"));
         // Two of three within everywhere; the middle point has the least misfit.
-        let most = most_within(&eval, &fitted).expect("full points");
+        let most = most_within(&record).expect("full points");
         assert_eq!(most.within, 2);
         assert_eq!(most.outside.len(), 1);
         assert_eq!(most.outside[0].0, "UCS");

@@ -4,7 +4,7 @@
 //! atomically.
 
 use super::alone::{self, Alone};
-use super::attained::{attained, most_within, Attained, MostWithin};
+use super::attained::{attained, most_within, Attained, MostWithin, Record};
 use super::conflict::{self, Conflict};
 use super::evaluator::{log_path, read_log, Evaluator};
 use super::evidence::{self, Sensitivity, Spread};
@@ -323,17 +323,16 @@ fn reach_check(
         .map(|(t, _)| *t)
         .collect();
     // What the search never brought inside is sought alone; the record then holds that too.
-    let never: Vec<&Target> = attained(eval, &missed, &fitted)
+    let before = attained(&Record::of(eval, &fitted), &missed);
+    let never: Vec<&Target> = missed
         .iter()
-        .filter(|a| a.within == 0)
-        .filter_map(|a| missed.iter().find(|t| t.name == a.name).copied())
+        .zip(&before)
+        .filter(|(_, a)| a.within == 0)
+        .map(|(t, _)| *t)
         .collect();
     let alone = alone::alone(eval, best, &never);
-    (
-        attained(eval, &missed, &fitted),
-        alone,
-        most_within(eval, &fitted),
-    )
+    let record = Record::of(eval, &fitted);
+    (attained(&record, &missed), alone, most_within(&record))
 }
 
 /// Diagnoses the finished run in `dir`: `diagnosis.json`, the report's diagnosis section and
