@@ -421,6 +421,7 @@ fn report(dir: &std::path::Path, json: bool) -> Result<()> {
             "attained": best.attained,
             "alone": best.alone,
             "most_within": best.most_within,
+            "least_squares": best.least_squares,
             "diagnosis": diagnosis,
         });
         println!("{v}");

@@ -264,7 +264,7 @@ fn rival_e_targets(name: &str, more: &[serde_json::Value]) -> PathBuf {
 }
 
 #[test]
-fn targets_that_no_parameters_meet_together_are_reported_as_conflicting() {
+fn targets_that_no_parameters_meet_together_are_reported_as_conflicting_and_the_fit_meets_one() {
     // Two measurements of E, 4 tolerances apart, and one stiffness to meet both: whatever the
     // fit, at least one is outside, and the report must say that they conflict.
     let cwd = rival_e_targets("conflict", &[]);
@@ -284,11 +284,32 @@ fn targets_that_no_parameters_meet_together_are_reported_as_conflicting() {
         // The least excess is midway: 2 tolerances from each.
         assert!((p.abs() - 2.0).abs() < 0.05, "{r}");
     }
+    // Least squares sits midway with both out; the fit is a point of the run with one in.
+    let least = &b["least_squares"];
+    let gained: Vec<&str> = least["gained"]
+        .as_array()
+        .unwrap_or_else(|| panic!("the fit is the least-squares minimum: {b}"))
+        .iter()
+        .map(|g| g.as_str().unwrap())
+        .collect();
+    assert_eq!(gained.len(), 1, "{least}");
+    let names_within = |rows: &serde_json::Value| -> Vec<String> {
+        rows.as_array()
+            .unwrap()
+            .iter()
+            .filter(|r| r["within"] == true)
+            .map(|r| r["name"].as_str().unwrap().to_string())
+            .collect()
+    };
+    assert!(names_within(&least["targets"]).is_empty(), "{least}");
+    assert_eq!(names_within(&b["targets"]), gained, "{b}");
+    assert!(b["misfit"].as_f64().unwrap() > least["misfit"].as_f64().unwrap());
     let report = std::fs::read_to_string(cwd.join("runs/r/report.md")).unwrap();
     assert!(
         report.contains("**E static, E dynamic**: predicted and simulated outside"),
         "{report}"
     );
+    assert!(report.contains("## How the fit was chosen"), "{report}");
     std::fs::remove_dir_all(&cwd).ok();
 }
 

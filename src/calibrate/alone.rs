@@ -35,7 +35,11 @@ pub struct Alone {
 }
 
 /// Searches for each of `targets` alone from `best` (every parameter's value).
-pub fn alone(eval: &Evaluator, best: &[f64], targets: &[&Target]) -> Vec<Alone> {
+pub fn alone(
+    eval: &Evaluator,
+    best: &[f64],
+    targets: &[&Target],
+) -> Result<Vec<Alone>, argmin::core::Error> {
     let file = eval.targets;
     let free: Vec<usize> = (0..file.parameters.len())
         .filter(|&i| file.parameters[i].free)
@@ -60,9 +64,9 @@ pub fn alone(eval: &Evaluator, best: &[f64], targets: &[&Target]) -> Vec<Alone> 
                 .iter()
                 .map(|&i| to_unit(&file.parameters[i], best[i]))
                 .collect();
-            let (x, _) = minimise(&problem, x0, budget);
+            let (x, _) = minimise(&problem, x0, budget)?;
             let end = problem.full(&x);
-            Alone {
+            Ok(Alone {
                 name: t.name.clone(),
                 residual: eval.residuals(&end, &[t]).remove(0),
                 at_bounds: at_bounds(file, &end),
@@ -72,9 +76,9 @@ pub fn alone(eval: &Evaluator, best: &[f64], targets: &[&Target]) -> Vec<Alone> 
                     .map(|q| q.name.clone())
                     .zip(end)
                     .collect(),
-            }
+            })
         })
-        .collect();
+        .collect::<Result<_, argmin::core::Error>>()?;
     // Every test where a target came inside, those points side by side.
     let all = tests_of(&file.targets);
     found
@@ -84,5 +88,5 @@ pub fn alone(eval: &Evaluator, best: &[f64], targets: &[&Target]) -> Vec<Alone> 
             let p: Vec<f64> = a.params.iter().map(|(_, v)| *v).collect();
             eval.properties(&p, &all);
         });
-    found
+    Ok(found)
 }

@@ -5,7 +5,9 @@
 //! fit. This one asks the run's own record, with no new simulation: every parameter point the
 //! run simulated (each stage's steps, the Jacobian's, the conflict check's) is a sample of
 //! what the base model does. A target never within tolerance at any of them, or within only
-//! where another target was out, is a trade the search measured, not one assumed.
+//! where another target was out, is a trade the search measured, not one assumed. And where
+//! the record holds a point that keeps every target the least-squares minimum has within and
+//! brings more inside, that point is the fit ([`widest`]).
 
 use super::evaluator::Evaluator;
 use crate::targets::misfit::{misfit, residual, Residual};
@@ -88,23 +90,34 @@ pub struct MostWithin {
     pub outside: Vec<(String, f64)>,
 }
 
+impl Record<'_> {
+    /// The points where every fitted target was simulated, with their residuals.
+    fn full(&self) -> impl Iterator<Item = (&[f64], Vec<Residual>)> + '_ {
+        self.points.iter().filter_map(|(params, row)| {
+            Some((
+                params.as_slice(),
+                row.iter().cloned().collect::<Option<Vec<_>>>()?,
+            ))
+        })
+    }
+
+    fn named(&self, params: &[f64]) -> Vec<(String, f64)> {
+        self.names
+            .iter()
+            .cloned()
+            .zip(params.iter().copied())
+            .collect()
+    }
+}
+
 /// Of the points where every `fitted` target was simulated, the one with the most within
 /// (of equals, the lowest misfit): least squares may trade a target's coming inside for
 /// smaller residuals elsewhere, and the engineer should see that point too.
 pub fn most_within(record: &Record) -> Option<MostWithin> {
     record
-        .points
-        .iter()
-        .filter_map(|(params, row)| {
-            Some((params, row.iter().cloned().collect::<Option<Vec<_>>>()?))
-        })
+        .full()
         .map(|(params, res)| MostWithin {
-            params: record
-                .names
-                .iter()
-                .cloned()
-                .zip(params.iter().copied())
-                .collect(),
+            params: record.named(params),
             within: res.iter().filter(|r| r.within).count(),
             misfit: misfit(&res),
             outside: res
@@ -114,6 +127,43 @@ pub fn most_within(record: &Record) -> Option<MostWithin> {
                 .collect(),
         })
         .min_by(|a, b| b.within.cmp(&a.within).then(a.misfit.total_cmp(&b.misfit)))
+}
+
+/// A point of the record that keeps every target within at the least-squares minimum and
+/// brings more inside.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Widest {
+    /// Every parameter's value there.
+    pub params: Vec<f64>,
+    /// The fitted targets within there that were outside at the minimum.
+    pub gained: Vec<String>,
+}
+
+/// The fit an engineer accepts a calibration by: of the record's points where every fitted
+/// target was simulated and every target within at the least-squares minimum (`least`, its
+/// fitted residuals in the record's order) is within, the one with the most target weight
+/// within, of equals the least misfit; None when no point brings any other target inside.
+/// Least squares trades a target's coming inside for smaller residuals on targets outside
+/// either way; a laboratory tolerance is what says a property is met.
+pub fn widest(record: &Record, least: &[Residual]) -> Option<Widest> {
+    let inside =
+        |res: &[Residual]| -> f64 { res.iter().filter(|r| r.within).map(|r| r.weight).sum() };
+    let floor = inside(least);
+    record
+        .full()
+        .filter(|(_, res)| least.iter().zip(res).all(|(l, r)| r.within || !l.within))
+        .map(|(params, res)| (params, inside(&res), misfit(&res), res))
+        .filter(|(_, w, _, _)| *w > floor)
+        .min_by(|a, b| b.1.total_cmp(&a.1).then(a.2.total_cmp(&b.2)))
+        .map(|(params, _, _, res)| Widest {
+            params: params.to_vec(),
+            gained: least
+                .iter()
+                .zip(&res)
+                .filter(|(l, r)| r.within && !l.within)
+                .map(|(_, r)| r.name.clone())
+                .collect(),
+        })
 }
 
 /// Each of the `missed` targets (a subset of the record's fitted ones) against the rest,
@@ -190,10 +240,10 @@ mod tests {
         }
     }
 
-    /// UCS and Ti traded against each other at three points (LdB's tolerances: UCS 200 ± 20,
+    /// UCS and Ti traded against each other at four points (LdB's tolerances: UCS 200 ± 20,
     /// Ti 9.3 ± 1.5); E is met everywhere.
     #[test]
-    fn the_record_shows_where_each_target_came_within_what_was_out_there_and_the_most_within() {
+    fn the_record_shows_where_each_target_came_within_what_was_out_there_and_the_widest_fit() {
         let t = Targets::from_file(std::path::Path::new("targets/ldb.json")).expect("ldb");
         let p = |x: f64| {
             let mut v: Vec<f64> = t.parameters.iter().map(|p| p.initial).collect();
@@ -202,7 +252,13 @@ mod tests {
         };
         let ucs = |u: f64| [("E_GPa", 69.0), ("nu", 0.26), ("UCS_MPa", u)];
         let mut log = Vec::new();
-        for (x, u, ti) in [(1.0, 150.0, 9.0), (2.0, 170.0, 10.0), (3.0, 200.0, 13.0)] {
+        let points = [
+            (0.5, 150.0, 13.0),
+            (1.0, 150.0, 9.0),
+            (2.0, 170.0, 10.0),
+            (3.0, 200.0, 13.0),
+        ];
+        for (x, u, ti) in points {
             log.push(record(&t, &p(x), "ucs", &ucs(u)));
             log.push(record(&t, &p(x), "brazilian", &[("Ti_MPa", ti)]));
         }
@@ -214,7 +270,7 @@ mod tests {
         log.push(record(&t, &p(5.0), "brazilian", &[("Ti_MPa", 9.3)]));
         let eval = Evaluator::new(&t, None, log).expect("evaluator");
         let both = ["ucs".to_string(), "brazilian".to_string()];
-        for x in [1.0, 2.0, 3.0] {
+        for (x, ..) in points {
             eval.properties(&p(x), &both);
         }
         eval.properties_on(&p(4.0), &both[1..], 2);
@@ -222,7 +278,7 @@ mod tests {
         let fitted = [by("E"), by("UCS"), by("Ti")];
         let record = Record::of(&eval, &fitted);
         let a = attained(&record, &[by("Ti"), by("UCS")]);
-        assert_eq!((a[0].points, a[0].within), (3, 2));
+        assert_eq!((a[0].points, a[0].within), (4, 2));
         assert!((a[0].closest_z - (-0.2)).abs() < 1e-9, "{}", a[0].closest_z);
         assert_eq!(a[0].excluded_by.len(), 1, "{:?}", a[0].excluded_by);
         let ex = &a[0].excluded_by[0];
@@ -232,11 +288,20 @@ mod tests {
         assert_eq!(a[0].keeping, 2);
         // UCS was within once, where Ti was 2.47 tolerances high.
         assert_eq!((a[1].within, a[1].excluded_by[0].name.as_str()), (1, "Ti"));
-        // Two of three within everywhere; the middle point has the least misfit.
+        // At most two of three within; of those points, x = 2 has the least misfit.
         let most = most_within(&record).expect("full points");
         assert_eq!(most.within, 2);
         assert_eq!(most.outside.len(), 1);
         assert_eq!(most.outside[0].0, "UCS");
         assert!((most.outside[0].1 - (-1.5)).abs() < 1e-9);
+        // From the first point (only E within), the middle point brings Ti in at the least
+        // misfit of the three that add one target; from the last (UCS kept) none adds one.
+        let least = |x: f64| eval.residuals(&p(x), &fitted);
+        let w = widest(&record, &least(0.5)).expect("a point adds a target");
+        assert_eq!(
+            (w.params[0], w.gained.as_slice()),
+            (2.0, &["Ti".to_string()][..])
+        );
+        assert_eq!(widest(&record, &least(3.0)), None);
     }
 }

@@ -1,4 +1,5 @@
-//! Levenberg–Marquardt on a stage's standardised residuals, the staged strategy's search.
+//! Levenberg–Marquardt on a stage's standardised residuals, the staged strategy's search: an
+//! argmin `Solver`, run by argmin's `Executor` like the Nelder–Mead and the swarm.
 //!
 //! The misfit is a weighted sum of squares, and the residuals of the strength and stiffness
 //! targets move smoothly and nearly linearly with the (log-)parameters: one Jacobian of n
@@ -10,6 +11,9 @@
 use super::evidence::{invert, jacobian_of, Moved};
 use super::{Stage, StageProblem};
 use crate::targets::misfit::{misfit, Residual};
+use argmin::core::{
+    Error, Executor, IterState, Problem, Solver, State, TerminationReason, TerminationStatus, KV,
+};
 
 /// Finite-difference step (unit of range): wide enough to average over the specimen's
 /// grain-scale roughness.
@@ -21,68 +25,148 @@ const DAMPING: f64 = 0.1;
 /// Damping factor between the two trial steps, and on a failed step.
 const DAMPING_RATIO: f64 = 10.0;
 
+/// argmin's state for a solver on a vector with a scalar cost.
+type Iterate = IterState<Vec<f64>, (), (), (), (), f64>;
+
 /// Minimises the stage's misfit from `x0` (unit cube) within `budget` evaluations (an
-/// evaluation: the stage's tests at one point, or at one Jacobian column's point).
-pub(super) fn minimise(problem: &StageProblem, x0: Vec<f64>, budget: usize) -> (Vec<f64>, f64) {
-    let (eval, stage) = (problem.eval, problem.stage);
-    let n = x0.len();
-    let mut x = x0;
-    let mut at = residuals_at(problem, &x);
-    let mut cost = record(stage, eval, &at);
-    let mut used = 1;
-    let mut damping = DAMPING;
-    let mut jac: Option<Vec<Vec<f64>>> = None;
-    // Whether `jac` was taken at `x`: after a failed step it still is, and costs nothing.
-    let mut jac_at_x = false;
-    while used + 2 <= budget {
-        // A fresh Jacobian where the budget allows; otherwise the last one, still a fair
-        // guide one step away. Its columns' points are evaluations too, and compete with
-        // the Gauss–Newton steps (taking the best column alone would creep a step at a time).
+/// evaluation: the stage's tests at one point, or at one Jacobian column's point), run by
+/// argmin's executor: the best point and its misfit.
+pub(super) fn minimise(
+    problem: &StageProblem,
+    x0: Vec<f64>,
+    budget: usize,
+) -> Result<(Vec<f64>, f64), Error> {
+    let res = Executor::new(problem.clone(), Levenberg::new(x0.clone(), budget)).run()?;
+    let state = res.state();
+    let x = state.get_best_param().cloned().unwrap_or(x0);
+    Ok((x, state.get_best_cost()))
+}
+
+/// The search's state between iterations. An iteration takes a fresh Jacobian where the
+/// budget allows (otherwise the last one, still a fair guide one step away), then two damped
+/// Gauss–Newton trials side by side. The Jacobian's column points are evaluations too and
+/// compete with the trials (taking the best column alone would creep a step at a time).
+struct Levenberg {
+    budget: usize,
+    /// Evaluations spent.
+    used: usize,
+    damping: f64,
+    x: Vec<f64>,
+    at: Vec<Residual>,
+    cost: f64,
+    jac: Option<Vec<Vec<f64>>>,
+    /// Whether `jac` was taken at `x`: after a failed step it still is, and costs nothing.
+    jac_at_x: bool,
+}
+
+impl Levenberg {
+    fn new(x0: Vec<f64>, budget: usize) -> Self {
+        Self {
+            budget,
+            used: 0,
+            damping: DAMPING,
+            x: x0,
+            at: Vec::new(),
+            cost: f64::INFINITY,
+            jac: None,
+            jac_at_x: false,
+        }
+    }
+
+    fn state(&self, state: Iterate) -> Iterate {
+        state.param(self.x.clone()).cost(self.cost)
+    }
+
+    /// One iteration on `problem`.
+    fn step(&mut self, problem: &StageProblem) {
+        let (eval, stage) = (problem.eval, problem.stage);
+        let n = self.x.len();
         let mut columns = None;
-        if !jac_at_x && (jac.is_none() || used + n + 2 <= budget) {
+        if !self.jac_at_x && (self.jac.is_none() || self.used + n + 2 <= self.budget) {
             let (j, moved) = jacobian_of(
                 eval,
                 &stage.targets,
-                &problem.full(&x),
+                &problem.full(&self.x),
                 &stage.params,
                 &vec![STEP; n],
             );
-            used += n;
-            jac = Some(j);
-            jac_at_x = true;
-            columns = best_moved(problem, &x, &moved);
+            self.used += n;
+            self.jac = Some(j);
+            self.jac_at_x = true;
+            columns = best_moved(problem, &self.x, &moved);
         }
-        let Some(j) = &jac else { break };
-        let trials: Vec<Vec<f64>> = [damping, damping * DAMPING_RATIO]
+        let Some(j) = &self.jac else {
+            self.used = self.budget;
+            return;
+        };
+        let trials: Vec<Vec<f64>> = [self.damping, self.damping * DAMPING_RATIO]
             .iter()
-            .map(|&d| step(j, &at, &x, d))
+            .map(|&d| gauss_newton(j, &self.at, &self.x, d))
             .collect();
         let points: Vec<Vec<f64>> = trials.iter().map(|t| problem.full(t)).collect();
         let costs = eval.misfits(&points, &stage.targets, stage.name);
-        used += trials.len();
-        let (k, &c) = costs
-            .iter()
-            .enumerate()
-            .min_by(|a, b| a.1.total_cmp(b.1))
-            .expect("two trials");
+        self.used += trials.len();
+        let Some((k, &c)) = costs.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)) else {
+            return;
+        };
         match columns {
-            Some((p, r, cc)) if cc < c.min(cost) => {
-                (x, at, cost) = (p, r, cc);
-                jac_at_x = false;
+            Some((p, r, cc)) if cc < c.min(self.cost) => {
+                (self.x, self.at, self.cost) = (p, r, cc);
+                self.jac_at_x = false;
             }
-            _ if c < cost => {
-                x = trials[k].clone();
-                at = residuals_at(problem, &x);
-                cost = c;
-                jac_at_x = false;
+            _ if c < self.cost => {
+                self.x = trials[k].clone();
+                self.at = residuals_at(problem, &self.x);
+                self.cost = c;
+                self.jac_at_x = false;
                 if k == 0 {
-                    damping /= DAMPING_RATIO;
+                    self.damping /= DAMPING_RATIO;
                 }
             }
-            _ => damping *= DAMPING_RATIO * DAMPING_RATIO,
+            _ => self.damping *= DAMPING_RATIO * DAMPING_RATIO,
         }
     }
-    (x, cost)
+}
+
+impl<'a, 'b> Solver<StageProblem<'a, 'b>, Iterate> for Levenberg {
+    fn name(&self) -> &str {
+        "Levenberg–Marquardt, trials side by side"
+    }
+
+    fn init(
+        &mut self,
+        problem: &mut Problem<StageProblem<'a, 'b>>,
+        state: Iterate,
+    ) -> Result<(Iterate, Option<KV>), Error> {
+        let (at, cost) = problem.problem("residuals", |p| {
+            let at = residuals_at(p, &self.x);
+            let cost = record(p.stage, p.eval, &at);
+            Ok((at, cost))
+        })?;
+        (self.at, self.cost, self.used) = (at, cost, 1);
+        Ok((self.state(state), None))
+    }
+
+    fn next_iter(
+        &mut self,
+        problem: &mut Problem<StageProblem<'a, 'b>>,
+        state: Iterate,
+    ) -> Result<(Iterate, Option<KV>), Error> {
+        problem.problem("iteration", |p| {
+            self.step(p);
+            Ok(())
+        })?;
+        Ok((self.state(state), None))
+    }
+
+    /// Done when the budget has no room for the two trials of another iteration.
+    fn terminate(&mut self, _state: &Iterate) -> TerminationStatus {
+        if self.used + 2 > self.budget {
+            TerminationStatus::Terminated(TerminationReason::SolverExit("budget spent".into()))
+        } else {
+            TerminationStatus::NotTerminated
+        }
+    }
 }
 
 /// Whether every target of the stage was simulated at unit-cube point `x`.
@@ -131,7 +215,7 @@ fn best_moved(
 
 /// The damped Gauss–Newton step from `x`: (JᵀWJ + d·diag(JᵀWJ)) δ = −JᵀW z, each move at
 /// most [`MAX_MOVE`], kept in the unit cube.
-fn step(jac: &[Vec<f64>], res: &[Residual], x: &[f64], damping: f64) -> Vec<f64> {
+fn gauss_newton(jac: &[Vec<f64>], res: &[Residual], x: &[f64], damping: f64) -> Vec<f64> {
     let n = x.len();
     let mut h = vec![vec![0.0; n]; n];
     let mut g = vec![0.0; n];

@@ -2,7 +2,8 @@
 //! against the targets, following the paper's Fig. 9 — elastic parameters against E and ν,
 //! strengths against the strength targets, apertures against the hydraulic ones, then all
 //! together — each stage warm-started from the last. Or one Nelder–Mead, or one particle swarm
-//! (its particles evaluated side by side), over everything, both argmin's.
+//! (its particles evaluated side by side), over everything. Each search is an argmin solver
+//! run by argmin's executor: the swarm argmin's own, the other two ours.
 //!
 //! Resume without optimiser state: the optimisation is deterministic and every simulation is
 //! cached in the run's evaluation log, so a resumed run replays the same path from its log
@@ -126,6 +127,7 @@ pub fn stages<'a>(
 }
 
 /// A stage as argmin sees it: a cost over the unit cube of the stage's parameters.
+#[derive(Clone)]
 struct StageProblem<'a, 'b> {
     eval: &'b Evaluator<'a>,
     stage: &'b Stage<'a>,
@@ -273,7 +275,7 @@ pub fn calibrate(
             // Where the start's simulations fail there is no gradient: the simplex's wide
             // first vertices look for valid ground instead.
             Method::Staged | Method::Lm if levenberg::simulated_at(&problem, &x0) => {
-                levenberg::minimise(&problem, x0, stage.budget)
+                levenberg::minimise(&problem, x0, stage.budget)?
             }
             Method::Staged | Method::Lm => simplex(problem, x0, stage.budget)?,
         };

@@ -38,7 +38,7 @@ fn per_type_table(s: &mut String, targets: &Targets, best: &Best) {
 /// What is noise: each target on several specimen seeds.
 fn spread_table(s: &mut String, best: &Best) {
     let seeds = best.spread.first().map_or(0, |r| r.values.len());
-    let _ = writeln!(s, "\n## Seed-to-seed spread\n\nThe best parameters re-run on {seeds} specimen seeds (the run's first). A spread near or above the tolerance means the target cannot be met more closely than the specimen's grain pattern allows.\n\n| target | values | mean | std | std / tol |\n|---|---|---|---|---|");
+    let _ = writeln!(s, "\n## Seed-to-seed spread\n\nThe fit re-run on {seeds} specimen seeds (the run's first). A spread near or above the tolerance means the target cannot be met more closely than the specimen's grain pattern allows.\n\n| target | values | mean | std | std / tol |\n|---|---|---|---|---|");
     for r in &best.spread {
         let v: Vec<String> = r.values.iter().map(|v| format!("{v:.4}")).collect();
         let _ = writeln!(
@@ -56,7 +56,7 @@ fn spread_table(s: &mut String, best: &Best) {
 /// What the data pin down: standard errors and strong correlations of the parameters, and
 /// the sensitivity of every target to every parameter.
 fn sensitivity_table(s: &mut String, sens: &Sensitivity) {
-    let _ = writeln!(s, "\n## Identifiability\n\nStandard error of each free parameter as a fraction of its (log) range, from the local sensitivities (Gauss–Newton, tolerance-weighted): below 0.1 the data pin it down; above 0.3 they hardly constrain it.\n\n| parameter | std error (fraction of range) | verdict | most correlated with |\n|---|---|---|---|");
+    let _ = writeln!(s, "\n## Identifiability\n\nAt the least-squares minimum. Standard error of each free parameter as a fraction of its (log) range, from the local sensitivities (Gauss–Newton, tolerance-weighted): below 0.1 the data pin it down; above 0.3 they hardly constrain it.\n\n| parameter | std error (fraction of range) | verdict | most correlated with |\n|---|---|---|---|");
     for (a, name) in sens.params.iter().enumerate() {
         let e = sens.std_unit[a];
         let verdict = if e < 0.1 {
@@ -132,6 +132,7 @@ pub fn report_md(targets: &Targets, best: &Best) -> String {
             t.source
         );
     }
+    choice(&mut s, best);
     per_type_table(&mut s, targets, best);
     spread_table(&mut s, best);
     sensitivity_table(&mut s, &best.sensitivity);
@@ -155,6 +156,49 @@ pub fn report_md(targets: &Targets, best: &Best) -> String {
     s
 }
 
+/// Why the fit is not the least-squares minimum, where it is not.
+fn choice(s: &mut String, best: &Best) {
+    let Some(ls) = &best.least_squares else {
+        return;
+    };
+    let fitted = |r: &&Residual| !is_set_aside(&best.out_of_reach, &r.name);
+    let n = best.targets.iter().filter(fitted).count();
+    let within = ls
+        .targets
+        .iter()
+        .filter(fitted)
+        .filter(|r| r.within)
+        .count();
+    let _ = writeln!(
+        s,
+        "\n## How the fit was chosen\n\nLeast squares ended at misfit {:.4} with {within} of {n} fitted targets within tolerance. The run simulated a point that keeps all {within} within and brings {} inside too, so that point is the fit: of all such points, the one with the most target weight within, then the least misfit ({:.4}). A laboratory tolerance is what says a property is met; least squares preferred smaller residuals on targets that are outside at both points.\n\n| target | z at the least-squares minimum | z at the fit |\n|---|---|---|",
+        ls.misfit,
+        ls.gained.join(", "),
+        best.misfit
+    );
+    for (a, b) in ls
+        .targets
+        .iter()
+        .zip(&best.targets)
+        .filter(|(a, _)| fitted(a))
+    {
+        let mark = |r: &Residual| if r.within { "" } else { " (out)" };
+        let _ = writeln!(
+            s,
+            "| {} | {:.2}{} | {:.2}{} |",
+            a.name,
+            a.z,
+            mark(a),
+            b.z,
+            mark(b)
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nThe least-squares parameters are `least_squares` in `best.json`. The identifiability table and the check whether the missed targets can come inside together are taken there, and the diagnosis starts there: its score test and BIC compare likelihoods, which are greatest at the least-squares minimum."
+    );
+}
+
 /// The targets within reach but outside tolerance, and whether they conflict.
 fn not_reached(s: &mut String, best: &Best) {
     let missed: Vec<&str> = best
@@ -168,7 +212,7 @@ fn not_reached(s: &mut String, best: &Best) {
     }
     let _ = writeln!(
         s,
-        "\n## Not reached\n\n{}: outside tolerance at the best fit, though no closed-form relation of the model rules them out. The seed-to-seed spread above shows which of them the grain pattern alone can move; below, whether the search could reach them at all; the diagnosis says what the misfit points to.",
+        "\n## Not reached\n\n{}: outside tolerance at the fit, though no closed-form relation of the model rules them out. The seed-to-seed spread above shows which of them the grain pattern alone can move; below, whether the search could reach them at all; the diagnosis says what the misfit points to.",
         missed.join(", ")
     );
     reach_table(s, &best.attained, &best.alone);
@@ -181,7 +225,7 @@ fn not_reached(s: &mut String, best: &Best) {
     let rough = c.names(|r| !r.confirmed());
     let _ = writeln!(
         s,
-        "\n### Can they come inside together with the rest?\n\nOn the local sensitivities above, with each parameter moved at most {} of its range, the point with the least total excess over tolerance (aiming at {} of each) was found and simulated:\n",
+        "\n### Can they come inside together with the rest?\n\nFrom the least-squares minimum, on the local sensitivities above, with each parameter moved at most {} of its range, the point with the least total excess over tolerance (aiming at {} of each) was found and simulated:\n",
         conflict::TRUST,
         conflict::EDGE
     );
@@ -216,15 +260,18 @@ fn not_reached(s: &mut String, best: &Best) {
             listed(&c.at_bounds, |n, v| format!("{n} at {v}"))
         );
     }
+    let (minimum, least) = best.minimum();
     let within = best
-        .targets
+        .least_squares
+        .as_ref()
+        .map_or(&best.targets, |l| &l.targets)
         .iter()
         .filter(|r| r.within && !is_set_aside(&best.out_of_reach, &r.name))
         .count();
     let _ = writeln!(
         s,
-        "\nSimulated at that point (a check of the linearisation): misfit {:.4} against {:.4} at the best fit; {} fitted targets within tolerance against {within}.\n\n| target | z at best fit | predicted | simulated |\n|---|---|---|---|",
-        c.simulated_misfit, best.misfit, c.simulated_within
+        "\nSimulated at that point (a check of the linearisation): misfit {:.4} against {least:.4} at the least-squares minimum; {} fitted targets within tolerance against {within}.\n\n| target | z at the least-squares minimum | predicted | simulated |\n|---|---|---|---|",
+        c.simulated_misfit, c.simulated_within
     );
     for r in &c.rows {
         let mark = match (r.conflicting, r.binding, r.confirmed()) {
@@ -241,9 +288,9 @@ fn not_reached(s: &mut String, best: &Best) {
     }
     let _ = writeln!(
         s,
-        "\n| parameter | best fit | least-excess point |\n|---|---|---|"
+        "\n| parameter | least-squares minimum | least-excess point |\n|---|---|---|"
     );
-    for ((n, v), (_, p)) in best.params.iter().zip(&c.params) {
+    for ((n, v), (_, p)) in minimum.iter().zip(&c.params) {
         let _ = writeln!(s, "| {n} | {v:.5} | {p:.5} |");
     }
 }
@@ -256,7 +303,7 @@ fn reach_table(s: &mut String, rows: &[Attained], alone: &[Alone]) {
     }
     let _ = writeln!(
         s,
-        "\n### Can each be reached at all?\n\nOver every point this run simulated (all stages, the sensitivities' steps, the check below): where each came within tolerance, and which targets were outside at every such point. A target never within is then sought alone: Levenberg–Marquardt on its own residual, every free parameter within the targets file's bounds, from the best fit ({} damped steps after the evidence's Jacobian).\n\n| target | points | within at | of them with every target now within | nearest z | sought alone: z (on a bound) | outside wherever it was within (nearest z, points) |\n|---|---|---|---|---|---|---|",
+        "\n### Can each be reached at all?\n\nOver every point this run simulated (all stages, the sensitivities' steps, the check below): where each came within tolerance, and which targets were outside at every such point. A target never within is then sought alone: Levenberg–Marquardt on its own residual, every free parameter within the targets file's bounds, from the least-squares minimum ({} damped steps after the evidence's Jacobian).\n\n| target | points | within at | of them with every target now within | nearest z | sought alone: z (on a bound) | outside wherever it was within (nearest z, points) |\n|---|---|---|---|---|---|---|",
         alone::STEPS
     );
     for a in rows {
@@ -329,12 +376,12 @@ fn reach_table(s: &mut String, rows: &[Attained], alone: &[Alone]) {
     if !free.is_empty() {
         let _ = writeln!(
             s,
-            "- **Within at some point where every target now within stayed within: {free}.** Bringing them inside costs only larger residuals on targets already outside; the least-squares fit preferred those smaller."
+            "- **Within at some point where every target now within stayed within: {free}.** Their weight is 0, so the fit's choice does not count them."
         );
     }
 }
 
-/// The run's point with the most fitted targets within, against the best fit.
+/// The run's point with the most fitted targets within, against the fit.
 fn most_within_line(s: &mut String, best: &Best) {
     let Some(m) = &best.most_within else {
         return;
@@ -351,7 +398,7 @@ fn most_within_line(s: &mut String, best: &Best) {
     let outside = listed(&m.outside, |n, z| format!("{n} ({z:.2})"));
     let _ = writeln!(
         s,
-        "- The run simulated a point with more fitted targets within: {} of {} (against {within} at the best fit), at misfit {:.3} (against {:.3}); outside there, with z: {}. The best fit is the least-squares one; that point pays for its extra targets with the residuals listed, and its parameters are `most_within` in `best.json`.",
+        "- The run simulated a point with more fitted targets within: {} of {} (against {within} at the fit), at misfit {:.3} (against {:.3}); outside there, with z: {}. The fit counts the targets within by their weight and keeps every one within at the least-squares minimum; this point counts them one by one, and its parameters are `most_within` in `best.json`.",
         m.within,
         fitted.len(),
         m.misfit,

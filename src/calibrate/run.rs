@@ -4,7 +4,7 @@
 //! atomically.
 
 use super::alone::{self, Alone};
-use super::attained::{attained, most_within, Attained, MostWithin, Record};
+use super::attained::{attained, most_within, widest, Attained, MostWithin, Record};
 use super::conflict::{self, Conflict};
 use super::evaluator::{log_path, read_log, Evaluator};
 use super::evidence::{self, Sensitivity, Spread};
@@ -12,7 +12,7 @@ use super::report::report_md;
 use super::{calibrate, plots, stages, Fit, Method};
 use crate::error::{parse_json, Error, Result};
 use crate::output::write_atomic;
-use crate::targets::misfit::{residual, run_outcome, setup_for, Residual};
+use crate::targets::misfit::{misfit, run_outcome, setup_for, Residual};
 use crate::targets::reach::{is_set_aside, out_of_reach, OutOfReach};
 use crate::targets::{tests_of, Target, Targets};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -55,6 +55,8 @@ pub const COMMAND_BUDGET_MINUTES: f64 = 15.0;
 /// What `best.json` holds.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Best {
+    /// The fit: the least-squares minimum, or the point of the run that keeps every target
+    /// within there and brings more inside (`least_squares` then holds the minimum).
     pub params: Vec<(String, f64)>,
     pub misfit: f64,
     pub stages: Vec<(String, f64)>,
@@ -62,19 +64,21 @@ pub struct Best {
     pub evaluations: usize,
     pub simulations_run: usize,
     pub wall_s: f64,
-    /// Each target at the best parameters on several specimen seeds.
+    /// Each target at the fit on several specimen seeds.
     pub spread: Vec<Spread>,
+    /// At the least-squares minimum.
     pub sensitivity: Sensitivity,
     /// Targets left out of the fit: no parameters of the model can meet them together with
     /// the others (`targets::reach`).
     #[serde(default)]
     pub out_of_reach: Vec<OutOfReach>,
-    /// Whether the targets still outside tolerance could come inside together with the
-    /// rest, or conflict (`conflict`); absent when every fitted target is within.
+    /// Whether the targets outside tolerance at the least-squares minimum could come inside
+    /// together with the rest, or conflict (`conflict`); absent when every fitted target is
+    /// within there.
     #[serde(default)]
     pub conflict: Option<Conflict>,
-    /// The targets outside tolerance at the best fit over every point the run simulated:
-    /// how near each came, and which others were out wherever it was in (`attained`).
+    /// The targets outside tolerance at the fit over every point the run simulated: how near
+    /// each came, and which others were out wherever it was in (`attained`).
     #[serde(default)]
     pub attained: Vec<Attained>,
     /// Each target the search never brought inside, sought alone: whether the base model
@@ -84,6 +88,28 @@ pub struct Best {
     /// The point of the run with the most fitted targets within (`attained::most_within`).
     #[serde(default)]
     pub most_within: Option<MostWithin>,
+    /// The least-squares minimum, when the fit is another point (`attained::widest`).
+    #[serde(default)]
+    pub least_squares: Option<LeastSquares>,
+}
+
+/// The least-squares minimum of a run whose fit is a point that brings more targets inside.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LeastSquares {
+    pub params: Vec<(String, f64)>,
+    pub misfit: f64,
+    pub targets: Vec<Residual>,
+    /// The targets within at the fit and outside here.
+    pub gained: Vec<String>,
+}
+
+impl Best {
+    /// The least-squares minimum's parameters and misfit: where the fit is, unless it moved.
+    pub fn minimum(&self) -> (&[(String, f64)], f64) {
+        self.least_squares
+            .as_ref()
+            .map_or((&self.params, self.misfit), |l| (&l.params, l.misfit))
+    }
 }
 
 fn fnv1a(bytes: &[u8]) -> String {
@@ -234,26 +260,51 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         .map_err(|e| Error::Internal(e.to_string()))?;
     // The fit's evaluations; the searches on single targets below are not full ones.
     let evaluations = eval.history.lock().expect("history").len();
-    say("evidence: the best parameters on more specimen seeds, and their sensitivities");
-    let spread = evidence::spread(&eval, &fit.params);
+    say("evidence: the sensitivities at the least-squares minimum, and the fit on more specimen seeds");
     let sensitivity = evidence::sensitivity(&eval, &fit.params);
-    let props = eval.properties(&fit.params, &tests_of(&targets.targets));
-    let residuals: Vec<Residual> = targets
+    let every: Vec<&Target> = targets.targets.iter().collect();
+    let minimum = eval.residuals(&fit.params, &every);
+    let conflict = conflict::analyse(&eval, &fit.params, &sensitivity, &minimum, &aside);
+    let (alone, record) = reach_check(&eval, &fit.params, &minimum, &aside)?;
+    let fitted = |res: &[Residual]| -> Vec<Residual> {
+        res.iter()
+            .filter(|r| !is_set_aside(&aside, &r.name))
+            .cloned()
+            .collect()
+    };
+    // The least-squares minimum, or the record's point that keeps its targets within and
+    // brings more inside, with the minimum kept beside it.
+    let (params, residuals, least_squares) = match widest(&record, &fitted(&minimum)) {
+        Some(w) => {
+            let least = LeastSquares {
+                params: named(&targets, &fit.params),
+                misfit: fit.misfit,
+                targets: minimum,
+                gained: w.gained,
+            };
+            (
+                w.params.clone(),
+                eval.residuals(&w.params, &every),
+                Some(least),
+            )
+        }
+        None => (fit.params.clone(), minimum, None),
+    };
+    let spread = evidence::spread(&eval, &params);
+    let missed: Vec<&Target> = targets
         .targets
         .iter()
-        .map(|t| residual(t, &props))
+        .zip(&residuals)
+        .filter(|(t, r)| !r.within && !is_set_aside(&aside, &t.name))
+        .map(|(t, _)| t)
         .collect();
-    let conflict = conflict::analyse(&eval, &fit.params, &sensitivity, &residuals, &aside);
-    let (attained, alone, most_within) = reach_check(&eval, &fit.params, &residuals, &aside);
+    let attained = attained(&record, &missed);
+    let most_within = most_within(&record);
+    let props = eval.properties(&params, &tests_of(&targets.targets));
     bar.finish_and_clear();
     let best = Best {
-        params: targets
-            .parameters
-            .iter()
-            .map(|p| p.name.clone())
-            .zip(fit.params.iter().copied())
-            .collect(),
-        misfit: fit.misfit,
+        params: named(&targets, &params),
+        misfit: misfit(&fitted(&residuals)),
         stages: fit.stages,
         targets: residuals,
         evaluations,
@@ -266,11 +317,12 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         attained,
         alone,
         most_within,
+        least_squares,
     };
     write_plots(
         dir,
         &targets,
-        &fit.params,
+        &params,
         &props,
         &eval.history.lock().expect("history"),
     )?;
@@ -301,15 +353,25 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
     Ok(best)
 }
 
-/// Whether the targets outside tolerance at `best` (every parameter's value; `residuals`
-/// of every target there) can be reached at all: the run's record, each target it never
-/// brought inside sought alone, and the record's point with the most fitted targets within.
-fn reach_check(
-    eval: &Evaluator,
+/// Every parameter of `targets` by name, with its value in `params`.
+fn named(targets: &Targets, params: &[f64]) -> Vec<(String, f64)> {
+    targets
+        .parameters
+        .iter()
+        .map(|p| p.name.clone())
+        .zip(params.iter().copied())
+        .collect()
+}
+
+/// Each target outside tolerance at the least-squares minimum `best` (every parameter's
+/// value; `residuals` of every target there) that the run's record never brought inside,
+/// sought alone; and the record then, with those searches in it.
+fn reach_check<'t>(
+    eval: &Evaluator<'t>,
     best: &[f64],
     residuals: &[Residual],
     aside: &[OutOfReach],
-) -> (Vec<Attained>, Vec<Alone>, Option<MostWithin>) {
+) -> Result<(Vec<Alone>, Record<'t>)> {
     let fitted: Vec<&Target> = eval
         .targets
         .targets
@@ -322,17 +384,14 @@ fn reach_check(
         .filter(|(_, r)| !r.within)
         .map(|(t, _)| *t)
         .collect();
-    // What the search never brought inside is sought alone; the record then holds that too.
-    let before = attained(&Record::of(eval, &fitted), &missed);
     let never: Vec<&Target> = missed
         .iter()
-        .zip(&before)
+        .zip(attained(&Record::of(eval, &fitted), &missed))
         .filter(|(_, a)| a.within == 0)
         .map(|(t, _)| *t)
         .collect();
-    let alone = alone::alone(eval, best, &never);
-    let record = Record::of(eval, &fitted);
-    (attained(&record, &missed), alone, most_within(&record))
+    let alone = alone::alone(eval, best, &never).map_err(|e| Error::Internal(e.to_string()))?;
+    Ok((alone, Record::of(eval, &fitted)))
 }
 
 /// Diagnoses the finished run in `dir`: `diagnosis.json`, the report's diagnosis section and

@@ -404,11 +404,14 @@ pub fn diagnose(
             .collect(),
         budget: opts.budget,
     };
+    // From the least-squares minimum: the score test and BIC compare likelihoods, which are
+    // greatest there, whichever point the calibration reports as its fit.
     let mut x: Vec<f64> = targets
         .parameters
         .iter()
         .map(|p| {
-            best.params
+            best.minimum()
+                .0
                 .iter()
                 .find(|(n, _)| n == &p.name)
                 .map_or(p.initial, |(_, v)| *v)
@@ -453,6 +456,14 @@ pub fn diagnose(
             unpolished = x.clone();
             x = polish(&ctx, x, &free, opts)?;
             (current, current_res) = ctx.standing(&x, free.len());
+        }
+        // The whole command keeps to its budget: short of time for the ranking, the
+        // mismatches located above stand alone.
+        if !ctx.in_time(RANK_EVALS) {
+            let verdict = "time budget spent before the mechanisms could be ranked: `calibrate diagnose` on this run ranks and refits them (the simulations so far are cached)".to_string();
+            say(&verdict);
+            rounds.push(Round::untried(Vec::new(), &current, verdict));
+            break;
         }
         let idle: Vec<usize> = (base_targets.parameters.len()..targets.parameters.len())
             .filter(|i| !active.contains(i))
@@ -740,8 +751,13 @@ fn polish_budget(free: usize, opts: Options) -> usize {
 /// the ranking needs a fresh Jacobian and every mechanism's secant, so a polish is only
 /// started when both fit in the time left.
 fn polish_and_rank_evals(free: usize, opts: Options) -> usize {
-    polish_budget(free, opts) + free + MECHANISMS.len()
+    polish_budget(free, opts) + free + RANK_EVALS
 }
+
+/// Evaluations, at the calibration's pace, that the ranking's mechanism columns take: one per
+/// mechanism and half as much again, since the probes run slower than the base model (on LdB
+/// the six took 8.1 of the calibration's evaluations, shear dilation's 4× the others).
+const RANK_EVALS: usize = MECHANISMS.len() * 3 / 2;
 
 /// Evaluations of a refit of `free` parameters (the mechanism's among them) before its
 /// polish.

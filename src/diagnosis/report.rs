@@ -60,14 +60,19 @@ pub fn markdown(d: &Diagnosis) -> String {
         .iter()
         .map(|c| format!("{} ({}, LM {:.1})", c.mechanism, c.status, c.score))
         .collect();
-    let _ = writeln!(
-        s,
-        "\nRanking after confirmation by refitting: {}.",
-        ranking.join(", ")
-    );
-    let _ = writeln!(s, "\n\"Would show from\": the smallest magnitude of each mechanism that, had it made these recordings alone, would score enough to be tried (to first order, from the secant to its probe).");
+    if !ranking.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nRanking after confirmation by refitting: {}.",
+            ranking.join(", ")
+        );
+        let _ = writeln!(s, "\n\"Would show from\": the smallest magnitude of each mechanism that, had it made these recordings alone, would score enough to be tried (to first order, from the secant to its probe).");
+    }
     for (k, r) in d.rounds.iter().enumerate() {
-        let _ = writeln!(s, "\n### Round {}: which physics is missing\n\n| rank | mechanism | LM score | p | explains | evidence | would show from |\n|---|---|---|---|---|---|---|", k + 1);
+        let _ = writeln!(s, "\n### Round {}: which physics is missing", k + 1);
+        if !r.candidates.is_empty() {
+            let _ = writeln!(s, "\n| rank | mechanism | LM score | p | explains | evidence | would show from |\n|---|---|---|---|---|---|---|");
+        }
         for (i, c) in r.candidates.iter().enumerate() {
             let ev: Vec<String> = c
                 .evidence
