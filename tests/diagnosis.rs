@@ -327,8 +327,8 @@ fn two_hidden_mechanisms_are_both_found() {
 }
 
 /// The automatic diagnosis that ends a calibration keeps to the command's time budget: with
-/// none left it still locates and ranks (a few simulations), but starts no refit and says how
-/// to go on.
+/// none left it still locates the mismatches (no simulation), but ranks nothing, refits
+/// nothing and says how to go on.
 #[test]
 fn the_automatic_diagnosis_keeps_to_the_time_budget() {
     let dir = scratch("budget");
@@ -350,7 +350,9 @@ fn the_automatic_diagnosis_keeps_to_the_time_budget() {
     );
     let text = std::fs::read_to_string(dir.join("runs/r/diagnosis.json")).unwrap();
     let d: Value = serde_json::from_str(&text).unwrap();
-    assert_eq!(d["candidates"][0]["mechanism"], "platen_friction", "{d:#}");
+    assert!(!d["mismatches"].as_array().unwrap().is_empty(), "{d:#}");
+    assert!(d["candidates"].as_array().unwrap().is_empty(), "{d:#}");
+    assert_eq!(d["simulations_run"], 0, "{d:#}");
     assert!(d["accepted"].as_array().unwrap().is_empty());
     let rounds = d["rounds"].as_array().unwrap();
     assert!(rounds.iter().all(|r| r["tried"].is_null()), "{rounds:?}");

@@ -426,7 +426,7 @@ pub fn diagnose(
     if ctx.in_time(polish_and_rank_evals(ctx.base_free.len(), opts)) {
         x = polish(&ctx, x, &ctx.base_free, opts)?;
     } else {
-        say("no time left to polish the base model first: ranking at the calibrated fit");
+        say("no time left to polish the base model first: diagnosing at the calibrated fit");
     }
     let (first, res0) = ctx.standing(&x, ctx.base_free.len());
     if first.chi2 < calibrated.chi2 {
