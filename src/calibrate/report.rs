@@ -260,11 +260,8 @@ fn not_reached(s: &mut String, best: &Best) {
             listed(&c.at_bounds, |n, v| format!("{n} at {v}"))
         );
     }
-    let (minimum, least) = best.minimum();
-    let within = best
-        .least_squares
-        .as_ref()
-        .map_or(&best.targets, |l| &l.targets)
+    let (minimum, least, at_minimum) = best.minimum();
+    let within = at_minimum
         .iter()
         .filter(|r| r.within && !is_set_aside(&best.out_of_reach, &r.name))
         .count();

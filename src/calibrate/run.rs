@@ -104,11 +104,14 @@ pub struct LeastSquares {
 }
 
 impl Best {
-    /// The least-squares minimum's parameters and misfit: where the fit is, unless it moved.
-    pub fn minimum(&self) -> (&[(String, f64)], f64) {
+    /// The least-squares minimum's parameters, misfit and every target's residual: the fit's,
+    /// unless the fit is another point.
+    pub fn minimum(&self) -> (&[(String, f64)], f64, &[Residual]) {
         self.least_squares
             .as_ref()
-            .map_or((&self.params, self.misfit), |l| (&l.params, l.misfit))
+            .map_or((&self.params, self.misfit, &self.targets), |l| {
+                (&l.params, l.misfit, &l.targets)
+            })
     }
 }
 
