@@ -70,12 +70,7 @@ pub fn alone(
                 name: t.name.clone(),
                 residual: eval.residuals(&end, &[t]).remove(0),
                 at_bounds: at_bounds(file, &end),
-                params: file
-                    .parameters
-                    .iter()
-                    .map(|q| q.name.clone())
-                    .zip(end)
-                    .collect(),
+                params: file.named(&end),
             })
         })
         .collect::<Result<_, argmin::core::Error>>()?;

@@ -11,7 +11,7 @@
 
 use super::evaluator::Evaluator;
 use crate::targets::misfit::{misfit, residual, Residual};
-use crate::targets::Target;
+use crate::targets::{Target, Targets};
 use serde::{Deserialize, Serialize};
 
 /// Another target that was outside tolerance at every point where this one was within.
@@ -46,13 +46,13 @@ pub struct Attained {
 /// specimen seed, and the residual of every fitted target there (None where its test was
 /// not simulated). Built once per state of the cache and read by both questions below.
 pub struct Record<'t> {
+    file: &'t Targets,
     fitted: Vec<&'t Target>,
-    names: Vec<String>,
     points: Vec<(Vec<f64>, Vec<Option<Residual>>)>,
 }
 
 impl<'t> Record<'t> {
-    pub fn of(eval: &Evaluator, fitted: &[&'t Target]) -> Self {
+    pub fn of(eval: &Evaluator<'t>, fitted: &[&'t Target]) -> Self {
         let points = eval
             .points(eval.targets.seed)
             .into_iter()
@@ -65,13 +65,8 @@ impl<'t> Record<'t> {
             })
             .collect();
         Self {
+            file: eval.targets,
             fitted: fitted.to_vec(),
-            names: eval
-                .targets
-                .parameters
-                .iter()
-                .map(|p| p.name.clone())
-                .collect(),
             points,
         }
     }
@@ -100,14 +95,6 @@ impl Record<'_> {
             ))
         })
     }
-
-    fn named(&self, params: &[f64]) -> Vec<(String, f64)> {
-        self.names
-            .iter()
-            .cloned()
-            .zip(params.iter().copied())
-            .collect()
-    }
 }
 
 /// Of the points where every `fitted` target was simulated, the one with the most within
@@ -117,7 +104,7 @@ pub fn most_within(record: &Record) -> Option<MostWithin> {
     record
         .full()
         .map(|(params, res)| MostWithin {
-            params: record.named(params),
+            params: record.file.named(params),
             within: res.iter().filter(|r| r.within).count(),
             misfit: misfit(&res),
             outside: res

@@ -219,12 +219,7 @@ pub fn analyse(
         })
         .collect();
     Some(Conflict {
-        params: file
-            .parameters
-            .iter()
-            .map(|p| p.name.clone())
-            .zip(point)
-            .collect(),
+        params: file.named(&point),
         at_bounds,
         rows,
         simulated_misfit: misfit(&simulated),

@@ -280,7 +280,7 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
     let (params, residuals, least_squares) = match widest(&record, &fitted(&minimum)) {
         Some(w) => {
             let least = LeastSquares {
-                params: named(&targets, &fit.params),
+                params: targets.named(&fit.params),
                 misfit: fit.misfit,
                 targets: minimum,
                 gained: w.gained,
@@ -294,19 +294,12 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         None => (fit.params.clone(), minimum, None),
     };
     let spread = evidence::spread(&eval, &params);
-    let missed: Vec<&Target> = targets
-        .targets
-        .iter()
-        .zip(&residuals)
-        .filter(|(t, r)| !r.within && !is_set_aside(&aside, &t.name))
-        .map(|(t, _)| t)
-        .collect();
-    let attained = attained(&record, &missed);
+    let attained = attained(&record, &missed(&targets, &residuals, &aside));
     let most_within = most_within(&record);
     let props = eval.properties(&params, &tests_of(&targets.targets));
     bar.finish_and_clear();
     let best = Best {
-        params: named(&targets, &params),
+        params: targets.named(&params),
         misfit: misfit(&fitted(&residuals)),
         stages: fit.stages,
         targets: residuals,
@@ -356,13 +349,19 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
     Ok(best)
 }
 
-/// Every parameter of `targets` by name, with its value in `params`.
-fn named(targets: &Targets, params: &[f64]) -> Vec<(String, f64)> {
+/// The fitted targets of `targets` outside tolerance by `residuals` (every target's, in the
+/// file's order): those not set aside (`aside`) and not within.
+fn missed<'t>(
+    targets: &'t Targets,
+    residuals: &[Residual],
+    aside: &[OutOfReach],
+) -> Vec<&'t Target> {
     targets
-        .parameters
+        .targets
         .iter()
-        .map(|p| p.name.clone())
-        .zip(params.iter().copied())
+        .zip(residuals)
+        .filter(|(t, r)| !r.within && !is_set_aside(aside, &t.name))
+        .map(|(t, _)| t)
         .collect()
 }
 
@@ -381,12 +380,7 @@ fn reach_check<'t>(
         .iter()
         .filter(|t| !is_set_aside(aside, &t.name))
         .collect();
-    let missed: Vec<&Target> = fitted
-        .iter()
-        .zip(residuals.iter().filter(|r| !is_set_aside(aside, &r.name)))
-        .filter(|(_, r)| !r.within)
-        .map(|(t, _)| *t)
-        .collect();
+    let missed = missed(eval.targets, residuals, aside);
     let never: Vec<&Target> = missed
         .iter()
         .zip(attained(&Record::of(eval, &fitted), &missed))

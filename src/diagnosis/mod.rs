@@ -685,12 +685,7 @@ pub fn diagnose(
         bic_before: first.bic,
         bic_after: current.bic,
         rounds,
-        params: targets
-            .parameters
-            .iter()
-            .map(|p| p.name.clone())
-            .zip(x.iter().copied())
-            .collect(),
+        params: targets.named(&x),
         targets_before: res0,
         targets_after: current_res,
         mismatches_after,

@@ -210,6 +210,15 @@ fn unit_of(property: &str) -> &'static str {
 }
 
 impl Targets {
+    /// Every parameter by name, with its value in `values` (in the file's order).
+    pub fn named(&self, values: &[f64]) -> Vec<(String, f64)> {
+        self.parameters
+            .iter()
+            .map(|p| p.name.clone())
+            .zip(values.iter().copied())
+            .collect()
+    }
+
     pub fn from_file(path: &Path) -> Result<Self> {
         let src = path.display().to_string();
         let text = std::fs::read_to_string(path)
