@@ -60,7 +60,8 @@ PY
 import json, sys
 d = json.load(open("diagnosis.json"))
 acc = d.get("accepted") or []
-found = {k: round(v, 4) for k, v in d["params"].items() if k.startswith("physics.") and v}
+found = {i["mechanism"]: f'{i["value"]:.4g} ({i["low"]:.3g}-{i["high"]:.3g})' for i in d.get("intervals", [])}
+found = found or {k: round(v, 4) for k, v in d["params"].items() if k.startswith("physics.") and v}
 print(f"{sys.argv[1]}: accepted {acc}; recovered {found}; misfit {d['misfit_before']:.3g} -> {d['misfit_after']:.3g}; BIC {d['bic_before']:.1f} -> {d['bic_after']:.1f}; {sys.argv[2]} s")
 print("  " + d["verdict"][:300])
 PY

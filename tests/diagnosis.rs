@@ -126,13 +126,34 @@ fn assert_found(d: &Value, id: &str) {
     assert!(d["bic_after"].as_f64().unwrap() < d["bic_before"].as_f64().unwrap());
 }
 
-/// [`assert_found`], and the refit's parameter within `within` (relative) of `truth`.
+/// [`assert_found`] and [`assert_close`].
 fn assert_recovered(d: &Value, id: &str, truth: f64, within: f64) {
     assert_found(d, id);
+    assert_close(d, id, truth, within);
+}
+
+/// The refit's parameter within `within` (relative) of `truth`, and its 95 % interval around
+/// both.
+fn assert_close(d: &Value, id: &str, truth: f64, within: f64) {
     let v = d["params"][format!("physics.{id}")].as_f64().unwrap();
     assert!(
         (v / truth - 1.0).abs() <= within,
         "{id}: {v} vs truth {truth}"
+    );
+    let interval = d["intervals"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|i| i["mechanism"] == id)
+        .unwrap_or_else(|| panic!("no interval for {id}: {}", d["intervals"]));
+    let (low, high) = (
+        interval["low"].as_f64().unwrap(),
+        interval["high"].as_f64().unwrap(),
+    );
+    assert!(low < v && v < high, "{id}: {v} outside {low}–{high}");
+    assert!(
+        low <= truth && truth <= high,
+        "{id}: truth {truth} outside {low}–{high}"
     );
 }
 
@@ -319,8 +340,7 @@ fn two_hidden_mechanisms_are_both_found() {
         d["verdict"]
     );
     for (id, truth) in [("crack_closure", 6.0), ("matrix_storage", 0.004)] {
-        let v = d["params"][format!("physics.{id}")].as_f64().unwrap();
-        assert!((v / truth - 1.0).abs() <= 0.25, "{id}: {v} vs {truth}");
+        assert_close(&d, id, truth, 0.25);
     }
     assert!(d["misfit_after"].as_f64().unwrap() <= 0.5 * d["misfit_before"].as_f64().unwrap());
     assert!(d["bic_after"].as_f64().unwrap() < d["bic_before"].as_f64().unwrap());

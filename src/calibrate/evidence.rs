@@ -165,21 +165,13 @@ pub fn sensitivity(eval: &Evaluator, params: &[f64]) -> Sensitivity {
         .collect();
     let jacobian = jacobian(eval, params, &free);
     let n = free.len();
-    let mut info = vec![vec![0.0; n]; n];
-    for (row, t) in jacobian.iter().zip(&file.targets) {
-        for a in 0..n {
-            for b in 0..n {
-                info[a][b] += t.weight * row[a] * row[b];
-            }
-        }
-    }
-    let cov = invert(&info);
-    let std_unit: Vec<f64> = (0..n)
-        .map(|a| {
-            cov.as_ref()
-                .map_or(f64::INFINITY, |c| c[a][a].max(0.0).sqrt())
-        })
+    let weighted: Vec<Vec<f64>> = jacobian
+        .iter()
+        .zip(&file.targets)
+        .map(|(row, t)| row.iter().map(|v| v * t.weight.sqrt()).collect())
         .collect();
+    let cov = covariance(&weighted, n);
+    let std_unit = std_errors(cov.as_deref(), n);
     let correlation = (0..n)
         .map(|a| {
             (0..n)
@@ -202,6 +194,28 @@ pub fn sensitivity(eval: &Evaluator, params: &[f64]) -> Sensitivity {
         std_unit,
         correlation,
     }
+}
+
+/// Covariance of `n` parameters' estimates, the inverse of the Gauss–Newton information
+/// JᵀJ, from sensitivity rows already scaled by √weight over each residual's noise; `None`
+/// when some parameter is invisible to the data.
+pub fn covariance(rows: &[Vec<f64>], n: usize) -> Option<Vec<Vec<f64>>> {
+    let mut info = vec![vec![0.0; n]; n];
+    for row in rows {
+        for a in 0..n {
+            for b in 0..n {
+                info[a][b] += row[a] * row[b];
+            }
+        }
+    }
+    invert(&info)
+}
+
+/// Each parameter's standard error from [`covariance`]; infinite where it has none.
+pub fn std_errors(cov: Option<&[Vec<f64>]>, n: usize) -> Vec<f64> {
+    (0..n)
+        .map(|a| cov.map_or(f64::INFINITY, |c| c[a][a].max(0.0).sqrt()))
+        .collect()
 }
 
 /// Inverse of a small symmetric matrix by Gauss–Jordan with partial pivoting; `None` when it
@@ -239,7 +253,7 @@ pub fn invert(m: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
 
 #[cfg(test)]
 mod tests {
-    use super::invert;
+    use super::{covariance, invert, std_errors};
 
     #[test]
     fn inverse_of_a_spd_matrix() {
@@ -256,5 +270,19 @@ mod tests {
             }
         }
         assert!(invert(&[vec![1.0, 2.0], vec![2.0, 4.0]]).is_none());
+    }
+
+    #[test]
+    fn standard_errors_of_a_straight_line_fit() {
+        // y = a + b·x at x = −1, 0, 1 with unit noise: var(a) = 1/3, var(b) = 1/2, and a
+        // parameter no residual sees has no finite error.
+        let rows = vec![vec![1.0, -1.0], vec![1.0, 0.0], vec![1.0, 1.0]];
+        let se = std_errors(covariance(&rows, 2).as_deref(), 2);
+        assert!((se[0] - (1.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        assert!((se[1] - 0.5f64.sqrt()).abs() < 1e-12);
+        let blind = vec![vec![1.0, 0.0], vec![2.0, 0.0]];
+        assert!(std_errors(covariance(&blind, 2).as_deref(), 2)
+            .iter()
+            .all(|e| e.is_infinite()));
     }
 }

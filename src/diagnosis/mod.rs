@@ -14,7 +14,7 @@ pub mod report;
 pub mod score;
 
 use crate::calibrate::evaluator::{log_path, read_log, Evaluator};
-use crate::calibrate::evidence::{affects, jacobian, jacobian_with_steps};
+use crate::calibrate::evidence::{affects, covariance, jacobian, jacobian_with_steps, std_errors};
 use crate::calibrate::run::Best;
 use crate::calibrate::{calibrate, Method, Stage};
 use crate::error::{Error, Result};
@@ -134,6 +134,53 @@ impl Round {
     }
 }
 
+/// An accepted mechanism's magnitude with its linearised 95 % interval: Gauss–Newton at the
+/// final fit, on the noise-scaled residuals that χ² and BIC count, every other free parameter
+/// free to trade with it. Where the recordings hardly see a change of magnitude (friction that
+/// already grips the specimen's ends) the interval is wide, and a recovered value far from
+/// the truth is the recordings' limit, not the search's.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Interval {
+    pub mechanism: String,
+    pub value: f64,
+    /// Standard error as a fraction of the parameter's range (its log range if log-scaled).
+    #[serde(deserialize_with = "crate::output::json::non_finite::infinity")]
+    pub std_unit: f64,
+    /// The interval's ends, within the parameter's bounds.
+    pub low: f64,
+    pub high: f64,
+}
+
+/// Half-width of a two-sided 95 % interval in standard errors.
+const Z95: f64 = 1.96;
+
+/// The intervals of the `active` mechanisms at `x`, where `free` (the active among them) were
+/// fitted: one Jacobian column per free parameter.
+fn magnitude_intervals(
+    ctx: &Context,
+    x: &[f64],
+    free: &[usize],
+    active: &[usize],
+) -> Vec<Interval> {
+    let rows = ctx.scales.rows(jacobian(&ctx.eval, x, free));
+    let se = std_errors(covariance(&rows, free.len()).as_deref(), free.len());
+    active
+        .iter()
+        .filter_map(|&m| {
+            let k = free.iter().position(|&i| i == m)?;
+            let p = &ctx.targets.parameters[m];
+            let (u, d) = (to_unit(p, x[m]), Z95 * se[k]);
+            Some(Interval {
+                mechanism: p.name.trim_start_matches("physics.").to_string(),
+                value: x[m],
+                std_unit: se[k],
+                low: from_unit(p, (u - d).max(0.0)),
+                high: from_unit(p, (u + d).min(1.0)),
+            })
+        })
+        .collect()
+}
+
 /// `diagnosis.json`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Diagnosis {
@@ -151,6 +198,10 @@ pub struct Diagnosis {
     pub rounds: Vec<Round>,
     /// All parameters (mechanisms included) of the final model.
     pub params: Vec<(String, f64)>,
+    /// How closely the recordings fix each accepted mechanism's magnitude (empty where the
+    /// time budget left no room for the Jacobian it needs).
+    #[serde(default)]
+    pub intervals: Vec<Interval>,
     pub targets_before: Vec<Residual>,
     pub targets_after: Vec<Residual>,
     /// Mismatches left by the final model.
@@ -662,7 +713,28 @@ pub fn diagnose(
         &ctx.scales.unweighted(&current_res),
         ci_cd,
     );
-    let verdict = match accepted.as_slice() {
+    let free: Vec<usize> = ctx.base_free.iter().chain(&active).copied().collect();
+    let intervals = if active.is_empty() {
+        Vec::new()
+    } else if ctx.in_time(free.len()) {
+        magnitude_intervals(&ctx, &x, &free, &active)
+    } else {
+        say("no time left for the recovered magnitudes' intervals");
+        Vec::new()
+    };
+    let found: Vec<String> = accepted
+        .iter()
+        .map(|id| match intervals.iter().find(|i| &i.mechanism == id) {
+            Some(i) => format!(
+                "{id} ({}, 95 % interval {}–{})",
+                three_figures(i.value),
+                three_figures(i.low),
+                three_figures(i.high)
+            ),
+            None => id.clone(),
+        })
+        .collect();
+    let verdict = match found.as_slice() {
         [] => rounds
             .last()
             .map_or("nothing to diagnose".to_string(), |r| r.verdict.clone()),
@@ -686,6 +758,7 @@ pub fn diagnose(
         bic_after: current.bic,
         rounds,
         params: targets.named(&x),
+        intervals,
         targets_before: res0,
         targets_after: current_res,
         mismatches_after,

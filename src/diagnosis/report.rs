@@ -26,6 +26,7 @@ pub fn contract_json(d: &Diagnosis) -> Value {
         "bic_after": d.bic_after,
         "rounds": d.rounds,
         "params": d.params.iter().cloned().collect::<std::collections::BTreeMap<_, _>>(),
+        "intervals": d.intervals,
         "verdict": d.verdict,
         "wall_s": d.wall_s,
     })
@@ -40,6 +41,22 @@ pub fn markdown(d: &Diagnosis) -> String {
         "Misfit {:.4} → {:.4}; BIC {:.1} → {:.1}; {} simulations, {:.0} s.\n",
         d.misfit_before, d.misfit_after, d.bic_before, d.bic_after, d.simulations_run, d.wall_s
     );
+    if !d.intervals.is_empty() {
+        let found: Vec<String> = d
+            .intervals
+            .iter()
+            .map(|i| {
+                format!(
+                    "{} {} ({}–{})",
+                    i.mechanism,
+                    super::three_figures(i.value),
+                    super::three_figures(i.low),
+                    super::three_figures(i.high)
+                )
+            })
+            .collect();
+        let _ = writeln!(s, "Recovered magnitudes with their 95 % intervals (linearised at the final fit, on the residuals scaled by tolerance and seed-to-seed spread, every other free parameter free to trade): {}.\n", found.join("; "));
+    }
     let _ = writeln!(s, "### Where the calibrated base model misses\n\nz: sum of the noise-scaled residuals (tolerance and seed-to-seed spread) over √n; systematic beyond |z| > {}.\n\n| test | quantity | range | z | points | run | reading |\n|---|---|---|---|---|---|---|", super::locate::SYSTEMATIC_Z);
     for m in d.mismatches.iter().filter(|m| m.z.abs() > 1.0).take(15) {
         let _ = writeln!(
