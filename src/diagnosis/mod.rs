@@ -136,9 +136,10 @@ impl Round {
 
 /// An accepted mechanism's magnitude with its linearised 95 % interval: Gauss–Newton at the
 /// final fit, on the noise-scaled residuals that χ² and BIC count, every other free parameter
-/// free to trade with it. Where the recordings hardly see a change of magnitude (friction that
-/// already grips the specimen's ends) the interval is wide, and a recovered value far from
-/// the truth is the recordings' limit, not the search's.
+/// off its bounds free to trade with it. Where the recordings hardly see a change of
+/// magnitude (friction that already grips the specimen's ends) the interval is wide, and a
+/// recovered value far from the truth is the recordings' limit, not the search's. It is
+/// local: it cannot know of a better minimum the refit did not reach.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Interval {
     pub mechanism: String,
@@ -153,17 +154,35 @@ pub struct Interval {
 
 /// Half-width of a two-sided 95 % interval in standard errors.
 const Z95: f64 = 1.96;
+/// Distance from a bound (unit of range) within which a fitted parameter counts as on it.
+const BOUND_GAP: f64 = 1e-6;
 
 /// The intervals of the `active` mechanisms at `x`, where `free` (the active among them) were
-/// fitted: one Jacobian column per free parameter.
+/// fitted to χ² `chi2`: one Jacobian column per free parameter off its bounds. A fitted parameter on a
+/// bound is held there, as the fit held it: the linearisation would otherwise let it trade
+/// past the bound (on hidden matrix storage the aperture, at its upper bound, would "explain"
+/// any storage at all through the joints' porosity).
 fn magnitude_intervals(
     ctx: &Context,
     x: &[f64],
     free: &[usize],
     active: &[usize],
+    chi2: f64,
 ) -> Vec<Interval> {
-    let rows = ctx.scales.rows(jacobian(&ctx.eval, x, free));
-    let se = std_errors(covariance(&rows, free.len()).as_deref(), free.len());
+    let off_bounds = |i: &usize| {
+        let u = to_unit(&ctx.targets.parameters[*i], x[*i]);
+        active.contains(i) || (BOUND_GAP..=1.0 - BOUND_GAP).contains(&u)
+    };
+    let free: Vec<usize> = free.iter().copied().filter(off_bounds).collect();
+    let rows = ctx.scales.rows(jacobian(&ctx.eval, x, &free));
+    // A fit that leaves more than its tolerances allow widens every interval by the excess
+    // (the Birge ratio √(χ²/dof)); one that leaves less keeps them as the tolerances say.
+    let dof = (ctx.scales.effective_n() - free.len() as f64).max(1.0);
+    let birge = (chi2 / dof).max(1.0).sqrt();
+    let se: Vec<f64> = std_errors(covariance(&rows, free.len()).as_deref(), free.len())
+        .into_iter()
+        .map(|e| e * birge)
+        .collect();
     active
         .iter()
         .filter_map(|&m| {
@@ -717,7 +736,7 @@ pub fn diagnose(
     let intervals = if active.is_empty() {
         Vec::new()
     } else if ctx.in_time(free.len()) {
-        magnitude_intervals(&ctx, &x, &free, &active)
+        magnitude_intervals(&ctx, &x, &free, &active, current.chi2)
     } else {
         say("no time left for the recovered magnitudes' intervals");
         Vec::new()
