@@ -158,10 +158,10 @@ const Z95: f64 = 1.96;
 const BOUND_GAP: f64 = 1e-6;
 
 /// The intervals of the `active` mechanisms at `x`, where `free` (the active among them) were
-/// fitted to χ² `chi2`: one Jacobian column per free parameter off its bounds. A fitted parameter on a
-/// bound is held there, as the fit held it: the linearisation would otherwise let it trade
-/// past the bound (on hidden matrix storage the aperture, at its upper bound, would "explain"
-/// any storage at all through the joints' porosity).
+/// fitted to χ² `chi2`: one Jacobian column per free parameter off its bounds. A fitted
+/// parameter on a bound is held there, as the fit held it: the linearisation would otherwise
+/// let it trade past the bound (on hidden matrix storage the aperture, at its upper bound,
+/// would "explain" any storage at all through the joints' porosity).
 fn magnitude_intervals(
     ctx: &Context,
     x: &[f64],
@@ -169,19 +169,12 @@ fn magnitude_intervals(
     active: &[usize],
     chi2: f64,
 ) -> Vec<Interval> {
-    let off_bounds = |i: &usize| {
-        let u = to_unit(&ctx.targets.parameters[*i], x[*i]);
-        active.contains(i) || (BOUND_GAP..=1.0 - BOUND_GAP).contains(&u)
-    };
-    let free: Vec<usize> = free.iter().copied().filter(off_bounds).collect();
+    let free = movable(&ctx.targets.parameters, x, free, active);
     let rows = ctx.scales.rows(jacobian(&ctx.eval, x, &free));
-    // A fit that leaves more than its tolerances allow widens every interval by the excess
-    // (the Birge ratio √(χ²/dof)); one that leaves less keeps them as the tolerances say.
-    let dof = (ctx.scales.effective_n() - free.len() as f64).max(1.0);
-    let birge = (chi2 / dof).max(1.0).sqrt();
+    let widen = birge(chi2, ctx.scales.effective_n(), free.len());
     let se: Vec<f64> = std_errors(covariance(&rows, free.len()).as_deref(), free.len())
         .into_iter()
-        .map(|e| e * birge)
+        .map(|e| e * widen)
         .collect();
     active
         .iter()
@@ -198,6 +191,26 @@ fn magnitude_intervals(
             })
         })
         .collect()
+}
+
+/// Which of the `free` parameters an interval's linearisation may move at `x`: the `active`
+/// mechanisms, and the fitted parameters off their bounds.
+fn movable(params: &[Parameter], x: &[f64], free: &[usize], active: &[usize]) -> Vec<usize> {
+    free.iter()
+        .copied()
+        .filter(|i| {
+            let u = to_unit(&params[*i], x[*i]);
+            active.contains(i) || (BOUND_GAP..=1.0 - BOUND_GAP).contains(&u)
+        })
+        .collect()
+}
+
+/// The factor that widens intervals where a fit of `free` parameters to `n` (weighted)
+/// residuals leaves more χ² than its tolerances allow: the Birge ratio √(χ²/dof), never
+/// below 1 (a fit closer than its tolerances keeps them as they say).
+fn birge(chi2: f64, n: f64, free: usize) -> f64 {
+    let dof = (n - free as f64).max(1.0);
+    (chi2 / dof).max(1.0).sqrt()
 }
 
 /// `diagnosis.json`.
@@ -996,6 +1009,24 @@ fn refit(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_interval_holds_a_fitted_parameter_on_its_bound_and_widens_by_the_excess_misfit() {
+        let param = |name: &str| Parameter {
+            name: name.into(),
+            initial: 0.5,
+            bounds: [0.0, 1.0],
+            scale: Scale::Linear,
+            free: true,
+        };
+        let params = [param("a"), param("b"), param("physics.m"), param("c")];
+        // b on its upper bound is held; the mechanism moves even at its bound.
+        let x = [0.3, 1.0, 1.0, 0.0];
+        assert_eq!(movable(&params, &x, &[0, 1, 2, 3], &[2]), vec![0, 2]);
+        // χ² twice its 10 degrees of freedom widens √2 times; below them, not at all.
+        assert!((birge(20.0, 12.0, 2) - 2f64.sqrt()).abs() < 1e-12);
+        assert_eq!(birge(5.0, 12.0, 2), 1.0);
+    }
 
     #[test]
     fn a_refit_short_of_time_searches_with_what_is_left_down_to_one_iteration() {
