@@ -14,7 +14,7 @@ pub mod report;
 pub mod score;
 
 use crate::calibrate::evaluator::{log_path, read_log, Evaluator};
-use crate::calibrate::evidence::{affects, covariance, jacobian, jacobian_with_steps, std_errors};
+use crate::calibrate::evidence::{affects, jacobian, jacobian_with_steps};
 use crate::calibrate::run::Best;
 use crate::calibrate::{calibrate, Method, Stage};
 use crate::error::{Error, Result};
@@ -134,19 +134,17 @@ impl Round {
     }
 }
 
-/// An accepted mechanism's magnitude with its linearised 95 % interval: Gauss–Newton at the
-/// final fit, on the noise-scaled residuals that χ² and BIC count, every other free parameter
-/// off its bounds free to trade with it. Where the recordings hardly see a change of
-/// magnitude (friction that already grips the specimen's ends) the interval is wide, and a
-/// recovered value far from the truth is the recordings' limit, not the search's. It is
-/// local: it cannot know of a better minimum the refit did not reach.
+/// An accepted mechanism's magnitude with its 95 % interval: the magnitudes whose linearised
+/// profile χ² stays within 1.96² of the final fit's, every other free parameter moving
+/// within its bounds to take up what it can (the same box-constrained least squares as the
+/// score test). Where the recordings hardly see a change of magnitude (friction that already
+/// grips the specimen's ends) the interval is wide, and a recovered value far from the truth
+/// is the recordings' limit, not the search's. It is local: it cannot know of a better
+/// minimum the refit did not reach.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Interval {
     pub mechanism: String,
     pub value: f64,
-    /// Standard error as a fraction of the parameter's range (its log range if log-scaled).
-    #[serde(deserialize_with = "crate::output::json::non_finite::infinity")]
-    pub std_unit: f64,
     /// The interval's ends, within the parameter's bounds.
     pub low: f64,
     pub high: f64,
@@ -154,14 +152,9 @@ pub struct Interval {
 
 /// Half-width of a two-sided 95 % interval in standard errors.
 const Z95: f64 = 1.96;
-/// Distance from a bound (unit of range) within which a fitted parameter counts as on it.
-const BOUND_GAP: f64 = 1e-6;
 
 /// The intervals of the `active` mechanisms at `x`, where `free` (the active among them) were
-/// fitted to χ² `chi2`: one Jacobian column per free parameter off its bounds. A fitted
-/// parameter on a bound is held there, as the fit held it: the linearisation would otherwise
-/// let it trade past the bound (on hidden matrix storage the aperture, at its upper bound,
-/// would "explain" any storage at all through the joints' porosity).
+/// fitted to χ² `chi2`: one Jacobian column per free parameter.
 fn magnitude_intervals(
     ctx: &Context,
     x: &[f64],
@@ -169,40 +162,49 @@ fn magnitude_intervals(
     active: &[usize],
     chi2: f64,
 ) -> Vec<Interval> {
-    let free = movable(&ctx.targets.parameters, x, free, active);
-    let rows = ctx.scales.rows(jacobian(&ctx.eval, x, &free));
-    let widen = birge(chi2, ctx.scales.effective_n(), free.len());
-    let se: Vec<f64> = std_errors(covariance(&rows, free.len()).as_deref(), free.len())
-        .into_iter()
-        .map(|e| e * widen)
+    let jac = ctx.scales.rows(jacobian(&ctx.eval, x, free));
+    let room: Vec<(f64, f64)> = free
+        .iter()
+        .map(|&i| {
+            let u = to_unit(&ctx.targets.parameters[i], x[i]);
+            (u, 1.0 - u)
+        })
         .collect();
+    let needed = (Z95 * birge(chi2, ctx.scales.effective_n(), free.len())).powi(2);
     active
         .iter()
         .filter_map(|&m| {
             let k = free.iter().position(|&i| i == m)?;
             let p = &ctx.targets.parameters[m];
-            let (u, d) = (to_unit(p, x[m]), Z95 * se[k]);
+            let u = to_unit(p, x[m]);
+            let (down, up) = reach(&jac, &room, k, needed);
             Some(Interval {
                 mechanism: p.name.trim_start_matches("physics.").to_string(),
                 value: x[m],
-                std_unit: se[k],
-                low: from_unit(p, (u - d).max(0.0)),
-                high: from_unit(p, (u + d).min(1.0)),
+                low: from_unit(p, u - down),
+                high: from_unit(p, u + up),
             })
         })
         .collect()
 }
 
-/// Which of the `free` parameters an interval's linearisation may move at `x`: the `active`
-/// mechanisms, and the fitted parameters off their bounds.
-fn movable(params: &[Parameter], x: &[f64], free: &[usize], active: &[usize]) -> Vec<usize> {
-    free.iter()
-        .copied()
-        .filter(|i| {
-            let u = to_unit(&params[*i], x[*i]);
-            active.contains(i) || (BOUND_GAP..=1.0 - BOUND_GAP).contains(&u)
-        })
-        .collect()
+/// How far column `k` of the sensitivities `jac` may move down and up (unit of its range,
+/// within its own `room`) before the linearised χ² rises by `needed`, while every other
+/// column moves within its room to take up what it can. A partner that could mimic the
+/// column only by leaving its bounds (the aperture mimicking matrix storage through the
+/// joints' porosity) takes up no more than its bounds allow.
+fn reach(jac: &[Vec<f64>], room: &[(f64, f64)], k: usize, needed: f64) -> (f64, f64) {
+    let others: Vec<usize> = (0..room.len()).filter(|&c| c != k).collect();
+    let partners: Vec<Vec<f64>> = jac
+        .iter()
+        .map(|row| others.iter().map(|&c| row[c]).collect())
+        .collect();
+    let partner_room: Vec<(f64, f64)> = others.iter().map(|&c| room[c]).collect();
+    let side = |sign: f64, own: f64| {
+        let g: Vec<f64> = jac.iter().map(|row| sign * row[k]).collect();
+        score::detectable(&partners, &partner_room, &g, needed).map_or(own, |d| d.min(own))
+    };
+    (side(-1.0, room[k].0), side(1.0, room[k].1))
 }
 
 /// The factor that widens intervals where a fit of `free` parameters to `n` (weighted)
@@ -1011,19 +1013,19 @@ mod tests {
     use super::*;
 
     #[test]
-    fn an_interval_holds_a_fitted_parameter_on_its_bound_and_widens_by_the_excess_misfit() {
-        let param = |name: &str| Parameter {
-            name: name.into(),
-            initial: 0.5,
-            bounds: [0.0, 1.0],
-            scale: Scale::Linear,
-            free: true,
-        };
-        let params = [param("a"), param("b"), param("physics.m"), param("c")];
-        // b on its upper bound is held; the mechanism moves even at its bound.
-        let x = [0.3, 1.0, 1.0, 0.0];
-        assert_eq!(movable(&params, &x, &[0, 1, 2, 3], &[2]), vec![0, 2]);
-        // χ² twice its 10 degrees of freedom widens √2 times; below them, not at all.
+    fn an_interval_counts_only_what_a_partner_can_take_up_within_its_bounds() {
+        // Column 1 mimics column 0 at a fiftieth of its effect (the aperture's porosity against
+        // matrix storage): unbounded it would make column 0 unidentifiable; within its room
+        // of half its range it takes up 0.01 of column 0's unit.
+        let jac: Vec<Vec<f64>> = (0..4).map(|_| vec![5.0, 0.1]).collect();
+        let room = [(0.5, 0.5), (0.5, 0.5)];
+        let alone = (3.84f64 / 100.0).sqrt();
+        let (down, up) = reach(&jac, &room, 0, 3.84);
+        for side in [down, up] {
+            assert!((side - (alone + 0.01)).abs() < 1e-6, "{side}");
+        }
+        // Capped by its own range, and a fit's excess misfit widens it.
+        assert_eq!(reach(&jac, &[(0.1, 0.5), (0.5, 0.5)], 0, 3.84).0, 0.1);
         assert!((birge(20.0, 12.0, 2) - 2f64.sqrt()).abs() < 1e-12);
         assert_eq!(birge(5.0, 12.0, 2), 1.0);
     }
