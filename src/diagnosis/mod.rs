@@ -150,6 +150,18 @@ pub struct Interval {
     pub high: f64,
 }
 
+impl Interval {
+    /// "0.170, 95 % interval 0.063–0.277".
+    pub fn words(&self) -> String {
+        format!(
+            "{}, 95 % interval {}–{}",
+            three_figures(self.value),
+            three_figures(self.low),
+            three_figures(self.high)
+        )
+    }
+}
+
 /// Half-width of a two-sided 95 % interval in standard errors.
 const Z95: f64 = 1.96;
 
@@ -163,13 +175,7 @@ fn magnitude_intervals(
     chi2: f64,
 ) -> Vec<Interval> {
     let jac = ctx.scales.rows(jacobian(&ctx.eval, x, free));
-    let room: Vec<(f64, f64)> = free
-        .iter()
-        .map(|&i| {
-            let u = to_unit(&ctx.targets.parameters[i], x[i]);
-            (u, 1.0 - u)
-        })
-        .collect();
+    let room = room(ctx.targets, x, free);
     let needed = (Z95 * birge(chi2, ctx.scales.effective_n(), free.len())).powi(2);
     active
         .iter()
@@ -205,6 +211,17 @@ fn reach(jac: &[Vec<f64>], room: &[(f64, f64)], k: usize, needed: f64) -> (f64, 
         score::detectable(&partners, &partner_room, &g, needed).map_or(own, |d| d.min(own))
     };
     (side(-1.0, room[k].0), side(1.0, room[k].1))
+}
+
+/// How far each of the `free` parameters may still move down and up from `x` (unit of its
+/// range) before it meets a bound.
+fn room(targets: &Targets, x: &[f64], free: &[usize]) -> Vec<(f64, f64)> {
+    free.iter()
+        .map(|&i| {
+            let u = to_unit(&targets.parameters[i], x[i]);
+            (u, 1.0 - u)
+        })
+        .collect()
 }
 
 /// The factor that widens intervals where a fit of `free` parameters to `n` (weighted)
@@ -555,13 +572,7 @@ pub fn diagnose(
             .collect();
         let e = ctx.scales.e(&current_res);
         let jac = ctx.scales.rows(jacobian(&ctx.eval, &x, &free));
-        let room: Vec<(f64, f64)> = free
-            .iter()
-            .map(|&i| {
-                let u = to_unit(&targets.parameters[i], x[i]);
-                (u, 1.0 - u)
-            })
-            .collect();
+        let room = room(&targets, &x, &free);
         // Each mechanism's signature is the secant to its probe magnitude: several of them
         // (friction, scatter, dilation) act only past a threshold, so a small step can miss
         // them.
@@ -759,12 +770,7 @@ pub fn diagnose(
     let found: Vec<String> = accepted
         .iter()
         .map(|id| match intervals.iter().find(|i| &i.mechanism == id) {
-            Some(i) => format!(
-                "{id} ({}, 95 % interval {}–{})",
-                three_figures(i.value),
-                three_figures(i.low),
-                three_figures(i.high)
-            ),
+            Some(i) => format!("{id} ({})", i.words()),
             None => id.clone(),
         })
         .collect();

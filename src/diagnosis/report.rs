@@ -45,17 +45,9 @@ pub fn markdown(d: &Diagnosis) -> String {
         let found: Vec<String> = d
             .intervals
             .iter()
-            .map(|i| {
-                format!(
-                    "{} {} ({}–{})",
-                    i.mechanism,
-                    super::three_figures(i.value),
-                    super::three_figures(i.low),
-                    super::three_figures(i.high)
-                )
-            })
+            .map(|i| format!("{} {}", i.mechanism, i.words()))
             .collect();
-        let _ = writeln!(s, "Recovered magnitudes with their 95 % intervals (the magnitudes whose linearised profile χ² stays within 1.96² of the final fit's, on the residuals scaled by tolerance and seed-to-seed spread, every other free parameter moving within its bounds to take up what it can; widened by √(χ²/dof) where the fit leaves more than the tolerances allow; local: blind to a better minimum the refit did not reach): {}.\n", found.join("; "));
+        let _ = writeln!(s, "Recovered magnitudes with their 95 % intervals (each the magnitudes whose linearised profile χ² stays within 1.96² of the final fit's, on the residuals scaled by tolerance and seed-to-seed spread, every other free parameter moving within its bounds to take up what it can; widened by √(χ²/dof) where the fit leaves more than the tolerances allow; local: blind to a better minimum the refit did not reach): {}.\n", found.join("; "));
     }
     let _ = writeln!(s, "### Where the calibrated base model misses\n\nz: sum of the noise-scaled residuals (tolerance and seed-to-seed spread) over √n; systematic beyond |z| > {}.\n\n| test | quantity | range | z | points | run | reading |\n|---|---|---|---|---|---|---|", super::locate::SYSTEMATIC_Z);
     for m in d.mismatches.iter().filter(|m| m.z.abs() > 1.0).take(15) {

@@ -52,10 +52,6 @@ pub mod non_finite {
         Ok(read(Vec::deserialize(d)?, f64::NAN))
     }
 
-    pub fn infinity<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
-    }
-
     pub fn infinities<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
         Ok(read(Vec::deserialize(d)?, f64::INFINITY))
     }
