@@ -207,13 +207,13 @@ fn hidden_bilinear_envelope_is_found_and_recovered() {
     let (d, _) = run(&Case {
         name: "bilinear",
         params: "{}",
-        physics: "bilinear_envelope=25",
+        physics: "bilinear_envelope=0.6",
         grain_mm: "8",
         tests: "ucs,envelope",
         sigma3: Some("5,20,40"),
         free: &["contact.tensile_mpa", "contact.cc_tc"],
     });
-    assert_recovered(&d, "bilinear_envelope", 25.0, 0.25);
+    assert_recovered(&d, "bilinear_envelope", 0.6, 0.25);
 }
 
 #[test]

@@ -1,14 +1,16 @@
 //! Properties from recordings, by the definitions a rock laboratory uses.
 //!
-//! - E and ν: apparent 2-D (plane-strain) values, as UDEC-type GBM calibrations report them:
-//!   least-squares slopes of σa–εa and εl–εa over the pre-peak samples with 40–60 % of the
-//!   peak stress (the ISRM "average modulus of the linear part").
+//! - E and ν: least-squares slopes of σa–εa and εl–εa over the pre-peak samples with 40–60 %
+//!   of the peak stress (the ISRM "average modulus of the linear part"): the plane-strain E′
+//!   and ν′ of the slice, converted to 3-D by [`basis`].
 //! - Peak (UCS): the largest axial stress; in the UCS test, the largest before the specimen
 //!   fails (see `lab::ucs`).
 //! - CI: axial stress at the onset of tensile cracking, taken as the formation of the k-th
 //!   tensile crack before peak, k = max(3, 5 % of the tensile cracks at peak): the count has
 //!   then left its low initial plateau, and stray early cracks do not count as onset.
 //! - CD: axial stress at the reversal of the volumetric strain (its maximum before peak).
+
+pub mod basis;
 
 use crate::lab::loading::{Record, Sample};
 use crate::model::contact_law::CrackMode;

@@ -21,10 +21,17 @@ fn record(setup: &LabSetup, sigma3: f64, pore: f64) -> Record {
     record_with(setup, &setup.loading, sigma3, pore)
 }
 
+/// The peak is the load at failure, as in the UCS test.
 fn record_with(setup: &LabSetup, loading: &Loading, sigma3: f64, pore: f64) -> Record {
     let mut model = setup.model(setup.rectangle());
     model.joint_pressure.fill(pore);
-    load(model, loading, setup.rect_width, setup.rect_height, sigma3)
+    load(
+        model,
+        &loading.to_failure(),
+        setup.rect_width,
+        setup.rect_height,
+        sigma3,
+    )
 }
 
 /// A drained biaxial test at confinement `sigma3` with the joints at pore pressure `pore`

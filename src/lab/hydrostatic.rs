@@ -7,10 +7,16 @@
 //!   laboratory loading), B = ΔP/Δσ, Ku = Δσ/Δεv;
 //! - unjacketed: the joints at the confining pressure, Ks = Δσ/Δεv.
 //!
-//! Moduli are 2-D (plane strain): εv = εxx + εyy. They are secants over the upper half of the
-//! load path, away from the first seating of the contacts.
+//! The specimen's moduli are plane-strain ones (εv = εxx + εyy), secants over the upper half
+//! of the load path, away from the first seating of the contacts; they are reported as
+//! `*_plane` beside their 3-D equivalents ([`crate::analysis::basis`]). The 3-D conversion
+//! needs the shear modulus of the same body: the drained and undrained tests measure the
+//! frame's at full load, by a small pure-shear increment (σxx up, σyy down, pore pressure
+//! held); the unjacketed test, whose joints feel no effective stress, takes the grains'
+//! (their Voigt–Reuss–Hill average).
 
 use super::{LabSetup, Outcome, TestKind};
+use crate::analysis::basis;
 use crate::flow::network::FlowNetwork;
 use crate::flow::steady::joint_volume;
 use crate::model::Model;
@@ -33,6 +39,9 @@ const MAX_STEPS: u64 = 20_000;
 /// Most secant iterations for the undrained pore pressure of one increment (a half-load
 /// increment under strong crack closure needs more than eight; most converge in a few).
 const SECANT_ITERATIONS: usize = 16;
+/// Shear stress of the increment that measures the frame's shear modulus (Pa): a fifth of the
+/// confinement, small enough to keep every contact in its elastic range.
+const SHEAR_STRESS: f64 = 2e6;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Drainage {
@@ -53,11 +62,20 @@ pub struct State {
 
 /// The load path's equilibrium states, from zero load.
 pub fn load_path(setup: &LabSetup, drainage: Drainage) -> Vec<State> {
-    run_path(setup, drainage).0
+    run_path(setup, drainage).states
 }
 
-/// [`load_path`] and the final state of the assembly.
-fn run_path(setup: &LabSetup, drainage: Drainage) -> (Vec<State>, Solver) {
+/// What one hydrostatic test measured.
+struct Path {
+    states: Vec<State>,
+    /// Shear modulus of the body its moduli convert with (Pa): the frame's, measured at full
+    /// load, or the grains' for the unjacketed test.
+    shear: f64,
+    /// The assembly's final state.
+    solver: Solver,
+}
+
+fn run_path(setup: &LabSetup, drainage: Drainage) -> Path {
     let side = setup.rect_width;
     let model = setup.model(Shape::Rectangle {
         width: side,
@@ -71,24 +89,26 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> (Vec<State>, Solver) {
         Vec2::new(0.0, -1.0),
     ]
     .map(|dir| (outline_points(&model, |_, n| n.dot(dir) > 0.9), dir));
-    let all: Vec<OutlinePoint> = faces.iter().flat_map(|f| f.0.iter().copied()).collect();
+    let pair = |a: usize, b: usize| Pressure {
+        points: faces[a].0.iter().chain(&faces[b].0).copied().collect(),
+        magnitude: 0.0,
+    };
     let network = FlowNetwork::new(&model);
-    let mut solver = Solver::new(
-        model,
-        vec![],
-        vec![Pressure {
-            points: all,
-            magnitude: 0.0,
-        }],
-    );
+    let grains_shear = basis::hill_average(model.specimen.grains.iter().map(|g| {
+        let m = g.mineral.data();
+        (g.area, basis::shear_modulus(m.young, m.poisson))
+    }));
+    // The x faces and the y faces, loaded alike but for the shear increment.
+    let mut solver = Solver::new(model, vec![], vec![pair(0, 1), pair(2, 3)]);
     let volume = |m: &Model| joint_volume(&network, m, &setup.hydraulics);
     let v0 = volume(&solver.model);
     // Fluid in the grains' own (rigid) pores shares the joints' pressure: more fluid for the
     // same joint closure, a smaller pressure rise.
     let stored = solver.model.physics.matrix_storage * area;
-    let strain = |s: &Solver| -> f64 {
+    // Compressive normal strains (εxx, εyy).
+    let strains = |s: &Solver| -> (f64, f64) {
         let g = |k: usize| gauge(&faces[k].0, &s.q, faces[k].1);
-        -(g(0) + g(1)) / side - (g(2) + g(3)) / side
+        (-(g(0) + g(1)) / side, -(g(2) + g(3)) / side)
     };
     let mut states = vec![State {
         stress: 0.0,
@@ -96,15 +116,17 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> (Vec<State>, Solver) {
         pore_pressure: 0.0,
         porosity: v0 / area,
     }];
+    // Relaxes the assembly with the joints at pressure `p`.
+    let settle = |solver: &mut Solver, p: f64| {
+        solver.model.joint_pressure.fill(p);
+        solver.relax(TOL, MAX_STEPS);
+    };
     let mut pore = 0.0;
     for i in 1..=INCREMENTS {
         let stress = MAX_STRESS * i as f64 / INCREMENTS as f64;
-        solver.pressures[0].magnitude = stress;
-        // Relaxes the assembly with the joints at pressure `p`.
-        let settle = |solver: &mut Solver, p: f64| {
-            solver.model.joint_pressure.fill(p);
-            solver.relax(TOL, MAX_STEPS);
-        };
+        for p in &mut solver.pressures {
+            p.magnitude = stress;
+        }
         pore = match drainage {
             Drainage::Drained => 0.0,
             Drainage::Unjacketed => stress,
@@ -134,14 +156,30 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> (Vec<State>, Solver) {
         if drainage != Drainage::Undrained {
             settle(&mut solver, pore);
         }
+        let (exx, eyy) = strains(&solver);
         states.push(State {
             stress,
-            volumetric_strain: strain(&solver),
+            volumetric_strain: exx + eyy,
             pore_pressure: pore,
             porosity: volume(&solver.model) / area,
         });
     }
-    (states, solver)
+    let shear = if drainage == Drainage::Unjacketed {
+        grains_shear
+    } else {
+        // σxx − σyy = 2G·(εxx − εyy): the increment ±τ moves εxx − εyy by τ/G.
+        let (exx, eyy) = strains(&solver);
+        solver.pressures[0].magnitude = MAX_STRESS + SHEAR_STRESS;
+        solver.pressures[1].magnitude = MAX_STRESS - SHEAR_STRESS;
+        settle(&mut solver, pore);
+        let (sxx, syy) = strains(&solver);
+        SHEAR_STRESS / ((sxx - syy) - (exx - eyy))
+    };
+    Path {
+        states,
+        shear,
+        solver,
+    }
 }
 
 /// Secant of `f(state)` against the stress over the upper half of the path.
@@ -160,49 +198,70 @@ pub fn skempton(states: &[State]) -> f64 {
     1.0 / secant(states, |s| s.pore_pressure)
 }
 
+/// The moduli of one path on both bases, with their keys.
+fn moduli(path: &Path, drainage: Drainage, out: &mut Outcome) -> (f64, f64) {
+    let plane = modulus(&path.states);
+    let three = basis::bulk(plane, path.shear);
+    let key = match drainage {
+        Drainage::Drained => "K",
+        Drainage::Undrained => "Ku",
+        Drainage::Unjacketed => "Ks",
+    };
+    out.set(&format!("{key}_plane_GPa"), plane / 1e9);
+    out.set(&format!("{key}_GPa"), three / 1e9);
+    (plane, three)
+}
+
 pub fn run(setup: &LabSetup, drainage: Drainage) -> Outcome {
-    let (states, solver) = run_path(setup, drainage);
-    let (test, key) = match drainage {
-        Drainage::Drained => (TestKind::Drained, "K_GPa"),
-        Drainage::Undrained => (TestKind::Undrained, "Ku_GPa"),
-        Drainage::Unjacketed => (TestKind::Unjacketed, "Ks_GPa"),
+    let path = run_path(setup, drainage);
+    let test = match drainage {
+        Drainage::Drained => TestKind::Drained,
+        Drainage::Undrained => TestKind::Undrained,
+        Drainage::Unjacketed => TestKind::Unjacketed,
     };
     let mut out = Outcome::new(test, Vec::new());
-    out.states.push(solver);
-    out.set(key, modulus(&states) / 1e9);
-    if drainage == Drainage::Undrained {
-        out.set("B", skempton(&states));
+    moduli(&path, drainage, &mut out);
+    if drainage != Drainage::Unjacketed {
+        out.set("G_GPa", path.shear / 1e9);
     }
-    out.curves.push(curve(&states, drainage));
+    if drainage == Drainage::Undrained {
+        // The 3-D B needs the drained and unjacketed moduli too: the poroelastic test has it.
+        out.set("B_plane", skempton(&path.states));
+    }
+    out.curves.push(curve(&path.states, drainage));
+    out.states.push(path.solver);
     out
 }
 
-/// The three tests and the constants that follow: α = 1 − K/Ks and the consistency check
-/// K ≈ Ku·(1 − α·B) (physics.md §4).
+/// The three tests and the constants that follow: α = 1 − K/Ks, B from the converted moduli
+/// and the consistency check K ≈ Ku·(1 − α·B) (physics.md §4) on the 3-D basis, where the
+/// check shows how far the assembly is from an isotropic one; α and B on the plane basis
+/// beside them.
 pub fn poroelastic(setup: &LabSetup) -> Outcome {
     use rayon::prelude::*;
-    let (paths, solvers): (Vec<Vec<State>>, Vec<Solver>) =
-        [Drainage::Drained, Drainage::Undrained, Drainage::Unjacketed]
-            .par_iter()
-            .map(|&d| run_path(setup, d))
-            .unzip();
-    let (k, ku, ks) = (modulus(&paths[0]), modulus(&paths[1]), modulus(&paths[2]));
-    let b = skempton(&paths[1]);
-    let alpha = 1.0 - k / ks;
+    const DRAINAGES: [Drainage; 3] = [Drainage::Drained, Drainage::Undrained, Drainage::Unjacketed];
+    let paths: Vec<Path> = DRAINAGES.par_iter().map(|&d| run_path(setup, d)).collect();
     let mut out = Outcome::new(TestKind::Poroelastic, Vec::new());
-    out.states = solvers;
-    out.set("K_GPa", k / 1e9);
-    out.set("Ku_GPa", ku / 1e9);
-    out.set("Ks_GPa", ks / 1e9);
+    let (k2, k) = moduli(&paths[0], Drainage::Drained, &mut out);
+    let (ku2, ku) = moduli(&paths[1], Drainage::Undrained, &mut out);
+    let (ks2, ks) = moduli(&paths[2], Drainage::Unjacketed, &mut out);
+    out.set("G_GPa", paths[0].shear / 1e9);
+    out.set("B_plane", skempton(&paths[1].states));
+    let plane = basis::PlaneModuli {
+        drained: k2,
+        undrained: ku2,
+        unjacketed: ks2,
+    };
+    let b = basis::skempton(plane.storage(), k, ks);
     out.set("B", b);
+    let alpha = 1.0 - k / ks;
     out.set("alpha", alpha);
+    out.set("alpha_plane", 1.0 - k2 / ks2);
     out.set("K_check_GPa", ku * (1.0 - alpha * b) / 1e9);
-    out.set("porosity", paths[1][0].porosity);
-    for (p, d) in paths
-        .iter()
-        .zip([Drainage::Drained, Drainage::Undrained, Drainage::Unjacketed])
-    {
-        out.curves.push(curve(p, d));
+    out.set("porosity", paths[1].states[0].porosity);
+    for (p, d) in paths.into_iter().zip(DRAINAGES) {
+        out.curves.push(curve(&p.states, d));
+        out.states.push(p.solver);
     }
     out
 }

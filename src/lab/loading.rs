@@ -32,6 +32,20 @@ const MAX_SPEED: f64 = 4.0;
 /// Slowest platen speed of the equilibrium servo, as a fraction of full speed.
 const MIN_SPEED: f64 = 0.02;
 
+/// Fall of the load below its peak (in deviatoric stress) that marks a compression
+/// specimen's failure, after which the peak stays: the strength is the load at failure, as a
+/// laboratory takes it. A specimen has also failed once it has dilated past its volume at the
+/// start of axial loading while its load is below the peak: a shear band has formed. After
+/// failure, the small-displacement contacts lock the fragments again and the load can climb
+/// back past the peak: a confined band under σ3 = 20 MPa fell 3 %, dilated past zero and then
+/// carried 14 % more than at failure (default model), and a failed column whose ends platen
+/// friction grips carried 630 MPa against 201 at failure (8 mm grains, μ = 0.3). A
+/// quasi-static pre-peak record falls at most 1.1 % (the default UCS and σ3 = 20 MPa tests);
+/// a crack burst before the peak under σ3 = 5 MPa fell 2.3 % and compacted on. The discs keep
+/// their largest load: a Brazilian disc falls 8 % at local cracking under a platen before it
+/// splits.
+pub const FAILURE_DROP: f64 = 0.05;
+
 /// Loading-machine settings shared by all platen tests.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -46,8 +60,9 @@ pub struct Loading {
     pub post_peak_strain: f64,
     /// Stop at this axial strain whatever happens.
     pub max_strain: f64,
-    /// Once the load falls this fraction below the peak (in deviatoric stress) the specimen
-    /// has failed and the peak stays where it was; 0: the largest stress is the peak.
+    /// Once the load falls this fraction below the peak (in deviatoric stress), or below it at
+    /// all with the specimen dilated past its starting volume, the specimen has failed and the
+    /// peak stays where it was; 0: the largest stress is the peak.
     pub failure_drop: f64,
     /// Record a sample every this many steps.
     pub sample_every: u64,
@@ -67,6 +82,17 @@ impl Default for Loading {
             failure_drop: 0.0,
             sample_every: 10,
             equilibrium_ratio: 5e-4,
+        }
+    }
+}
+
+impl Loading {
+    /// These settings with the peak taken at failure ([`FAILURE_DROP`]): the compression
+    /// tests' strength.
+    pub fn to_failure(&self) -> Loading {
+        Loading {
+            failure_drop: FAILURE_DROP,
+            ..self.clone()
         }
     }
 }
@@ -201,12 +227,18 @@ pub fn run_observed(
         solver.step();
         let now = 0.5 * (solver.platens[0].force + solver.platens[1].force);
         force_sum += now;
+        let slot = |m: CrackMode| match m {
+            CrackMode::Tensile => 0,
+            CrackMode::Shear => 1,
+            _ => 2,
+        };
         for c in &solver.cracks[seen..] {
-            counts[match c.mode {
-                CrackMode::Tensile => 0,
-                CrackMode::Shear => 1,
-                _ => 2,
-            }] += 1;
+            counts[slot(c.mode)] += 1;
+            if c.previous != CrackMode::Intact {
+                // Its mode settled at breakage: counted anew, heard when it first cracked.
+                counts[slot(c.previous)] -= 1;
+                continue;
+            }
             cracks.push(CrackRecord {
                 contact: c.contact,
                 mode: c.mode,
@@ -235,11 +267,12 @@ pub fn run_observed(
         } else {
             0.0
         };
+        let volumetric = axial + lateral;
         samples.push(Sample {
             step: solver.steps,
             axial_strain: axial,
             lateral_strain: lateral,
-            volumetric_strain: axial + lateral,
+            volumetric_strain: volumetric,
             force,
             axial_stress: stress,
             tensile_cracks: counts[0],
@@ -254,9 +287,10 @@ pub fn run_observed(
         let peak_strain = samples[peak.0].axial_strain;
         // Nothing counts as a peak while the platens accelerate and the servo settles.
         let loaded = samples[peak.0].step as f64 > solver_start + SETTLE_STEPS;
+        let deviatoric = (stress - confinement) / (peak.1 - confinement);
         failed |= loading.failure_drop > 0.0
             && loaded
-            && stress - confinement < (1.0 - loading.failure_drop) * (peak.1 - confinement);
+            && (deviatoric < 1.0 - loading.failure_drop || (volumetric < 0.0 && deviatoric < 1.0));
         // The drop counts in deviatoric stress: a confined residual keeps most of σ3.
         let dropped =
             loaded && stress - confinement < loading.stop_fraction * (peak.1 - confinement);

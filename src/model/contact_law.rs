@@ -4,10 +4,13 @@
 //! normal stress σ (tension positive) and shear stress τ. The law:
 //! - compression is carried by the normal spring, intact or broken: linear kn, or with crack
 //!   closure the bond spring kn in series with the Bandis closure of open microcracks;
-//! - peak shear strength fsh = cc + σc·tanφc (σc the compressive normal stress; bilinear above
-//!   a transition stress when set), cc alone in tension; tension is cut off at Tc;
+//! - open microcracks soften tension too: the pre-peak tension branch starts at the same
+//!   tangent kn/(1 + θ) as compression at zero stress (up = e·Tc·(1 + θ)/kn);
+//! - peak shear strength fsh = cc + σn·tanφc under the normal stress σn (compression
+//!   positive) down to the tension cut-off σn = −Tc, bilinear above a transition stress when
+//!   set (UDEC's Coulomb slip with tension cut-off);
 //! - pre-peak branches σ = Tc·g(u/up), τ = fsh·g(s/sp) with g(x) = x·e^(1−x), whose initial
-//!   slopes are kn and ks and whose maxima are Tc and fsh;
+//!   slopes are the stiffnesses and whose maxima are Tc and fsh;
 //! - softening with the Evans–Marathe curve χ(D) of the mixed-mode damage
 //!   D = √(D_I² + D_II²); the largest D reached is kept (damage never heals);
 //! - unloading and reloading of a damaged point follow the pre-peak shape stretched to pass
@@ -20,11 +23,14 @@
 //! - at D = 1 the point is broken: no tension, Coulomb friction fres with elastic stiffness ks;
 //! - shear dilation ψ: under compression, slip past the shear peak (softening, then sliding
 //!   once broken) opens the point by tan ψ per unit of slip, up to a critical slip, and the
-//!   opening is kept on reversal. The normal spring sees u − dilation, so where the grains
-//!   cannot move apart the dilation is taken up as normal stress.
+//!   opening is kept on reversal. The normal spring and the tension branch both see
+//!   u − dilation: where the grains cannot move apart the dilation is taken up as normal
+//!   stress, and an opening made by dilation is no mode-I damage.
 //!
 //! A point counts as cracked from the moment it passes its peak (D > 0), with the mode of the
-//! damage that took it there; that is when a laboratory would hear the microcrack.
+//! damage that took it there; that is when a laboratory would hear the microcrack. When it
+//! breaks through (D = 1) its mode is settled by the shares of D² the two modes made:
+//! tensile or shear where one made three quarters of it, mixed otherwise.
 
 use super::params::{ContactLaw, SOFTENING_INTEGRAL};
 use super::physics::DILATION_SLIP;
@@ -47,11 +53,13 @@ pub enum CrackMode {
 }
 
 impl CrackMode {
-    /// Mode of damage made of mode-I part `d1` and mode-II part `d2`.
-    fn of(d1: f64, d2: f64) -> Self {
-        if d2 < 0.5 * d1 {
+    /// Mode of damage made of mode-I part `d1` and mode-II part `d2`: the mode that made at
+    /// least three quarters of D² = d1² + d2², mixed when neither did.
+    pub fn of(d1: f64, d2: f64) -> Self {
+        let (i, ii) = (d1 * d1, d2 * d2);
+        if i >= 3.0 * ii {
             CrackMode::Tensile
-        } else if d1 < 0.5 * d2 {
+        } else if ii >= 3.0 * i {
             CrackMode::Shear
         } else {
             CrackMode::Mixed
@@ -176,15 +184,19 @@ impl ContactLaw {
         1.0 / (1.0 + self.crack_compliance * r * r)
     }
 
-    /// Peak shear strength under compressive normal stress `sc` ≥ 0.
-    pub fn shear_strength(&self, sc: f64) -> f64 {
-        if sc <= self.sigma_transition {
-            self.cc + sc * self.tan_phi
+    /// Peak shear strength under normal stress `sn` (compression positive), down to the
+    /// tension cut-off −Tc. Where the Coulomb line reaches zero before the cut-off (cc < Tc·tan
+    /// φc) it is kept at a vanishing 10⁻³·cc, a scale for the softening that follows.
+    pub fn shear_strength(&self, sn: f64) -> f64 {
+        let sn = sn.max(-self.tc);
+        let f = if sn <= self.sigma_transition {
+            self.cc + sn * self.tan_phi
         } else {
             self.cc
                 + self.sigma_transition * self.tan_phi
-                + (sc - self.sigma_transition) * self.tan_phi_2nd
-        }
+                + (sn - self.sigma_transition) * self.tan_phi_2nd
+        };
+        f.max(1e-3 * self.cc)
     }
 }
 
@@ -227,7 +239,9 @@ impl PreparedLaw {
     #[inline]
     pub fn traction(&self, st: &mut PointState, u: f64, s: f64) -> (f64, f64) {
         let l = &self.law;
-        let sc = l.closure_stress((st.dilation - u).max(0.0));
+        // Both normal branches see the opening less what shear dilation made.
+        let un = u - st.dilation;
+        let sc = l.closure_stress((-un).max(0.0));
         let stiffening = l.closure_factor(sc);
         let fres = sc * l.tan_phi_res;
         if st.damage >= 1.0 {
@@ -245,12 +259,14 @@ impl PreparedLaw {
             return (-sc, st.friction);
         }
 
-        let fsh = l.shear_strength(sc);
+        // The normal stress at the damage reached so far sets the shear strength.
+        let mut sigma = if un > 0.0 { self.tension(st, un) } else { -sc };
+        let fsh = l.shear_strength(-sigma);
         let sp = self.e_over_ks * fsh / stiffening;
         let cohesive = (fsh - fres).max(1e-6 * l.cc);
         let inv_ds = self.i_over_giic * cohesive;
         let a = s.abs();
-        let d1 = ((u - self.up) * self.inv_du).max(0.0);
+        let d1 = ((un - self.up) * self.inv_du).max(0.0);
         let d2 = ((a - sp) * inv_ds).max(0.0);
         if d2 > 0.0 && sc > 0.0 && l.tan_psi > 0.0 {
             // Past its peak in shear the boundary rides its asperities.
@@ -267,22 +283,27 @@ impl PreparedLaw {
                 st.chi = softening(d);
                 st.stretch = self.up / (self.up + d * self.du);
                 if d >= 1.0 {
+                    st.mode = CrackMode::of(d1, d2);
                     st.friction = s.signum() * fres;
                     st.slip_prev = s;
                     return (-sc, st.friction);
                 }
+                if un > 0.0 {
+                    sigma = self.tension(st, un);
+                }
             }
         }
 
-        let sigma = if u > 0.0 {
-            l.tc * st.chi * pre_peak(u * self.inv_up * st.stretch)
-        } else {
-            -sc
-        };
         let tau_env = fres + (fsh - fres) * st.chi;
         let s_star = sp + st.damage / inv_ds;
         let tau = tau_env * pre_peak(a / s_star);
         (sigma, tau.copysign(s))
+    }
+
+    /// Tension of the normal branch at opening `un` > 0 at the damage of `st`.
+    #[inline]
+    fn tension(&self, st: &PointState, un: f64) -> f64 {
+        self.law.tc * st.chi * pre_peak(un * self.inv_up * st.stretch)
     }
 }
 

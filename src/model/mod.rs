@@ -88,11 +88,14 @@ pub struct Points {
     pub tau: Vec<f64>,
 }
 
-/// A crack: the first point of a contact to pass its peak strength.
+/// A crack: the first point of a contact to pass its peak strength (`previous` is
+/// `Intact`), or its mode settled by a point of it that breaks through (`previous` the mode
+/// it was counted under).
 #[derive(Clone, Copy, Debug)]
 pub struct CrackEvent {
     pub contact: usize,
     pub mode: CrackMode,
+    pub previous: CrackMode,
 }
 
 /// Plane-strain elasticity of a grain: σ = D·ε with D = [[c11, c12, 0], [c12, c11, 0], [0, 0, c33]].
@@ -126,7 +129,9 @@ impl GrainElasticity {
 
 /// One law per contact: its type's with Tc and cc scaled by a mean-one lognormal factor of
 /// coefficient of variation `cv`, drawn in contact order from a stream of the specimen seed
-/// (same specimen, same strengths).
+/// (same specimen, same strengths). The fracture energies scale with them (GIc ∝ Tc, as
+/// Mahabadi et al. 2012 take it), so a weak contact is not also a more ductile one: its
+/// softening spans the same openings.
 fn strength_scatter(
     types: &[ContactLaw],
     contacts: &[Contact],
@@ -144,6 +149,8 @@ fn strength_scatter(
             let mut law = types[c.ctype];
             law.tc *= factor;
             law.cc *= factor;
+            law.gic *= factor;
+            law.giic *= factor;
             law
         })
         .collect()
@@ -274,17 +281,22 @@ impl Model {
             let (u, s) = (jump.dot(n), jump.dot(n.perp()));
             let law = &self.prepared[p.law[k] as usize];
             let state = &mut p.state[k];
-            let was_intact = state.mode == CrackMode::Intact;
+            let (mode, broken) = (state.mode, state.damage >= 1.0);
             let (sigma, tau) = law.traction(state, u, s);
-            if was_intact && state.mode != CrackMode::Intact {
-                let c = p.contact[k] as usize;
-                if self.contacts[c].mode == CrackMode::Intact {
-                    self.contacts[c].mode = state.mode;
-                    cracks.push(CrackEvent {
-                        contact: c,
-                        mode: state.mode,
-                    });
-                }
+            let c = p.contact[k] as usize;
+            let previous = self.contacts[c].mode;
+            // A contact cracks with its first point; a point that breaks through settles its
+            // mode.
+            let settles = !broken && state.damage >= 1.0 && previous != state.mode;
+            if (mode == CrackMode::Intact && state.mode != mode && previous == CrackMode::Intact)
+                || settles
+            {
+                self.contacts[c].mode = state.mode;
+                cracks.push(CrackEvent {
+                    contact: c,
+                    mode: state.mode,
+                    previous,
+                });
             }
             p.opening[k] = u;
             p.slip[k] = s;

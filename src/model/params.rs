@@ -253,7 +253,7 @@ impl MicroParams {
         let (sigma_transition, phi_2nd) = if physics.bilinear_envelope > 0.0 {
             (
                 TRANSITION_STRESS,
-                (s.phi_c_deg - physics.bilinear_envelope).max(0.0),
+                s.phi_c_deg * (1.0 - physics.bilinear_envelope),
             )
         } else {
             (f64::INFINITY, s.phi_c_deg)
@@ -276,9 +276,10 @@ impl MicroParams {
 }
 
 impl ContactLaw {
-    /// Opening at peak tension, up = e·Tc/kn.
+    /// Opening at peak tension, up = e·Tc·(1 + θ)/kn: the tension branch starts at the
+    /// tangent kn/(1 + θ) of the bond in series with its open microcracks, as compression does.
     pub fn peak_opening(&self) -> f64 {
-        E * self.tc / self.kn
+        E * self.tc * (1.0 + self.crack_compliance) / self.kn
     }
     /// Residual opening, from GIc = Tc·(ures − up)·∫χ.
     pub fn residual_opening(&self) -> f64 {
@@ -344,13 +345,14 @@ mod tests {
     #[test]
     fn bilinear_envelope_bends_at_the_transition_stress() {
         let mut p = MicroParams::default();
-        p.physics.bilinear_envelope = 15.0;
+        // The paper's φc/φc,2nd = 4: three quarters of the friction angle lost above σT.
+        p.physics.bilinear_envelope = 0.75;
         let law = p.law(0, 0.0032);
         let st = TRANSITION_STRESS;
-        // Continuous at σT, slope tan(φc − 15°) above it, tan φc below.
+        // Continuous at σT, slope tan(φc/4) above it, tan φc below.
         assert!((law.shear_strength(st) - (law.cc + st * law.tan_phi)).abs() < 1e-6);
         let slope = (law.shear_strength(st + 1e6) - law.shear_strength(st)) / 1e6;
-        assert!((slope - 25f64.to_radians().tan()).abs() < 1e-9, "{slope}");
+        assert!((slope - 10f64.to_radians().tan()).abs() < 1e-9, "{slope}");
         let below = (law.shear_strength(st) - law.shear_strength(st - 1e6)) / 1e6;
         assert!((below - law.tan_phi).abs() < 1e-9);
         let off = MicroParams::default().law(0, 0.0032);
@@ -358,5 +360,29 @@ mod tests {
             off.shear_strength(2.0 * st),
             off.cc + 2.0 * st * off.tan_phi
         );
+    }
+
+    #[test]
+    fn the_coulomb_line_holds_in_tension_down_to_the_cut_off() {
+        let law = MicroParams::default().law(0, 0.0032);
+        let half = 0.5 * law.tc;
+        assert!((law.shear_strength(-half) - (law.cc - half * law.tan_phi)).abs() < 1e-6);
+        // Below −Tc the cut-off holds it.
+        assert_eq!(
+            law.shear_strength(-2.0 * law.tc),
+            law.shear_strength(-law.tc)
+        );
+    }
+
+    #[test]
+    fn open_microcracks_soften_tension_as_they_soften_compression() {
+        let mut p = MicroParams::default();
+        let base = p.law(0, 0.0032);
+        p.physics.crack_closure = 3.0;
+        let law = p.law(0, 0.0032);
+        assert!((law.peak_opening() / base.peak_opening() - 4.0).abs() < 1e-12);
+        // The fracture energy does not change: the softening spans the same openings.
+        let span = |l: &ContactLaw| l.residual_opening() - l.peak_opening();
+        assert!((span(&law) / span(&base) - 1.0).abs() < 1e-12);
     }
 }

@@ -22,7 +22,8 @@ pub struct Physics {
     /// times stiffer at 10 MPa). Low-stress compliance: concave-up stress–strain, low
     /// hydrostatic K.
     pub crack_closure: f64,
-    /// Bilinear peak envelope: φc − φc,2nd (degrees) above [`TRANSITION_STRESS`]. Flattens the
+    /// Bilinear peak envelope: the share of the friction angle lost above
+    /// [`TRANSITION_STRESS`], 1 − φc,2nd/φc (the paper's φc/φc,2nd ≈ 4 is 0.75). Flattens the
     /// strength envelope at high confinement.
     pub bilinear_envelope: f64,
     /// Shear dilation of cracked contacts: under compression, slip past the shear peak opens
@@ -123,13 +124,13 @@ pub const MECHANISMS: [Mechanism; 6] = [
     },
     Mechanism {
         id: "bilinear_envelope",
-        what: "bilinear peak-strength envelope (lower friction above a transition normal stress of 30 MPa)",
+        what: "bilinear peak-strength envelope (a friction angle φc/ratio above a transition normal stress of 30 MPa; the magnitude is 1 − 1/ratio)",
         signature: "strength rising less with confinement than the linear envelope allows; UCS matched but high-σ3 peaks too high",
-        unit: "deg",
-        bounds: [0.0, 30.0],
-        limit: 60.0,
-        typical: 15.0,
-        probe: 15.0,
+        unit: "-",
+        bounds: [0.0, 0.9],
+        limit: 0.95,
+        typical: 0.4,
+        probe: 0.4,
         field: |p| &mut p.bilinear_envelope,
         acts_on: any_test,
     },

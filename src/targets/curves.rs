@@ -228,6 +228,7 @@ pub fn expand(
                 value: Some(p[1]),
                 tol: Some(c.tol),
                 bounds: None,
+                basis: Default::default(),
                 unit: c.unit.clone(),
                 source: c.source.clone(),
                 weight: w,

@@ -39,9 +39,9 @@ pub fn achieved(t: &Target, props: &TestProperties) -> f64 {
     let Some(p) = props.get(&t.test) else {
         return f64::NAN;
     };
-    let mut v = p.get(&t.property).copied().unwrap_or(f64::NAN);
-    if let Some(over) = &t.over {
-        v /= p.get(over).copied().unwrap_or(f64::NAN);
+    let mut v = p.get(&t.key()).copied().unwrap_or(f64::NAN);
+    if let Some(over) = t.over_key() {
+        v /= p.get(&over).copied().unwrap_or(f64::NAN);
     }
     if t.log10 {
         v = v.log10();
@@ -148,9 +148,10 @@ pub fn run_outcome(targets: &Targets, setup: &LabSetup, name: &str) -> Result<Ou
         .validate("parameters")
         .map_err(|e| e.to_string())?;
     let kind = TestKind::from_str(name, false).map_err(|e| e.to_string())?;
-    let cond = targets.tests[name].conditions();
+    let spec = &targets.tests[name];
+    let (cond, setup) = (spec.conditions(), spec.sized(setup));
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        let mut outcome = lab::run(kind, setup, &cond);
+        let mut outcome = lab::run(kind, &setup, &cond);
         curves::annotate(
             &mut outcome,
             targets.targets.iter().filter(|t| t.test == name),
@@ -215,6 +216,7 @@ mod tests {
             value,
             tol,
             bounds,
+            basis: Default::default(),
             unit: "MPa".into(),
             source: "test".into(),
             weight: 1.0,

@@ -56,7 +56,22 @@ pub struct TestSpec {
     /// Joint pore pressure (MPa), biaxial.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pore_pressure_mpa: Option<f64>,
+    /// The laboratory's specimen (mm): width and height of a rectangle (ucs, biaxial,
+    /// envelope, permeability), diameter of a disc (brazilian, cscbd-i, cscbd-ii); the
+    /// defaults otherwise (60 × 150 mm, 80 mm).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub width_mm: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub height_mm: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub diameter_mm: Option<f64>,
 }
+
+/// Tests on a rectangular specimen and on a disc: which size fields they take.
+const RECTANGLE_TESTS: [&str; 4] = ["ucs", "biaxial", "envelope", "permeability"];
+const DISC_TESTS: [&str; 3] = ["brazilian", "cscbd-i", "cscbd-ii"];
+/// Fewest mean grain sizes across a specimen: fewer, and the grains are the specimen.
+const MIN_GRAINS_ACROSS: f64 = 8.0;
 
 impl TestSpec {
     /// The lab conditions these settings give (SI units).
@@ -66,6 +81,49 @@ impl TestSpec {
             dp: self.dp_mpa.map(|d| d * 1e6),
             pore_pressure: self.pore_pressure_mpa.unwrap_or(0.0) * 1e6,
         }
+    }
+
+    /// `setup` with this test's specimen size where the file states one.
+    pub fn sized(&self, setup: &crate::lab::LabSetup) -> crate::lab::LabSetup {
+        let mut s = setup.clone();
+        let mm = |v: Option<f64>, default: f64| v.map_or(default, |v| v * 1e-3);
+        s.rect_width = mm(self.width_mm, s.rect_width);
+        s.rect_height = mm(self.height_mm, s.rect_height);
+        s.disc_diameter = mm(self.diameter_mm, s.disc_diameter);
+        s
+    }
+
+    /// Checks the size fields of test `name` against its specimen's shape and the grains.
+    fn validate_size(
+        &self,
+        name: &str,
+        grain_mm: f64,
+    ) -> std::result::Result<(), (String, String)> {
+        let fields = [
+            ("width_mm", self.width_mm, RECTANGLE_TESTS.as_slice()),
+            ("height_mm", self.height_mm, RECTANGLE_TESTS.as_slice()),
+            ("diameter_mm", self.diameter_mm, DISC_TESTS.as_slice()),
+        ];
+        for (field, value, tests) in fields {
+            let Some(v) = value else { continue };
+            if !tests.contains(&name) {
+                return Err((
+                    field.into(),
+                    format!(
+                        "a size the {name} test does not take; expected it only for {}",
+                        tests.join(", ")
+                    ),
+                ));
+            }
+            let least = MIN_GRAINS_ACROSS * grain_mm;
+            if !(v.is_finite() && (least..=1000.0).contains(&v)) {
+                return Err((
+                    field.into(),
+                    format!("expected {least}..1000 mm (at least {MIN_GRAINS_ACROSS} grains of {grain_mm} mm across), got {v}"),
+                ));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -92,6 +150,10 @@ pub struct Target {
     /// Acceptable range where no value is known.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bounds: Option<[f64; 2]>,
+    /// Which basis `value` is on: the 3-D laboratory's (default) or the model's plane
+    /// strain. Only the moduli, ν, α and B differ between the two.
+    #[serde(default, skip_serializing_if = "Basis::is_three_d")]
+    pub basis: Basis,
     /// Unit of `value`, `tol` and `bounds`; must agree with the property's own.
     pub unit: String,
     pub source: String,
@@ -104,6 +166,56 @@ pub struct Target {
 
 fn one() -> f64 {
     1.0
+}
+
+/// The basis a target's value is on (physics.md §6).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Basis {
+    /// A 3-D laboratory specimen's: what the tests report under the plain property keys.
+    #[default]
+    #[serde(rename = "3d")]
+    ThreeD,
+    /// The model's plane-strain slice: the `*_plane` keys.
+    #[serde(rename = "plane")]
+    Plane,
+}
+
+impl Basis {
+    fn is_three_d(&self) -> bool {
+        *self == Basis::ThreeD
+    }
+
+    /// The key under which a test reports `property` on this basis: `E_GPa` →
+    /// `E_plane_GPa`, `nu` → `nu_plane` and so on; stresses, strengths, toughness and
+    /// permeability are the same on both.
+    pub fn key(self, property: &str) -> String {
+        if self == Basis::ThreeD {
+            return property.to_string();
+        }
+        match property.split_once('_') {
+            Some((q, unit)) if PLANE_MODULI.contains(&q) && unit == "GPa" => {
+                format!("{q}_plane_GPa")
+            }
+            None if PLANE_RATIOS.contains(&property) => format!("{property}_plane"),
+            _ => property.to_string(),
+        }
+    }
+}
+
+/// The properties reported on both bases: moduli (`<q>_GPa`) and ratios.
+const PLANE_MODULI: [&str; 4] = ["E", "K", "Ku", "Ks"];
+const PLANE_RATIOS: [&str; 3] = ["nu", "alpha", "B"];
+
+impl Target {
+    /// The test's property key this target reads (on its basis).
+    pub fn key(&self) -> String {
+        self.basis.key(&self.property)
+    }
+
+    /// The key of the property it is divided by, if any.
+    pub fn over_key(&self) -> Option<String> {
+        self.over.as_deref().map(|o| self.basis.key(o))
+    }
 }
 
 /// The tests `targets` need, each once, in name order.
@@ -256,6 +368,9 @@ impl Targets {
                     );
                 }
             }
+            if let Err((f, msg)) = spec.validate_size(name, self.grain_size_mm) {
+                return bad(field(&f), msg);
+            }
             if name == "envelope" && spec.sigma3_mpa.len() == 1 {
                 return bad(
                     field("sigma3_mpa"),
@@ -293,6 +408,12 @@ impl Targets {
                         t.test,
                         self.tests.keys().cloned().collect::<Vec<_>>().join(", ")
                     ),
+                );
+            }
+            if t.test == "undrained" && t.key() == "B" {
+                return bad(
+                    field("property"),
+                    "the 3-D B needs the drained and unjacketed moduli as well: use the poroelastic test, or \"basis\": \"plane\" for the undrained test's in-plane ΔP/Δσ".into(),
                 );
             }
             let own = match (&t.over, t.log10) {

@@ -48,7 +48,7 @@ fn find<'a>(
     targets
         .targets
         .iter()
-        .filter(|t| tests.contains(&t.test.as_str()) && t.property == property)
+        .filter(|t| tests.contains(&t.test.as_str()) && t.key() == property)
         .find_map(|t| interval(t).map(|r| (t, r)))
 }
 
