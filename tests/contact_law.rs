@@ -150,3 +150,44 @@ fn direct_shear_peak_residual_and_energy() {
         );
     }
 }
+
+/// Coulomb slip with tension cut-off (physics.md §1): sheared under a constant tension of
+/// half its tensile strength, a boundary peaks at cc − 0.5·Tc·tanφc, not at its cohesion.
+#[test]
+fn direct_shear_under_tension_peaks_on_the_coulomb_line() {
+    let model = two_grains(&MicroParams::default());
+    let law = quartz_law(&model);
+    let mut solver = Solver::new(model, vec![], vec![]);
+    let tension = 0.5 * law.tc;
+    let fsh = law.cc - tension * law.tan_phi;
+    let sp = E * fsh / law.ks;
+    // The pre-peak tension branch's opening at σ = Tc/2: x·e^(1−x) = 1/2.
+    let mut x = 0.5;
+    for _ in 0..50 {
+        x -= (g(x) - 0.5) / ((1.0 - x) * (1.0 - x).exp());
+    }
+    let mut uy = x * law.peak_opening();
+    let mut peak = 0.0f64;
+    let n = 300;
+    for k in 1..=n {
+        let ux = 1.5 * sp * k as f64 / n as f64;
+        let mut state = hold_upper_at(&mut solver, ux, uy);
+        for _ in 0..20 {
+            let err = state.2 - tension;
+            if err.abs() < 1e-5 * law.tc {
+                break;
+            }
+            uy -= err / (0.5 * law.kn);
+            state = hold_upper_at(&mut solver, ux, uy);
+        }
+        if state.1.abs() <= 1.01 * sp {
+            assert!((state.2 - tension).abs() < 1e-3 * law.tc, "σ {}", state.2);
+        }
+        peak = peak.max(state.3.abs());
+    }
+    assert!(
+        (peak / fsh - 1.0).abs() < 0.01,
+        "peak {peak:.4e} vs cc − 0.5·Tc·tanφc = {fsh:.4e} (cc = {:.4e})",
+        law.cc
+    );
+}

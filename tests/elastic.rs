@@ -4,6 +4,7 @@
 mod common;
 
 use common::unbreakable;
+use gbm_calibrate::analysis::basis::young_poisson;
 use gbm_calibrate::lab::loading::platens;
 use gbm_calibrate::lab::LabSetup;
 use gbm_calibrate::model::Model;
@@ -84,6 +85,33 @@ fn stiff_contacts_recover_the_grains_plane_strain_modulus() {
     let nu = -lateral / axial;
     let nu_ps = q.poisson / (1.0 - q.poisson);
     assert!((nu - nu_ps).abs() < 0.02, "ν = {nu:.4}, grains {nu_ps:.4}");
+    // Through the conversion of physics.md §6, the mineral's own 3-D E and ν.
+    let (e3, nu3) = young_poisson(e, nu);
+    assert!(
+        (e3 / q.young - 1.0).abs() < 0.02,
+        "E {e3:.4e} vs quartz {:.4e}",
+        q.young
+    );
+    assert!((nu3 - q.poisson).abs() < 0.02, "ν {nu3:.4} vs quartz {}", q.poisson);
+}
+
+/// The drained test's 3-D K of a quartz assembly with stiff contacts is quartz's own bulk
+/// modulus E/(3(1 − 2ν)): its plane-strain K₂ less G/3, with the shear modulus G its shear
+/// increment measures.
+#[test]
+fn stiff_contacts_give_the_minerals_3d_bulk_modulus() {
+    use gbm_calibrate::lab::{self, Conditions, TestKind};
+    let mut setup = small_rectangle();
+    setup.mineral = Some(Mineral::Quartz);
+    setup.params.contact.stiffness_n = 2000.0;
+    let out = lab::run(TestKind::Drained, &setup, &Conditions::default());
+    let q = Mineral::Quartz.data();
+    let k = q.young / (3.0 * (1.0 - 2.0 * q.poisson)) / 1e9;
+    let g = q.young / (2.0 * (1.0 + q.poisson)) / 1e9;
+    let p = &out.properties;
+    assert!((p["K_GPa"] / k - 1.0).abs() < 0.02, "K {} vs quartz {k}", p["K_GPa"]);
+    assert!((p["G_GPa"] / g - 1.0).abs() < 0.02, "G {} vs quartz {g}", p["G_GPa"]);
+    assert!(p["K_plane_GPa"] > p["K_GPa"], "{p:?}");
 }
 
 /// Hondros: at the centre of a diametrically loaded disc σxx = 2F/(π·d·b), tensile.

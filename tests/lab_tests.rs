@@ -31,13 +31,50 @@ fn ucs_is_brittle_and_plausible() {
     assert_eq!(r.stop, StopReason::Dropped);
     let last = r.samples.last().unwrap();
     assert!(last.axial_stress < 0.75 * r.peak_sample().axial_stress);
-    // Tensile cracks dominate before CD.
+    // Tensile cracks are a large share before CD. (They led while boundaries in tension kept
+    // their full cohesion; with the Coulomb line down to the tension cut-off, boundaries
+    // opened by the lateral extension pass their shear peak first: 438 tensile against 498
+    // shear at CD.)
     let at_cd = r
         .samples
         .iter()
         .find(|s| s.axial_stress >= cd * 1e6 && s.step <= r.peak_sample().step)
         .unwrap();
-    assert!(at_cd.tensile_cracks > at_cd.shear_cracks, "{at_cd:?}");
+    let cracked = at_cd.tensile_cracks + at_cd.shear_cracks + at_cd.mixed_cracks;
+    assert!(5 * at_cd.tensile_cracks > 2 * cracked, "{at_cd:?}");
+    // Boundaries broken by opening and slip together are mixed-mode cracks.
+    assert!(out.counts()["mixed_cracks"] > 0, "{:?}", out.counts());
+    // Both bases: E = E′(1 − ν²), ν = ν′/(1 + ν′).
+    let (e_plane, nu_plane) = (p["E_plane_GPa"], p["nu_plane"]);
+    assert!((nu - nu_plane / (1.0 + nu_plane)).abs() < 1e-12);
+    assert!((e / (e_plane * (1.0 - nu * nu)) - 1.0).abs() < 1e-12);
+}
+
+/// A confined specimen's strength is its load at failure: under σ3 = 20 MPa the failed band
+/// dilates past the specimen's starting volume and its locked fragments then carry more load
+/// than at failure, which the peak ignores (it used to be that later maximum).
+#[test]
+fn a_confined_peak_is_the_load_at_failure() {
+    let out = run(TestKind::Biaxial, &LabSetup::default(), &[20e6]);
+    let r = &out.records[0];
+    let peak = r.peak_sample();
+    let largest = r.samples.iter().map(|s| s.axial_stress).fold(0.0, f64::max);
+    assert!(peak.volumetric_strain > 0.0, "{peak:?}");
+    let failed = r.samples[r.peak..]
+        .iter()
+        .position(|s| s.volumetric_strain < 0.0)
+        .map(|k| r.peak + k)
+        .expect("the band dilates past the starting volume");
+    assert!(
+        r.samples[failed].axial_stress < peak.axial_stress,
+        "failed below the peak"
+    );
+    assert!(
+        largest > peak.axial_stress * 1.02,
+        "the locked fragments carried more later ({} against {})",
+        largest / 1e6,
+        peak.axial_stress / 1e6
+    );
 }
 
 #[test]

@@ -46,10 +46,17 @@ fn strength_scatter_has_the_requested_mean_and_spread_per_contact() {
     // errors, CV within 20 %.
     assert!((mean - 1.0).abs() < 4.0 * cv / n.sqrt(), "mean {mean}");
     assert!((sd / mean / cv - 1.0).abs() < 0.2, "cv {}", sd / mean);
-    // Cohesion scales with the same factor; toughness does not.
+    // Cohesion and the fracture energies scale with the same factor: a weak contact is not a
+    // more ductile one, its softening spans the same openings.
     for (c, k) in model.contacts.iter().enumerate() {
         let (l, b) = (&model.laws[c], &base.laws[k.ctype]);
-        assert!((l.cc / l.tc - b.cc / b.tc).abs() < 1e-12 && l.gic == b.gic);
+        let same = |x: f64, y: f64| (x / y - 1.0).abs() < 1e-12;
+        assert!(same(l.cc / l.tc, b.cc / b.tc));
+        assert!(same(l.gic / l.tc, b.gic / b.tc) && same(l.giic / l.tc, b.giic / b.tc));
+        let span = |l: &gbm_calibrate::model::params::ContactLaw| {
+            l.residual_opening() - l.peak_opening()
+        };
+        assert!(same(span(l), span(b)));
     }
     // Same seed, same strengths.
     let again = rectangle(Physics {

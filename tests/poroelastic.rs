@@ -12,28 +12,92 @@ fn undrained_response_matches_gassmann_and_the_consistency_check() {
     let out = lab::run(TestKind::Poroelastic, &setup, &Conditions::default());
     let p = &out.properties;
     let (k, ku, ks, b, alpha, phi) = (
-        p["K_GPa"],
-        p["Ku_GPa"],
-        p["Ks_GPa"],
-        p["B"],
-        p["alpha"],
+        p["K_plane_GPa"],
+        p["Ku_plane_GPa"],
+        p["Ks_plane_GPa"],
+        p["B_plane"],
+        p["alpha_plane"],
         p["porosity"],
     );
     assert!(
         alpha > 0.0 && alpha < 1.0 && ks > k,
         "α {alpha}, K {k}, Ks {ks}"
     );
-    // Gassmann: 1/M = φ/Kf + (α − φ)/Ks, Ku = K + α²M, B = αM/Ku.
+    // Gassmann on the plane moduli: 1/M = φ/Kf + (α − φ)/Ks, Ku = K + α²M, B = αM/Ku.
     let kf = WATER_BULK_MODULUS / 1e9;
     let m = 1.0 / (phi / kf + (alpha - phi) / ks);
     let (ku_g, b_g) = (k + alpha * alpha * m, alpha * m / (k + alpha * alpha * m));
     assert!((ku / ku_g - 1.0).abs() < 0.05, "Ku {ku} vs Gassmann {ku_g}");
     assert!((b / b_g - 1.0).abs() < 0.05, "B {b} vs Skempton {b_g}");
+    // On the 3-D basis the consistency check holds as far as the frame is isotropic.
     assert!(
-        (p["K_check_GPa"] / k - 1.0).abs() < 0.05,
-        "K {k} vs Ku(1 − αB) {}",
+        (p["K_check_GPa"] / p["K_GPa"] - 1.0).abs() < 0.05,
+        "K {} vs Ku(1 − αB) {}",
+        p["K_GPa"],
         p["K_check_GPa"]
     );
+    assert!(p["B"] <= 1.0 && p["alpha"] > 0.0 && p["alpha"] < 1.0, "{p:?}");
+}
+
+/// Gassmann's B within 2 % where the water's compressibility matters: a uniform quartz
+/// assembly (no mismatch between grains, so its pores deform only with the frame) with
+/// joints of 3 µm, on the plane moduli it measures and on the 3-D ones.
+#[test]
+fn wide_joints_follow_gassmann_within_two_percent() {
+    let mut setup = LabSetup {
+        mineral: Some(Mineral::Quartz),
+        grain_size: 6e-3,
+        ..LabSetup::default()
+    };
+    setup.hydraulics.initial_aperture = 3e-6;
+    setup.hydraulics.residual_aperture = 0.5e-6;
+    let out = lab::run(TestKind::Poroelastic, &setup, &Conditions::default());
+    let p = &out.properties;
+    let kf = WATER_BULK_MODULUS / 1e9;
+    let phi = p["porosity"];
+    let gassmann = |k: f64, ks: f64| {
+        let frame = 1.0 / k - 1.0 / ks;
+        frame / (frame + phi * (1.0 / kf - 1.0 / ks))
+    };
+    let plane = gassmann(p["K_plane_GPa"], p["Ks_plane_GPa"]);
+    let three = gassmann(p["K_GPa"], p["Ks_GPa"]);
+    assert!(plane < 0.97, "the water matters: B {plane} (φ {phi})");
+    assert!(
+        (p["B_plane"] / plane - 1.0).abs() < 0.02,
+        "plane B {} vs Gassmann {plane}",
+        p["B_plane"]
+    );
+    assert!(
+        (p["B"] / three - 1.0).abs() < 0.02,
+        "3-D B {} vs Gassmann {three}",
+        p["B"]
+    );
+}
+
+/// Skempton's B never exceeds 1 with open microcracks, whatever their compliance θ: they
+/// soften tension as they soften compression, so the grains' mismatch under an unjacketed
+/// load closes as many as it opens (with tension as stiff as the bond, B was 1.013 at θ = 30).
+#[test]
+fn skempton_b_stays_at_most_one_over_the_closure_range() {
+    use gbm_calibrate::model::physics::mechanism;
+    use rayon::prelude::*;
+    let limit = mechanism("crack_closure").unwrap().limit;
+    let thetas = [0.0, 1.0, 5.0, 20.0, limit];
+    let b: Vec<(f64, f64)> = thetas
+        .par_iter()
+        .map(|&theta| {
+            let mut setup = LabSetup {
+                grain_size: 8e-3,
+                ..LabSetup::default()
+            };
+            setup.params.physics.crack_closure = theta;
+            let p = lab::run(TestKind::Poroelastic, &setup, &Conditions::default()).properties;
+            (p["B"], p["B_plane"])
+        })
+        .collect();
+    for (&theta, &(b, b_plane)) in thetas.iter().zip(&b) {
+        assert!(b <= 1.0 && b_plane <= 1.0, "θ {theta}: B {b}, in-plane {b_plane}");
+    }
 }
 
 /// Unjacketed, the joints feel no change of effective stress: Ks is the grains' own bulk
@@ -140,7 +204,7 @@ fn open_microcracks_store_fluid() {
         ((p30 - p0) / (10.0 * (p3 - p0)) - 1.0).abs() < 1e-6 && p3 > 2.0 * p0,
         "porosity {p0} {p3} {p30}"
     );
-    let b = many.properties["B"];
-    assert!(b > 0.9 && b < 1.05, "B {b} with θ = 30");
+    let b = many.properties["B_plane"];
+    assert!(b > 0.9 && b <= 1.0, "B {b} with θ = 30");
     assert!(many.properties["Ku_GPa"] > 30.0, "{:?}", many.properties);
 }

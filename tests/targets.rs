@@ -101,6 +101,21 @@ fn malformed_targets_exit_2_naming_the_field() {
                 .replacen("[36.0, 70.0]", "[36.0, 95.0]", 1),
             "parameters[4].bounds",
         ),
+        (
+            "a disc's size for a rectangle",
+            good.replacen("\"ucs\": {}", "\"ucs\": { \"diameter_mm\": 54 }", 1),
+            "tests.ucs.diameter_mm",
+        ),
+        (
+            "a specimen a few grains across",
+            good.replacen("\"brazilian\": {}", "\"brazilian\": { \"diameter_mm\": 12 }", 1),
+            "tests.brazilian.diameter_mm",
+        ),
+        (
+            "an unknown basis",
+            good.replacen("\"unit\": \"GPa\"", "\"basis\": \"2d\", \"unit\": \"GPa\"", 1),
+            "targets[0].basis",
+        ),
     ];
     for (what, text, field) in cases {
         assert_ne!(text, good, "{what}: the case changes the file");

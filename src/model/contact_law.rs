@@ -37,9 +37,6 @@ use super::physics::DILATION_SLIP;
 use serde::Serialize;
 use std::f64::consts::E;
 
-/// Normal stress at which open microcracks are four times stiffer than at zero stress (Pa): the
-/// Bandis hyperbola's σ* (crack closure in granites is mostly done by 10–20 % of the UCS).
-pub const CLOSURE_STRESS: f64 = 10e6;
 
 /// How a contact point cracked: by the damage that first took it past its peak strength.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Default)]
@@ -144,11 +141,12 @@ impl ContactLaw {
         if self.crack_compliance <= 0.0 || x <= 0.0 {
             return x;
         }
-        let b = CLOSURE_STRESS * (1.0 + self.crack_compliance) - x;
-        let root = (b * b + 4.0 * x * CLOSURE_STRESS).sqrt();
+        let closure = self.sigma_closure;
+        let b = closure * (1.0 + self.crack_compliance) - x;
+        let root = (b * b + 4.0 * x * closure).sqrt();
         // Both forms of the root, each where it does not cancel.
         if b > 0.0 {
-            2.0 * x * CLOSURE_STRESS / (root + b)
+            2.0 * x * closure / (root + b)
         } else {
             0.5 * (root - b)
         }
@@ -156,7 +154,7 @@ impl ContactLaw {
 
     /// Largest closure of the open microcracks, umax = θ·σ*/kn: their void at zero stress.
     pub fn crack_opening(&self) -> f64 {
-        self.crack_compliance * CLOSURE_STRESS / self.kn
+        self.crack_compliance * self.sigma_closure / self.kn
     }
 
     /// What is left of the open microcracks' void at normal displacement `u` (closure
@@ -167,7 +165,7 @@ impl ContactLaw {
             return 0.0;
         }
         let sc = self.closure_stress((-u).max(0.0));
-        self.crack_opening() * CLOSURE_STRESS / (sc + CLOSURE_STRESS)
+        self.crack_opening() * self.sigma_closure / (sc + self.sigma_closure)
     }
 
     /// Tangent normal stiffness over kn under compressive stress `sc` ≥ 0:
@@ -180,7 +178,7 @@ impl ContactLaw {
         if self.crack_compliance <= 0.0 {
             return 1.0;
         }
-        let r = CLOSURE_STRESS / (sc.max(0.0) + CLOSURE_STRESS);
+        let r = self.sigma_closure / (sc.max(0.0) + self.sigma_closure);
         1.0 / (1.0 + self.crack_compliance * r * r)
     }
 
@@ -416,7 +414,7 @@ mod tests {
         let umax = law.crack_opening();
         for sigma in [1e5, 1e6, 1e7, 5e7, 2e8] {
             // The closure the two springs in series take at σ gives σ back ...
-            let c = sigma / law.kn + umax * sigma / (sigma + CLOSURE_STRESS);
+            let c = sigma / law.kn + umax * sigma / (sigma + law.sigma_closure);
             let back = law.closure_stress(c);
             assert!((back / sigma - 1.0).abs() < 1e-10, "σ {sigma}: {back}");
             // ... the tangent is the series one, kn·factor ...
@@ -428,7 +426,7 @@ mod tests {
             let (_, tau) = prepared.traction(&mut PointState::default(), -c, h);
             assert!((tau / h / (f * law.ks) - 1.0).abs() < 1e-3, "σ {sigma}");
             // The cracks' share of the closure is what they lose of their void.
-            let crack = umax * sigma / (sigma + CLOSURE_STRESS);
+            let crack = umax * sigma / (sigma + law.sigma_closure);
             assert!(
                 ((umax - law.crack_void(-c)) / crack - 1.0).abs() < 1e-9,
                 "σ {sigma}"
@@ -444,5 +442,64 @@ mod tests {
         assert_eq!(linear.crack_void(-1e-5), 0.0);
         // Open in tension, the cracks keep all their void.
         assert!((law.crack_void(1e-6) / umax - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn open_microcracks_soften_tension_at_the_compression_tangent() {
+        let mut law = MicroParams::default().law(0, 0.0032);
+        law.crack_compliance = 4.0;
+        let l: PreparedLaw = law.into();
+        let h = 1e-12;
+        let (t, _) = l.traction(&mut PointState::default(), h, 0.0);
+        let (c, _) = l.traction(&mut PointState::default(), -h, 0.0);
+        let soft = law.kn / 5.0;
+        assert!((t / h / soft - 1.0).abs() < 1e-4, "tension {}", t / h / soft);
+        assert!((-c / h / soft - 1.0).abs() < 1e-4, "compression {}", -c / h / soft);
+        // Still Tc at the (stretched) peak opening.
+        let (peak, _) = l.traction(&mut PointState::default(), law.peak_opening(), 0.0);
+        assert!((peak / law.tc - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_opening_made_by_dilation_is_no_mode_one_damage() {
+        let l = law();
+        let up = l.law.peak_opening();
+        let mut st = PointState {
+            dilation: 3.0 * up,
+            ..PointState::default()
+        };
+        // Opened past up in all, but only half of up beyond the dilation.
+        let (sigma, _) = l.traction(&mut st, 3.5 * up, 0.0);
+        assert_eq!(st.damage, 0.0);
+        assert_eq!(st.mode, CrackMode::Intact);
+        assert!((sigma / (l.law.tc * pre_peak(0.5)) - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn cracks_are_settled_by_their_damage_shares_at_breakage() {
+        let l = law();
+        let (up, ures) = (l.law.peak_opening(), l.law.residual_opening());
+        let fsh = l.law.cc;
+        let sp = E * fsh / l.law.ks;
+        let sres = sp + l.law.giic / (SOFTENING_INTEGRAL * fsh);
+        // Opening and slip taken past their peaks in proportion: D_I = D_II.
+        let mut st = PointState::default();
+        let n = 200;
+        for k in 0..=n {
+            let t = 1.05 * k as f64 / n as f64;
+            l.traction(&mut st, up + t * (ures - up) / 2f64.sqrt(), sp + t * (sres - sp) / 2f64.sqrt());
+        }
+        assert_eq!(st.damage, 1.0);
+        assert_eq!(st.mode, CrackMode::Mixed);
+        // A pure pull breaks in mode I, a pure slip under compression in mode II.
+        let mut pulled = PointState::default();
+        l.traction(&mut pulled, 1.01 * ures, 0.0);
+        assert_eq!(pulled.mode, CrackMode::Tensile);
+        let mut sheared = PointState::default();
+        let c = 1e6 / l.law.kn;
+        for k in 0..=n {
+            l.traction(&mut sheared, -c, 3.0 * sres * k as f64 / n as f64);
+        }
+        assert_eq!((sheared.damage, sheared.mode), (1.0, CrackMode::Shear));
     }
 }

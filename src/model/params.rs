@@ -34,6 +34,10 @@ pub struct ContactScalars {
     pub phi_res_deg: f64,
     /// Multiplier on the interface toughness KIc (GIc = KIc²(1 − ν²)/E, GIIc = 2 GIc).
     pub kic_scale: f64,
+    /// Normal stress at which open microcracks (crack closure) are four times stiffer than
+    /// at zero stress, the Bandis hyperbola's σ* (MPa); inert without crack closure. Crack
+    /// closure in granites is mostly done by 10–20 % of the UCS.
+    pub closure_stress_mpa: f64,
 }
 
 impl Default for ContactScalars {
@@ -50,6 +54,7 @@ impl Default for ContactScalars {
             phi_c_deg: 40.0,
             phi_res_deg: 25.0,
             kic_scale: 2.0,
+            closure_stress_mpa: 10.0,
         }
     }
 }
@@ -65,6 +70,7 @@ pub struct ContactOverride {
     pub phi_c_deg: Option<f64>,
     pub phi_res_deg: Option<f64>,
     pub kic_scale: Option<f64>,
+    pub closure_stress_mpa: Option<f64>,
 }
 
 /// All micro-parameters of the model.
@@ -98,8 +104,10 @@ pub struct ContactLaw {
     pub gic: f64,
     pub giic: f64,
     /// Zero-stress compliance of open microcracks over the bond's, θ (0: a linear normal
-    /// spring); see `closure_stress`.
+    /// spring), and the normal stress σ* at which they are four times stiffer (Pa); see
+    /// `closure_stress`.
     pub crack_compliance: f64,
+    pub sigma_closure: f64,
     /// Normal stress where the peak envelope changes slope (Pa); infinite for one line.
     pub sigma_transition: f64,
     pub tan_phi_2nd: f64,
@@ -147,7 +155,8 @@ contact_fields!(
     cc_tc,
     phi_c_deg,
     phi_res_deg,
-    kic_scale
+    kic_scale,
+    closure_stress_mpa
 );
 
 impl ContactScalars {
@@ -160,6 +169,7 @@ impl ContactScalars {
             ("tensile_mpa", self.tensile_mpa),
             ("cc_tc", self.cc_tc),
             ("kic_scale", self.kic_scale),
+            ("closure_stress_mpa", self.closure_stress_mpa),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -268,6 +278,7 @@ impl MicroParams {
             gic,
             giic: 2.0 * gic,
             crack_compliance: physics.crack_closure,
+            sigma_closure: s.closure_stress_mpa * 1e6,
             sigma_transition,
             tan_phi_2nd: phi_2nd.to_radians().tan(),
             tan_psi: physics.shear_dilation.to_radians().tan(),
@@ -323,7 +334,6 @@ mod tests {
 
     #[test]
     fn crack_closure_softens_a_contact_by_one_plus_theta_at_zero_stress() {
-        use crate::model::contact_law::CLOSURE_STRESS;
         let mut p = MicroParams::default();
         let base = p.law(0, 0.0032);
         assert_eq!(base.crack_compliance, 0.0, "off by default");
@@ -337,7 +347,7 @@ mod tests {
             tangent / law.kn
         );
         // At σ* the open cracks are 4× stiffer: 1/(1 + θ/4) of kn.
-        assert!((law.closure_factor(CLOSURE_STRESS) - 2.0 / 3.0).abs() < 1e-12);
+        assert!((law.closure_factor(law.sigma_closure) - 2.0 / 3.0).abs() < 1e-12);
         // Switched off it is the linear spring again.
         assert_eq!(base.closure_stress(1e-5), base.kn * 1e-5);
     }

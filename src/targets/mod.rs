@@ -256,7 +256,7 @@ pub enum Scale {
 /// Names of the calibratable micro-parameters and their physically admissible ranges. The
 /// mechanisms of the diagnosis's catalogue are calibratable too, as `physics.<id>` within
 /// [0, limit] (0 = off): see [`admissible`].
-pub const PARAMETERS: [(&str, f64, f64); 9] = [
+pub const PARAMETERS: [(&str, f64, f64); 10] = [
     ("contact.stiffness_n", 0.1, 1e4),
     ("contact.ks_kn", 0.01, 2.0),
     ("contact.tensile_mpa", 0.1, 500.0),
@@ -264,6 +264,7 @@ pub const PARAMETERS: [(&str, f64, f64); 9] = [
     ("contact.phi_c_deg", 0.0, 89.0),
     ("contact.phi_res_deg", 0.0, 89.0),
     ("contact.kic_scale", 0.01, 20.0),
+    ("contact.closure_stress_mpa", 0.5, 200.0),
     ("hydraulics.a0_um", 1e-3, 100.0),
     ("hydraulics.ares_um", 1e-4, 100.0),
 ];
