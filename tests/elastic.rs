@@ -92,7 +92,11 @@ fn stiff_contacts_recover_the_grains_plane_strain_modulus() {
         "E {e3:.4e} vs quartz {:.4e}",
         q.young
     );
-    assert!((nu3 - q.poisson).abs() < 0.02, "ν {nu3:.4} vs quartz {}", q.poisson);
+    assert!(
+        (nu3 - q.poisson).abs() < 0.02,
+        "ν {nu3:.4} vs quartz {}",
+        q.poisson
+    );
 }
 
 /// The drained test's 3-D K of a quartz assembly with stiff contacts is quartz's own bulk
@@ -109,8 +113,16 @@ fn stiff_contacts_give_the_minerals_3d_bulk_modulus() {
     let k = q.young / (3.0 * (1.0 - 2.0 * q.poisson)) / 1e9;
     let g = q.young / (2.0 * (1.0 + q.poisson)) / 1e9;
     let p = &out.properties;
-    assert!((p["K_GPa"] / k - 1.0).abs() < 0.02, "K {} vs quartz {k}", p["K_GPa"]);
-    assert!((p["G_GPa"] / g - 1.0).abs() < 0.02, "G {} vs quartz {g}", p["G_GPa"]);
+    assert!(
+        (p["K_GPa"] / k - 1.0).abs() < 0.02,
+        "K {} vs quartz {k}",
+        p["K_GPa"]
+    );
+    assert!(
+        (p["G_GPa"] / g - 1.0).abs() < 0.02,
+        "G {} vs quartz {g}",
+        p["G_GPa"]
+    );
     assert!(p["K_plane_GPa"] > p["K_GPa"], "{p:?}");
 }
 

@@ -53,9 +53,8 @@ fn strength_scatter_has_the_requested_mean_and_spread_per_contact() {
         let same = |x: f64, y: f64| (x / y - 1.0).abs() < 1e-12;
         assert!(same(l.cc / l.tc, b.cc / b.tc));
         assert!(same(l.gic / l.tc, b.gic / b.tc) && same(l.giic / l.tc, b.giic / b.tc));
-        let span = |l: &gbm_calibrate::model::params::ContactLaw| {
-            l.residual_opening() - l.peak_opening()
-        };
+        let span =
+            |l: &gbm_calibrate::model::params::ContactLaw| l.residual_opening() - l.peak_opening();
         assert!(same(span(l), span(b)));
     }
     // Same seed, same strengths.

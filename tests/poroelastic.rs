@@ -36,7 +36,10 @@ fn undrained_response_matches_gassmann_and_the_consistency_check() {
         p["K_GPa"],
         p["K_check_GPa"]
     );
-    assert!(p["B"] <= 1.0 && p["alpha"] > 0.0 && p["alpha"] < 1.0, "{p:?}");
+    assert!(
+        p["B"] <= 1.0 && p["alpha"] > 0.0 && p["alpha"] < 1.0,
+        "{p:?}"
+    );
 }
 
 /// Gassmann's B within 2 % where the water's compressibility matters: a uniform quartz
@@ -96,7 +99,10 @@ fn skempton_b_stays_at_most_one_over_the_closure_range() {
         })
         .collect();
     for (&theta, &(b, b_plane)) in thetas.iter().zip(&b) {
-        assert!(b <= 1.0 && b_plane <= 1.0, "θ {theta}: B {b}, in-plane {b_plane}");
+        assert!(
+            b <= 1.0 && b_plane <= 1.0,
+            "θ {theta}: B {b}, in-plane {b_plane}"
+        );
     }
 }
 

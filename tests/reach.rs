@@ -1,6 +1,6 @@
 //! The relation `targets::reach` sets targets aside by: without crack closure the simulated
-//! specimen is a 2-D isotropic solid at low stress, its drained K = E/(2(1 − ν)) from the UCS
-//! test's E and ν, wherever ν is moderate. Crack closure breaks it, as the missing physics must.
+//! specimen is an isotropic solid at low stress, its drained K = E/(3(1 − 2ν)) from the UCS
+//! test's E and ν (all on the 3-D basis), wherever ν is moderate. Crack closure breaks it, as the missing physics must.
 
 use gbm_calibrate::lab::{self, Conditions, LabSetup, TestKind};
 use gbm_calibrate::model::params::{ContactScalars, MicroParams};
@@ -20,12 +20,15 @@ fn k_over_isotropic(contact: ContactScalars, physics: Physics) -> (f64, f64) {
     let ucs = lab::run(TestKind::Ucs, &setup, &Conditions::default());
     let drained = lab::run(TestKind::Drained, &setup, &Conditions::default());
     let (e, nu) = (ucs.properties["E_GPa"], ucs.properties["nu"]);
-    (drained.properties["K_GPa"] / (e / (2.0 * (1.0 - nu))), nu)
+    (
+        drained.properties["K_GPa"] / (e / (3.0 * (1.0 - 2.0 * nu))),
+        nu,
+    )
 }
 
 #[test]
 fn base_specimen_is_isotropic_at_low_stress() {
-    // ν 0.31 and 0.29 at 8 mm grains.
+    // ν′ 0.31 and 0.29 (ν 0.24 and 0.22) at 8 mm grains.
     for ks_kn in [0.6, 1.0] {
         let contact = ContactScalars {
             ks_kn,
@@ -38,7 +41,7 @@ fn base_specimen_is_isotropic_at_low_stress() {
         );
         assert!(
             (r - 1.0).abs() < 0.5 * gbm_calibrate::targets::reach::RELATION_SLACK,
-            "ks/kn {ks_kn}: K / (E/(2(1 − ν))) = {r}"
+            "ks/kn {ks_kn}: K / (E/(3(1 − 2ν))) = {r}"
         );
     }
 }
@@ -51,5 +54,5 @@ fn crack_closure_softens_the_hydrostatic_response_below_the_isotropic_one() {
     };
     // About 0.77 at this magnitude (E and ν unchanged, K a quarter lower).
     let (r, _) = k_over_isotropic(ContactScalars::default(), closure);
-    assert!(r < 0.9, "K / (E/(2(1 − ν))) = {r} with closure");
+    assert!(r < 0.9, "K / (E/(3(1 − 2ν))) = {r} with closure");
 }

@@ -108,12 +108,20 @@ fn malformed_targets_exit_2_naming_the_field() {
         ),
         (
             "a specimen a few grains across",
-            good.replacen("\"brazilian\": {}", "\"brazilian\": { \"diameter_mm\": 12 }", 1),
+            good.replacen(
+                "\"brazilian\": {}",
+                "\"brazilian\": { \"diameter_mm\": 12 }",
+                1,
+            ),
             "tests.brazilian.diameter_mm",
         ),
         (
             "an unknown basis",
-            good.replacen("\"unit\": \"GPa\"", "\"basis\": \"2d\", \"unit\": \"GPa\"", 1),
+            good.replacen(
+                "\"unit\": \"GPa\"",
+                "\"basis\": \"2d\", \"unit\": \"GPa\"",
+                1,
+            ),
             "targets[0].basis",
         ),
     ];

@@ -37,7 +37,6 @@ use super::physics::DILATION_SLIP;
 use serde::Serialize;
 use std::f64::consts::E;
 
-
 /// How a contact point cracked: by the damage that first took it past its peak strength.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -453,8 +452,16 @@ mod tests {
         let (t, _) = l.traction(&mut PointState::default(), h, 0.0);
         let (c, _) = l.traction(&mut PointState::default(), -h, 0.0);
         let soft = law.kn / 5.0;
-        assert!((t / h / soft - 1.0).abs() < 1e-4, "tension {}", t / h / soft);
-        assert!((-c / h / soft - 1.0).abs() < 1e-4, "compression {}", -c / h / soft);
+        assert!(
+            (t / h / soft - 1.0).abs() < 1e-4,
+            "tension {}",
+            t / h / soft
+        );
+        assert!(
+            (-c / h / soft - 1.0).abs() < 1e-4,
+            "compression {}",
+            -c / h / soft
+        );
         // Still Tc at the (stretched) peak opening.
         let (peak, _) = l.traction(&mut PointState::default(), law.peak_opening(), 0.0);
         assert!((peak / law.tc - 1.0).abs() < 1e-12);
@@ -487,7 +494,11 @@ mod tests {
         let n = 200;
         for k in 0..=n {
             let t = 1.05 * k as f64 / n as f64;
-            l.traction(&mut st, up + t * (ures - up) / 2f64.sqrt(), sp + t * (sres - sp) / 2f64.sqrt());
+            l.traction(
+                &mut st,
+                up + t * (ures - up) / 2f64.sqrt(),
+                sp + t * (sres - sp) / 2f64.sqrt(),
+            );
         }
         assert_eq!(st.damage, 1.0);
         assert_eq!(st.mode, CrackMode::Mixed);

@@ -1,13 +1,14 @@
 //! Targets the base model cannot reach, decided from the targets alone before anything runs.
 //!
 //! Without crack closure the grain boundaries are linear until they crack, so at low stress
-//! the specimen is a 2-D isotropic elastic solid: its hydrostatic (areal) bulk modulus follows
-//! from the uniaxial E and ν as K = E / (2(1 − ν)), and its Biot coefficient from K and the
-//! grains' Ks as α = 1 − K/Ks. When no E and ν within their tolerances give a K (or α) within
-//! its tolerance, the targets measured at low mean stress are out of reach: microcracks that
-//! close under the first MPa make the rock softer under hydrostatic load than under the
-//! mid-strength uniaxial load where E is measured (ldb-granite.md §3.2). The fit sets those
-//! targets aside so that they do not drag E and ν away; the diagnosis takes them up.
+//! the specimen is an isotropic elastic solid: on the 3-D basis its hydrostatic bulk modulus
+//! follows from the uniaxial E and ν as K = E / (3(1 − 2ν)) (K₂ = E′/(2(1 − ν′)) in the plane),
+//! and its Biot coefficient from K and the grains' Ks as α = 1 − K/Ks. When no E and ν within
+//! their tolerances give a K (or α) within its tolerance, the targets measured at low mean
+//! stress are out of reach: microcracks that close under the first MPa make the rock softer
+//! under hydrostatic load than under the mid-strength uniaxial load where E is measured
+//! (ldb-granite.md §3.2). The fit sets those targets aside so that they do not drag E and ν
+//! away; the diagnosis takes them up.
 
 use super::{Target, Targets};
 use serde::{Deserialize, Serialize};
@@ -19,14 +20,18 @@ pub struct OutOfReach {
     pub reason: String,
 }
 
-/// How far the simulated specimen may stray from the isotropic relation (measured within
-/// 2 % for ν up to 0.31; `tests/reach.rs` holds it within 5 %).
+/// How far the simulated specimen may stray from the isotropic relation where ν is moderate
+/// (measured within 2 % of the plane relation for ν′ up to 0.31; `tests/reach.rs` holds the
+/// 3-D one within 5 %).
 pub const RELATION_SLACK: f64 = 0.1;
 
-/// The relation holds where the uniaxial ν is moderate. With weak shear springs (2-D ν ≈ 0.37
-/// at ks/kn = 0.3, 0.72 at 0.1) the uniaxial test slides grains that the hydrostatic one
-/// does not, and K falls up to a half below E/(2(1 − ν)); no target is set aside there.
-pub const NU_ISOTROPIC_MAX: f64 = 0.35;
+/// The relation holds where the uniaxial ν is moderate, up to 0.26 (ν′ = 0.35 in the plane).
+/// With weak shear springs (ν′ ≈ 0.37 at ks/kn = 0.3, 0.72 at 0.1) the uniaxial test slides
+/// grains that the hydrostatic one does not, and K falls up to a half below the relation:
+/// where the target's ν reaches past this, only what is out of reach by that half is set
+/// aside.
+pub const NU_ISOTROPIC_MAX: f64 = 0.26;
+const WEAK_SHEAR_SLACK: f64 = 0.5;
 
 /// The acceptable interval of a plain scalar target.
 fn interval(t: &Target) -> Option<[f64; 2]> {
@@ -77,14 +82,16 @@ pub fn out_of_reach(targets: &Targets) -> Vec<OutOfReach> {
     ) else {
         return out;
     };
-    if nu[1] > NU_ISOTROPIC_MAX {
-        return out;
-    }
-    // K = E/(2(1 − ν)) rises with E and with ν: the softest allowed solid has both at their
+    let slack = if nu[1] > NU_ISOTROPIC_MAX {
+        WEAK_SHEAR_SLACK
+    } else {
+        RELATION_SLACK
+    };
+    // K = E/(3(1 − 2ν)) rises with E and with ν: the softest allowed solid has both at their
     // lower limits.
-    let k_min = e[0] / (2.0 * (1.0 - nu[0])) * (1.0 - RELATION_SLACK);
+    let k_min = e[0] / (3.0 * (1.0 - 2.0 * nu[0])) * (1.0 - slack);
     let why = format!(
-        "without crack closure the model's hydrostatic K is E/(2(1 − ν)), at least {k_min:.1} GPa for E and ν within tolerance"
+        "without crack closure the model's hydrostatic K is near E/(3(1 − 2ν)), at least {k_min:.1} GPa for E and ν within tolerance"
     );
     if let Some((t, k)) = find(targets, &["poroelastic", "drained"], "K_GPa") {
         if k[1] < k_min {
