@@ -3,7 +3,9 @@
 //!
 //! Layers, each usable alone: [`specimen`] (geometry) → [`model`] (grains, contacts, contact
 //! law) → [`solver`] (explicit quasi-static integration, boundary conditions) → [`lab`]
-//! (laboratory tests) → [`analysis`] (properties) → [`output`] (files).
+//! (laboratory tests) → [`analysis`] (properties) → [`output`] (files); [`targets`] (what
+//! to match) → [`calibrate`] (the search, its evidence and records) and [`diagnosis`] (what
+//! the fit leaves out), which know nothing of each other → [`pipeline`] (the whole command).
 
 pub mod analysis;
 pub mod calibrate;
@@ -13,6 +15,7 @@ pub mod flow;
 pub mod lab;
 pub mod model;
 pub mod output;
+pub mod pipeline;
 pub mod random;
 pub mod solver;
 pub mod specimen;

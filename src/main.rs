@@ -1,13 +1,14 @@
 //! `calibrate`: the command line. Parses arguments, calls the library, prints; no physics here.
 
 use clap::{Parser, Subcommand};
-use gbm_calibrate::calibrate::{run as calib_run, Method};
+use gbm_calibrate::calibrate::{record, run as calib_run, Method};
 use gbm_calibrate::diagnosis;
 use gbm_calibrate::error::{Error, Result};
 use gbm_calibrate::lab::{self, Conditions, LabSetup, TestKind};
 use gbm_calibrate::model::params::MicroParams;
 use gbm_calibrate::model::physics;
 use gbm_calibrate::output;
+use gbm_calibrate::pipeline;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -54,7 +55,7 @@ struct CalibrateArgs {
     no_diagnose: bool,
     /// Wall time of the whole command (minutes): the automatic diagnosis gets what the
     /// calibration leaves and starts no refit that would not end in time.
-    #[arg(long, default_value_t = calib_run::COMMAND_BUDGET_MINUTES)]
+    #[arg(long, default_value_t = record::COMMAND_BUDGET_MINUTES)]
     budget_minutes: f64,
 }
 
@@ -383,7 +384,14 @@ fn run_calibration(args: &CalibrateArgs) -> Result<()> {
             ))
         }
     };
-    let best = thread_pool(args.threads)?.install(|| calib_run::execute(&dir, args.quiet))?;
+    let quiet = args.quiet;
+    let say = |m: &str| {
+        if !quiet {
+            eprintln!("{m}");
+        }
+    };
+    let best = thread_pool(args.threads)?
+        .install(|| pipeline::calibrate_and_diagnose(&dir, quiet, say))?;
     let within = best.targets.iter().filter(|r| r.within).count();
     eprintln!(
         "{}: misfit {:.4}, {within}/{} targets within tolerance, {} evaluations, {:.0} s; report in {}",
@@ -398,7 +406,7 @@ fn run_calibration(args: &CalibrateArgs) -> Result<()> {
 }
 
 fn report(dir: &std::path::Path, json: bool) -> Result<()> {
-    let best = calib_run::load_best(dir)?;
+    let best = record::load_best(dir)?;
     if json {
         let physics: Vec<&str> = best
             .params
@@ -451,7 +459,7 @@ fn diagnose(
             eprintln!("{m}");
         }
     };
-    let d = thread_pool(threads)?.install(|| calib_run::diagnose_run(dir, opts, say))?;
+    let d = thread_pool(threads)?.install(|| pipeline::diagnose_run(dir, opts, say))?;
     if json {
         println!("{}", diagnosis::report::contract_json(&d));
     } else {

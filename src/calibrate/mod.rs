@@ -17,6 +17,7 @@ pub mod evaluator;
 pub mod evidence;
 mod levenberg;
 pub mod plots;
+pub mod record;
 pub mod report;
 pub mod run;
 mod simplex;

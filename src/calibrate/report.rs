@@ -6,7 +6,7 @@ use super::alone::{self, Alone};
 use super::attained::Attained;
 use super::conflict;
 use super::evidence::Sensitivity;
-use super::run::Best;
+use super::record::Best;
 use crate::specimen::mineral::{contact_type_name, CONTACT_TYPES};
 use crate::targets::misfit::{setup_for, Residual};
 use crate::targets::reach::is_set_aside;

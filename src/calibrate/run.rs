@@ -4,116 +4,22 @@
 //! atomically.
 
 use super::alone::{self, Alone};
-use super::attained::{attained, most_within, widest, Attained, MostWithin, Record};
-use super::conflict::{self, Conflict};
+use super::attained::{attained, most_within, widest, Record};
+use super::conflict;
 use super::evaluator::{log_path, read_log, Evaluator};
-use super::evidence::{self, Sensitivity, Spread};
+use super::evidence;
+use super::record::{read_json, Best, LeastSquares, Manifest};
 use super::report::report_md;
 use super::{calibrate, plots, stages, Fit, Method};
-use crate::error::{parse_json, Error, Result};
+use crate::error::{Error, Result};
 use crate::output::write_atomic;
 use crate::targets::misfit::{misfit, run_outcome, setup_for, Residual};
 use crate::targets::reach::{is_set_aside, out_of_reach, OutOfReach};
 use crate::targets::{tests_of, Target, Targets};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Manifest {
-    pub version: String,
-    pub method: Method,
-    pub max_evals: usize,
-    pub seed: u64,
-    /// FNV-1a of the targets file as run.
-    pub targets_hash: String,
-    pub targets_source: String,
-    /// Diagnose the fit at the end when it leaves targets outside tolerance.
-    #[serde(default = "yes")]
-    pub diagnose: bool,
-    /// Wall time (minutes) the calibration and its automatic diagnosis should take at most.
-    #[serde(default = "command_budget")]
-    pub budget_minutes: f64,
-}
-
-fn yes() -> bool {
-    true
-}
-
-fn command_budget() -> f64 {
-    COMMAND_BUDGET_MINUTES
-}
-
-/// Evaluations of each refit of the diagnosis that ends a calibration.
-pub const DIAGNOSIS_REFIT_EVALS: usize = 24;
-/// Default wall time (minutes) of a calibration with its automatic diagnosis.
-pub const COMMAND_BUDGET_MINUTES: f64 = 15.0;
-
-/// What `best.json` holds.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Best {
-    /// The fit: the least-squares minimum, or the point of the run that keeps every target
-    /// within there and brings more inside (`least_squares` then holds the minimum).
-    pub params: Vec<(String, f64)>,
-    pub misfit: f64,
-    pub stages: Vec<(String, f64)>,
-    pub targets: Vec<Residual>,
-    pub evaluations: usize,
-    pub simulations_run: usize,
-    pub wall_s: f64,
-    /// Each target at the fit on several specimen seeds.
-    pub spread: Vec<Spread>,
-    /// At the least-squares minimum.
-    pub sensitivity: Sensitivity,
-    /// Targets left out of the fit: no parameters of the model can meet them together with
-    /// the others (`targets::reach`).
-    #[serde(default)]
-    pub out_of_reach: Vec<OutOfReach>,
-    /// Whether the targets outside tolerance at the least-squares minimum could come inside
-    /// together with the rest, or conflict (`conflict`); absent when every fitted target is
-    /// within there.
-    #[serde(default)]
-    pub conflict: Option<Conflict>,
-    /// The targets outside tolerance at the fit over every point the run simulated: how near
-    /// each came, and which others were out wherever it was in (`attained`).
-    #[serde(default)]
-    pub attained: Vec<Attained>,
-    /// Each target the search never brought inside, sought alone: whether the base model
-    /// reaches it at all within the file's bounds (`alone`).
-    #[serde(default)]
-    pub alone: Vec<Alone>,
-    /// The point of the run with the most fitted targets within (`attained::most_within`).
-    #[serde(default)]
-    pub most_within: Option<MostWithin>,
-    /// The least-squares minimum, when the fit is another point (`attained::widest`).
-    #[serde(default)]
-    pub least_squares: Option<LeastSquares>,
-}
-
-/// The least-squares minimum of a run whose fit is a point that brings more targets inside.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct LeastSquares {
-    pub params: Vec<(String, f64)>,
-    pub misfit: f64,
-    pub targets: Vec<Residual>,
-    /// The targets within at the fit and outside here.
-    pub gained: Vec<String>,
-}
-
-impl Best {
-    /// The least-squares minimum's parameters, misfit and every target's residual: the fit's,
-    /// unless the fit is another point.
-    pub fn minimum(&self) -> (&[(String, f64)], f64, &[Residual]) {
-        self.least_squares
-            .as_ref()
-            .map_or((&self.params, self.misfit, &self.targets), |l| {
-                (&l.params, l.misfit, &l.targets)
-            })
-    }
-}
 
 fn fnv1a(bytes: &[u8]) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
@@ -124,7 +30,7 @@ fn fnv1a(bytes: &[u8]) -> String {
     format!("{h:016x}")
 }
 
-fn io(path: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
+pub(crate) fn io(path: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
     move |e| Error::io(path, e)
 }
 
@@ -215,6 +121,8 @@ fn self_contained(text: &str, targets: &Targets) -> Result<String> {
 }
 
 /// Runs (or resumes) the calibration of the run in `dir`.
+/// Calibrates the run in `dir` (resuming from its log) and writes `best.json`, `report.md`
+/// and the plots.
 pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
     let (manifest, targets) = load_run(dir)?;
 
@@ -328,24 +236,6 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         &dir.join("report.md"),
         report_md(&targets, &best).as_bytes(),
     )?;
-    if manifest.diagnose && best.targets.iter().any(|r| !r.within) {
-        // The whole command keeps to its time budget: the diagnosis gets what the
-        // calibration left, and `calibrate diagnose` goes further without one.
-        let left = std::time::Duration::from_secs_f64(
-            (60.0 * manifest.budget_minutes - best.wall_s).max(0.0),
-        );
-        let opts = crate::diagnosis::Options {
-            refit_evals: DIAGNOSIS_REFIT_EVALS,
-            max_mechanisms: 2,
-            budget: Some(crate::diagnosis::TimeBudget {
-                deadline: std::time::Instant::now() + left,
-                pace: std::time::Duration::from_secs_f64(
-                    best.wall_s / best.evaluations.max(1) as f64,
-                ),
-            }),
-        };
-        diagnose_run(dir, opts, |m| say(m))?;
-    }
     Ok(best)
 }
 
@@ -389,27 +279,6 @@ fn reach_check<'t>(
         .collect();
     let alone = alone::alone(eval, best, &never).map_err(|e| Error::Internal(e.to_string()))?;
     Ok((alone, Record::of(eval, &fitted)))
-}
-
-/// Diagnoses the finished run in `dir`: `diagnosis.json`, the report's diagnosis section and
-/// the before/after figures.
-pub fn diagnose_run(
-    dir: &Path,
-    opts: crate::diagnosis::Options,
-    say: impl FnMut(&str),
-) -> Result<crate::diagnosis::Diagnosis> {
-    let (_, targets) = load_run(dir)?;
-    let best = load_best(dir)?;
-    let d = crate::diagnosis::diagnose(dir, &targets, &best, opts, say)?;
-    let mut report = report_md(&targets, &best);
-    report.push_str(&crate::diagnosis::report::markdown(&d));
-    write_atomic(&dir.join("report.md"), report.as_bytes())?;
-    let plots_dir = dir.join("plots");
-    std::fs::create_dir_all(&plots_dir).map_err(io(&plots_dir))?;
-    for (name, svg) in crate::diagnosis::report::plots(&d, &targets) {
-        write_atomic(&plots_dir.join(name), svg.as_bytes())?;
-    }
-    Ok(d)
 }
 
 /// Evaluations done of the budget, the stage, its best misfit, elapsed and ETA; hidden with
@@ -472,17 +341,4 @@ fn write_plots(
         write_atomic(&plots_dir.join(name), svg.as_bytes())?;
     }
     Ok(())
-}
-
-/// Reads a finished run's `best.json`.
-pub fn load_best(dir: &Path) -> Result<Best> {
-    read_json(dir, "best.json", "no finished run here")
-}
-
-/// A JSON file of the run in `dir`; a missing one is bad input saying `missing`.
-fn read_json<T: serde::de::DeserializeOwned>(dir: &Path, name: &str, missing: &str) -> Result<T> {
-    let p = dir.join(name);
-    let text = std::fs::read_to_string(&p)
-        .map_err(|e| Error::bad(dir.display().to_string(), name, format!("{missing}: {e}")))?;
-    parse_json(&p.display().to_string(), &text)
 }

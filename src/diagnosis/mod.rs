@@ -15,7 +15,7 @@ pub mod score;
 
 use crate::calibrate::evaluator::{log_path, read_log, Evaluator};
 use crate::calibrate::evidence::{affects, jacobian, jacobian_with_steps};
-use crate::calibrate::run::Best;
+use crate::calibrate::record::Best;
 use crate::calibrate::{calibrate, Method, Stage};
 use crate::error::{Error, Result};
 use crate::model::physics::{mechanism, MECHANISMS};

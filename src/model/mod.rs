@@ -64,6 +64,8 @@ pub struct Contact {
     pub normal: Vec2,
     /// Mode of its first cracked point (`Intact` while none cracked).
     pub mode: CrackMode,
+    /// The faces of a notch's slit: no bond, frictionless, carrying only compression.
+    pub slit: bool,
 }
 
 /// Contact integration points, structure of arrays for the hot loop.
@@ -156,6 +158,28 @@ fn strength_scatter(
         .collect()
 }
 
+/// The points of a slit's faces start broken through, each with a frictionless copy of its
+/// law that does not dilate: a cut carries compression where its faces close (as in mode II,
+/// where they would otherwise interpenetrate) and nothing else, the traction-free faces of
+/// Atkinson et al.'s (1982) solution.
+fn slit_faces(contacts: &[Contact], laws: &mut Vec<ContactLaw>, points: &mut Points) {
+    for k in 0..points.contact.len() {
+        if !contacts[points.contact[k] as usize].slit {
+            continue;
+        }
+        let mut face = laws[points.law[k] as usize];
+        face.tan_phi_res = 0.0;
+        face.tan_psi = 0.0;
+        points.law[k] = laws.len() as u32;
+        laws.push(face);
+        points.state[k] = PointState {
+            damage: 1.0,
+            chi: 0.0,
+            ..PointState::default()
+        };
+    }
+}
+
 /// Grains, contacts and contact points of one specimen with one set of micro-parameters.
 #[derive(Clone, Debug)]
 pub struct Model {
@@ -218,6 +242,7 @@ impl Model {
                 p1: e.p1,
                 normal: e.normal,
                 mode: CrackMode::Intact,
+                slit: e.slit,
             });
         }
         let n = points.contact.len();
@@ -226,11 +251,12 @@ impl Model {
         points.slip = vec![0.0; n];
         points.sigma = vec![0.0; n];
         points.tau = vec![0.0; n];
-        let laws = if scatter > 0.0 {
+        let mut laws = if scatter > 0.0 {
             strength_scatter(&type_laws, &contacts, scatter, specimen.spec.seed)
         } else {
             type_laws
         };
+        slit_faces(&contacts, &mut laws, &mut points);
         Model {
             specimen,
             prepared: laws.iter().copied().map(PreparedLaw::from).collect(),
@@ -359,12 +385,14 @@ impl Model {
         }
     }
 
-    /// Per contact: whether a point of it is broken through (damage 1).
+    /// Per contact: whether a point of it is broken through (damage 1); a slit's faces are no
+    /// broken bond.
     pub fn broken_mask(&self) -> Vec<bool> {
         let mut broken = vec![false; self.contacts.len()];
         for (k, st) in self.points.state.iter().enumerate() {
-            if st.damage >= 1.0 {
-                broken[self.points.contact[k] as usize] = true;
+            let c = self.points.contact[k] as usize;
+            if st.damage >= 1.0 && !self.contacts[c].slit {
+                broken[c] = true;
             }
         }
         broken

@@ -41,7 +41,7 @@ pub struct ContactScalars {
 }
 
 impl Default for ContactScalars {
-    /// Plausible, uncalibrated starting values for LdB granite (see the README for what they
+    /// Plausible, uncalibrated starting values for LdB granite (docs/results/ for what they
     /// give). They differ from F&D 2021's (cc/Tc = 2.7, φc ≈ 59°): with this law a cohesion
     /// that high keeps grain boundaries from sliding until the peak, and a φc that high makes
     /// the strength envelope several times too steep.

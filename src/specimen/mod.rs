@@ -106,6 +106,8 @@ pub struct SharedEdge {
     pub p0: Vec2,
     pub p1: Vec2,
     pub normal: Vec2,
+    /// On a notched disc's slit: the two faces of a cut, not a bond.
+    pub slit: bool,
 }
 
 /// A grain edge on the specimen outline; `normal` points out of the specimen.
@@ -186,7 +188,7 @@ impl Specimen {
                 let normal = Vec2::new(p1.y - p0.y, p0.x - p1.x) * (1.0 / len);
                 match cell.sides[k] {
                     Side::Cell(j) if j > i && len >= min_edge => {
-                        // The slit is open: no contact on the line between its tips.
+                        // The slit is a cut between its tips: its faces touch, no bond.
                         let on_slit = slit.is_some_and(|(s0, s1)| {
                             let tol = 1e-6 * d;
                             let line = |p: Vec2| (p - s0).cross((s1 - s0).unit()).abs();
@@ -194,15 +196,14 @@ impl Specimen {
                                 && line(p1) < tol
                                 && segment_distance((p0 + p1) * 0.5, s0, s1) < tol
                         });
-                        if !on_slit {
-                            edges.push(SharedEdge {
-                                a: i,
-                                b: j,
-                                p0,
-                                p1,
-                                normal,
-                            });
-                        }
+                        edges.push(SharedEdge {
+                            a: i,
+                            b: j,
+                            p0,
+                            p1,
+                            normal,
+                            slit: on_slit,
+                        });
                     }
                     Side::Cell(_) => {}
                     Side::Outline(_) => outline_edges.push(OutlineEdge {
@@ -373,9 +374,10 @@ mod tests {
             half_length: 0.012,
             angle: 0.0,
         }));
-        // No contact crosses or lies on the slit's interior.
+        // No bond crosses or lies on the slit's interior: the edges there are its faces.
         let (s0, s1) = notched.spec.shape.slit().unwrap();
-        for e in &notched.edges {
+        assert!(notched.edges.iter().any(|e| e.slit));
+        for e in notched.edges.iter().filter(|e| !e.slit) {
             let mid = (e.p0 + e.p1) * 0.5;
             let inside = segment_distance(mid, s0 * 0.9, s1 * 0.9) < 1e-9;
             assert!(!inside, "contact on the slit at {mid:?}");
