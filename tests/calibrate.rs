@@ -130,15 +130,24 @@ fn every_method_gives_the_same_result_on_any_thread_count() {
         std::fs::remove_dir_all(&cwd).ok();
         b
     };
+    // The misfit at the file's initial values.
+    let start = {
+        let out = calibrate(Path::new("."), &["evaluate", "--targets", SYNTHETIC, "--json"])
+            .output()
+            .unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        v["misfit"].as_f64().unwrap()
+    };
     // Staged runs Levenberg–Marquardt stages (Jacobian columns and trial steps side by side),
     // nm its initial simplex and its moving vertices side by side, pso its particles.
     for method in ["staged", "nm", "pso"] {
         let one = run(method, "1");
         assert_eq!(one, run(method, "2"), "{method}");
-        // The search moved the parameters off their start towards the truth.
+        // The search moved the parameters off their start towards the truth, even the swarm
+        // in its one and a half generations.
         assert!(
-            one["misfit"].as_f64().unwrap() < 20.0,
-            "{method}: {}",
+            one["misfit"].as_f64().unwrap() < 0.25 * start,
+            "{method}: {} from {start}",
             one["misfit"]
         );
     }

@@ -443,6 +443,17 @@ pub(crate) fn three_figures(v: f64) -> String {
 }
 
 /// What the recordings could have shown: each mechanism's smallest detectable magnitude.
+/// The systematic mismatches of `mismatches` in words ("ucs CD/UCS (all, z −4.2), …"), or
+/// None where there are none.
+fn unexplained(mismatches: &[locate::Mismatch]) -> Option<String> {
+    let list: Vec<String> = mismatches
+        .iter()
+        .filter(|m| m.systematic)
+        .map(|m| format!("{} {} ({}, z {:+.1})", m.test, m.quantity, m.range, m.z))
+        .collect();
+    (!list.is_empty()).then(|| list.join(", "))
+}
+
 fn detection_limits(candidates: &[Candidate]) -> String {
     let limit = |c: &Candidate| {
         let unit = match mechanism(&c.mechanism).map_or("-", |m| m.unit) {
@@ -636,8 +647,21 @@ pub fn diagnose(
             .take(TRIES_PER_ROUND)
             .collect();
         if significant.is_empty() {
+            // Systematic mismatches with nothing in the catalogue to explain them are physics
+            // outside it, never "nothing missing".
+            let systematic = locate::locate(
+                &targets.targets,
+                &ctx.scales.unweighted(&current_res),
+                ci_cd,
+            );
+            let head = match unexplained(&systematic) {
+                Some(list) => format!(
+                    "the misfit in {list} is not explained by any mechanism of the catalogue: none explains"
+                ),
+                None => "nothing missing: no mechanism explains".to_string(),
+            };
             let verdict = format!(
-                "nothing missing: no mechanism explains at least {:.0} % of the remaining misfit at p < {ALPHA}; {}",
+                "{head} at least {:.0} % of the remaining misfit at p < {ALPHA}; {}",
                 100.0 * MIN_EXPLAINED,
                 detection_limits(&listed)
             );
@@ -778,14 +802,22 @@ pub fn diagnose(
         [] => rounds
             .last()
             .map_or("nothing to diagnose".to_string(), |r| r.verdict.clone()),
-        ids => format!(
-            "the model lacked {}; with it the misfit falls {:.3} → {:.3} and BIC {:.1} → {:.1}",
-            ids.join(" and "),
-            first.misfit,
-            current.misfit,
-            first.bic,
-            current.bic
-        ),
+        ids => {
+            let mut v = format!(
+                "the model lacked {}; with it the misfit falls {:.3} → {:.3} and BIC {:.1} → {:.1}",
+                ids.join(" and "),
+                first.misfit,
+                current.misfit,
+                first.bic,
+                current.bic
+            );
+            if let Some(list) = unexplained(&mismatches_after) {
+                v += &format!(
+                    "; the misfit left in {list} is not explained by any mechanism of the catalogue"
+                );
+            }
+            v
+        }
     };
     let d = Diagnosis {
         mismatches,

@@ -373,6 +373,17 @@ mod tests {
     }
 
     #[test]
+    fn the_closure_stress_is_where_open_microcracks_are_four_times_stiffer() {
+        let mut p = MicroParams::default();
+        p.physics.crack_closure = 2.0;
+        p.contact.closure_stress_mpa = 25.0;
+        let law = p.law(0, 0.0032);
+        assert!((law.closure_factor(25e6) - 2.0 / 3.0).abs() < 1e-12);
+        p.contact.closure_stress_mpa = 0.0;
+        assert!(p.validate("p.json").unwrap_err().to_string().contains("closure_stress_mpa"));
+    }
+
+    #[test]
     fn the_coulomb_line_holds_in_tension_down_to_the_cut_off() {
         let law = MicroParams::default().law(0, 0.0032);
         let half = 0.5 * law.tc;

@@ -514,3 +514,41 @@ impl Targets {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_stated_specimen_size_replaces_the_default() {
+        let spec = TestSpec {
+            width_mm: Some(61.0),
+            height_mm: Some(152.5),
+            diameter_mm: Some(54.0),
+            ..TestSpec::default()
+        };
+        let setup = spec.sized(&crate::lab::LabSetup::default());
+        assert_eq!(
+            (setup.rect_width, setup.rect_height, setup.disc_diameter),
+            (0.061, 0.1525, 0.054)
+        );
+        let plain = TestSpec::default().sized(&crate::lab::LabSetup::default());
+        assert_eq!((plain.rect_width, plain.disc_diameter), (0.06, 0.08));
+    }
+
+    #[test]
+    fn a_plane_basis_reads_the_plane_strain_keys() {
+        for (p, plane) in [
+            ("E_GPa", "E_plane_GPa"),
+            ("nu", "nu_plane"),
+            ("K_GPa", "K_plane_GPa"),
+            ("Ks_GPa", "Ks_plane_GPa"),
+            ("alpha", "alpha_plane"),
+            ("B", "B_plane"),
+            ("UCS_MPa", "UCS_MPa"),
+        ] {
+            assert_eq!(Basis::Plane.key(p), plane);
+            assert_eq!(Basis::ThreeD.key(p), p);
+        }
+    }
+}
