@@ -132,9 +132,12 @@ fn every_method_gives_the_same_result_on_any_thread_count() {
     };
     // The misfit at the file's initial values.
     let start = {
-        let out = calibrate(Path::new("."), &["evaluate", "--targets", SYNTHETIC, "--json"])
-            .output()
-            .unwrap();
+        let out = calibrate(
+            Path::new("."),
+            &["evaluate", "--targets", SYNTHETIC, "--json"],
+        )
+        .output()
+        .unwrap();
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         v["misfit"].as_f64().unwrap()
     };

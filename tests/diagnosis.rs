@@ -97,14 +97,9 @@ fn run(case: &Case) -> (Value, String) {
     );
     let out = calibrate(
         &dir,
-        &[
-            "diagnose",
-            "runs/r",
-            "--max-evals",
-            "12",
-            "--json",
-            "--quiet",
-        ],
+        // The refits get the main command's budget: a 12-evaluation refit stopped short of
+        // the minimum (platen friction 0.189 for 0.15, 0.162 with 24).
+        &["diagnose", "runs/r", "--json", "--quiet"],
     );
     let d: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(dir.join("runs/r/diagnosis.json").exists());
@@ -258,11 +253,13 @@ fn hidden_heterogeneity_is_found_and_recovered() {
     assert_eq!(d["mismatches"][0]["quantity"], "CI/UCS", "{d:#}");
 }
 
+/// Shear dilation leaves unconfined tests nearly as the base model makes them (UCS 197.1 →
+/// 196.9 MPa at 20°, 8 mm grains; see `mechanisms::shear_dilation_raises_the_confined_residual_strength`):
+/// hidden in UCS and Brazilian recordings, the base model fits them to their noise, and the
+/// diagnosis must then neither accept anything nor claim that these recordings would have
+/// shown shear dilation below the magnitude that made them.
 #[test]
-fn hidden_shear_dilation_is_found_and_recovered() {
-    // Dilating boundaries harden the specimen (UCS +25 % at ψ = 20°); the plain fit
-    // compensates with weaker bonds, which the Brazilian test and the shape of the UCS
-    // curves then contradict. At 15° on the UCS test alone the plain fit absorbs it.
+fn hidden_shear_dilation_without_a_signature_is_not_claimed() {
     let (d, _) = run(&Case {
         name: "dilation",
         params: "{}",
@@ -272,7 +269,26 @@ fn hidden_shear_dilation_is_found_and_recovered() {
         sigma3: None,
         free: &["contact.tensile_mpa"],
     });
-    assert_recovered(&d, "shear_dilation", 20.0, 0.25);
+    assert!(
+        d["misfit_before"].as_f64().unwrap() < 1.0,
+        "{}",
+        d["verdict"]
+    );
+    assert!(
+        d["accepted"].as_array().unwrap().is_empty(),
+        "{}",
+        d["verdict"]
+    );
+    let dilation = d["candidates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["mechanism"] == "shear_dilation")
+        .expect("shear dilation is scored");
+    assert!(
+        dilation["detectable"].as_f64().is_none_or(|m| m > 20.0),
+        "{dilation}"
+    );
 }
 
 #[test]

@@ -129,6 +129,12 @@ fn the_slit_faces_carry_compression_in_mode_two() {
         .map(|k| p.sigma[k])
         .collect();
     assert!(!faces.is_empty(), "the slit has faces");
-    assert!(faces.iter().all(|&s| s <= 0.0), "no tension across the cut: {faces:?}");
-    assert!(faces.iter().any(|&s| s < 0.0), "some faces are closed: {faces:?}");
+    assert!(
+        faces.iter().all(|&s| s <= 0.0),
+        "no tension across the cut: {faces:?}"
+    );
+    assert!(
+        faces.iter().any(|&s| s < 0.0),
+        "some faces are closed: {faces:?}"
+    );
 }

@@ -148,13 +148,29 @@ fn platen_friction_holds_back_the_lateral_strain_but_not_the_strength_at_failure
     );
 }
 
+/// Broken boundaries that open as they slide, against the grains around them, press harder
+/// and rub harder (the law's unit test checks the opening against tan ψ·slip): a confined
+/// specimen's sliding fragments carry more past its peak (σ3 = 10 MPa, 8 mm grains: 365 →
+/// 396 MPa at the end of the record). Unconfined, the opening only pushes the grains apart:
+/// the UCS does not move (197.1 → 196.9 MPa). Its +25 % up to v0.2.5 came from dilated
+/// points whose faces had parted by less than the dilation pulling them together in tension;
+/// the normal spring and the tension branch now both see u − dilation.
 #[test]
-fn shear_dilation_hardens_the_specimen() {
-    // Broken boundaries that open as they slide, against the grains around them, press
-    // harder and rub harder (the law's unit test checks the opening against tan ψ·slip).
-    let (plain, dilated) = ucs_without_and_with(|p| p.shear_dilation = 20.0);
-    let (plain, dilated) = (plain["UCS_MPa"], dilated["UCS_MPa"]);
-    assert!(dilated > 1.1 * plain, "UCS {plain} → {dilated}");
+fn shear_dilation_raises_the_confined_residual_strength() {
+    let residual = |psi: f64| {
+        let s = setup(Physics {
+            shear_dilation: psi,
+            ..Physics::default()
+        });
+        let cond = Conditions {
+            sigma3: vec![10e6],
+            ..Conditions::default()
+        };
+        let out = lab::run(TestKind::Biaxial, &s, &cond);
+        out.records[0].samples.last().unwrap().axial_stress
+    };
+    let (plain, dilated) = (residual(0.0), residual(20.0));
+    assert!(dilated > 1.04 * plain, "residual {plain} → {dilated}");
 }
 
 #[test]

@@ -4,8 +4,9 @@
 //! normal stress σ (tension positive) and shear stress τ. The law:
 //! - compression is carried by the normal spring, intact or broken: linear kn, or with crack
 //!   closure the bond spring kn in series with the Bandis closure of open microcracks;
-//! - open microcracks soften tension too: the pre-peak tension branch starts at the same
-//!   tangent kn/(1 + θ) as compression at zero stress (up = e·Tc·(1 + θ)/kn);
+//! - open microcracks soften tension too: in series with the bond, with their zero-stress
+//!   compliance θ/kn, so the tension branch starts at the same tangent kn/(1 + θ) as
+//!   compression at zero stress and peaks at Tc at an opening (e + θ)·Tc/kn;
 //! - peak shear strength fsh = cc + σn·tanφc under the normal stress σn (compression
 //!   positive) down to the tension cut-off σn = −Tc, bilinear above a transition stress when
 //!   set (UDEC's Coulomb slip with tension cut-off);
@@ -256,14 +257,20 @@ impl PreparedLaw {
             return (-sc, st.friction);
         }
 
-        // The normal stress at the damage reached so far sets the shear strength.
-        let mut sigma = if un > 0.0 { self.tension(st, un) } else { -sc };
+        // The normal stress at the damage reached so far sets the shear strength; in tension
+        // the bond takes the opening its open microcracks leave it.
+        let mut bond = self.bond_opening(st, un);
+        let mut sigma = if un > 0.0 {
+            self.tension(st, bond)
+        } else {
+            -sc
+        };
         let fsh = l.shear_strength(-sigma);
         let sp = self.e_over_ks * fsh / stiffening;
         let cohesive = (fsh - fres).max(1e-6 * l.cc);
         let inv_ds = self.i_over_giic * cohesive;
         let a = s.abs();
-        let d1 = ((un - self.up) * self.inv_du).max(0.0);
+        let d1 = ((bond - self.up) * self.inv_du).max(0.0);
         let d2 = ((a - sp) * inv_ds).max(0.0);
         if d2 > 0.0 && sc > 0.0 && l.tan_psi > 0.0 {
             // Past its peak in shear the boundary rides its asperities.
@@ -286,7 +293,8 @@ impl PreparedLaw {
                     return (-sc, st.friction);
                 }
                 if un > 0.0 {
-                    sigma = self.tension(st, un);
+                    bond = self.bond_opening(st, un);
+                    sigma = self.tension(st, bond);
                 }
             }
         }
@@ -297,10 +305,37 @@ impl PreparedLaw {
         (sigma, tau.copysign(s))
     }
 
-    /// Tension of the normal branch at opening `un` > 0 at the damage of `st`.
+    /// Tension of the bond at its opening `bond` > 0 at the damage of `st`.
     #[inline]
-    fn tension(&self, st: &PointState, un: f64) -> f64 {
-        self.law.tc * st.chi * pre_peak(un * self.inv_up * st.stretch)
+    fn tension(&self, st: &PointState, bond: f64) -> f64 {
+        self.law.tc * st.chi * pre_peak(bond * self.inv_up * st.stretch)
+    }
+
+    /// The bond's share of a normal opening `un`: all of it, or with open microcracks in
+    /// series (θ) what their linear compliance θ/kn leaves, un = bond + θ·σ(bond)/kn. The
+    /// tension branch then starts at kn/(1 + θ), the compression tangent at zero stress, and
+    /// peaks at Tc at an opening (e + θ)·Tc/kn; the bond alone softens, so GIc is unchanged.
+    /// Newton's method on the increasing un(bond), kept inside [0, un].
+    #[inline]
+    fn bond_opening(&self, st: &PointState, un: f64) -> f64 {
+        let theta = self.law.crack_compliance;
+        if theta <= 0.0 || un <= 0.0 {
+            return un;
+        }
+        let c = theta / self.law.kn;
+        let scale = self.inv_up * st.stretch;
+        let mut b = un / (1.0 + theta);
+        for _ in 0..8 {
+            let x = (b * scale).min(1.0);
+            let residual = b + c * self.tension(st, b) - un;
+            let slope = 1.0 + c * self.law.tc * st.chi * (1.0 - x) * exp_unit(1.0 - x) * scale;
+            let next = (b - residual / slope).clamp(0.0, un);
+            if (next - b).abs() <= 1e-12 * un {
+                return next;
+            }
+            b = next;
+        }
+        b
     }
 }
 
@@ -462,9 +497,22 @@ mod tests {
             "compression {}",
             -c / h / soft
         );
-        // Still Tc at the (stretched) peak opening.
-        let (peak, _) = l.traction(&mut PointState::default(), law.peak_opening(), 0.0);
-        assert!((peak / law.tc - 1.0).abs() < 1e-12);
+        // The bond in series with the cracks' linear compliance θ/kn: Tc at the bond's peak
+        // opening plus the cracks' θ·Tc/kn, below Tc on either side.
+        let at = |u: f64| l.traction(&mut PointState::default(), u, 0.0).0;
+        let peak = law.peak_opening() + 4.0 * law.tc / law.kn;
+        assert!(
+            (at(peak) / law.tc - 1.0).abs() < 1e-9,
+            "{}",
+            at(peak) / law.tc
+        );
+        assert!(at(0.97 * peak) < at(peak) && at(0.97 * peak) > 0.99 * law.tc);
+        // Half way up: the bond's opening and the cracks' add up.
+        let sigma = at(0.5 * peak);
+        let mut st = PointState::default();
+        let bond = l.bond_opening(&mut st, 0.5 * peak);
+        assert!((bond + 4.0 * sigma / law.kn - 0.5 * peak).abs() < 1e-12 * peak);
+        assert!((sigma / (law.tc * pre_peak(bond / law.peak_opening())) - 1.0).abs() < 1e-9);
     }
 
     #[test]

@@ -287,10 +287,10 @@ impl MicroParams {
 }
 
 impl ContactLaw {
-    /// Opening at peak tension, up = e·Tc·(1 + θ)/kn: the tension branch starts at the
-    /// tangent kn/(1 + θ) of the bond in series with its open microcracks, as compression does.
+    /// The bond's opening at peak tension, up = e·Tc/kn (open microcracks in series add
+    /// their θ·Tc/kn to the point's).
     pub fn peak_opening(&self) -> f64 {
-        E * self.tc * (1.0 + self.crack_compliance) / self.kn
+        E * self.tc / self.kn
     }
     /// Residual opening, from GIc = Tc·(ures − up)·∫χ.
     pub fn residual_opening(&self) -> f64 {
@@ -380,7 +380,11 @@ mod tests {
         let law = p.law(0, 0.0032);
         assert!((law.closure_factor(25e6) - 2.0 / 3.0).abs() < 1e-12);
         p.contact.closure_stress_mpa = 0.0;
-        assert!(p.validate("p.json").unwrap_err().to_string().contains("closure_stress_mpa"));
+        assert!(p
+            .validate("p.json")
+            .unwrap_err()
+            .to_string()
+            .contains("closure_stress_mpa"));
     }
 
     #[test]
@@ -393,17 +397,5 @@ mod tests {
             law.shear_strength(-2.0 * law.tc),
             law.shear_strength(-law.tc)
         );
-    }
-
-    #[test]
-    fn open_microcracks_soften_tension_as_they_soften_compression() {
-        let mut p = MicroParams::default();
-        let base = p.law(0, 0.0032);
-        p.physics.crack_closure = 3.0;
-        let law = p.law(0, 0.0032);
-        assert!((law.peak_opening() / base.peak_opening() - 4.0).abs() < 1e-12);
-        // The fracture energy does not change: the softening spans the same openings.
-        let span = |l: &ContactLaw| l.residual_opening() - l.peak_opening();
-        assert!((span(&law) / span(&base) - 1.0).abs() < 1e-12);
     }
 }
