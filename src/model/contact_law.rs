@@ -509,8 +509,7 @@ mod tests {
         assert!(at(0.97 * peak) < at(peak) && at(0.97 * peak) > 0.99 * law.tc);
         // Half way up: the bond's opening and the cracks' add up.
         let sigma = at(0.5 * peak);
-        let mut st = PointState::default();
-        let bond = l.bond_opening(&mut st, 0.5 * peak);
+        let bond = l.bond_opening(&PointState::default(), 0.5 * peak);
         assert!((bond + 4.0 * sigma / law.kn - 0.5 * peak).abs() < 1e-12 * peak);
         assert!((sigma / (law.tc * pre_peak(bond / law.peak_opening())) - 1.0).abs() < 1e-9);
     }
