@@ -156,3 +156,48 @@ fn brazilian_centre_stress_matches_the_elastic_solution() {
         "σxx {centre:.4e} vs 2F/(πd) {hondros:.4e}"
     );
 }
+
+/// The CSCBD slit is a cut, not a bond: its faces never carry tension, and where the load
+/// closes it they carry compression (they interpenetrated freely when the slit had no
+/// contacts). At the pure mode-II angle, 27.2° to the load, the mean normal stress across a
+/// slit is nil (NI = 0) and its faces barely touch; at 45° the disc's stress field presses
+/// them together (σn ≈ (6 sin²θ − 2 cos²θ)·F/(πd) > 0).
+#[test]
+fn the_slit_faces_carry_compression_where_the_load_closes_them() {
+    let setup = LabSetup {
+        params: unbreakable(),
+        ..LabSetup::default()
+    };
+    let d = setup.disc_diameter;
+    let faces = |angle: f64| {
+        let mut s = platen_solver(setup.model(Shape::NotchedDisc {
+            diameter: d,
+            half_length: 0.3 * d / 2.0,
+            angle: angle.to_radians(),
+        }));
+        for p in &mut s.platens {
+            p.advance = 0.5 * 2e-5;
+        }
+        s.relax(2e-4, 50_000);
+        let m = &s.model;
+        (0..m.points.sigma.len())
+            .filter(|&k| m.contacts[m.points.contact[k] as usize].slit)
+            .map(|k| m.points.sigma[k])
+            .collect::<Vec<f64>>()
+    };
+    for angle in [27.2, 45.0] {
+        let f = faces(angle);
+        assert!(!f.is_empty(), "{angle}°: the slit has faces");
+        assert!(
+            f.iter().all(|&x| x <= 0.0),
+            "{angle}°: no tension across the cut: {f:?}"
+        );
+        if angle == 45.0 {
+            let closed = f.iter().filter(|&&x| x < 0.0).count();
+            assert!(
+                2 * closed > f.len(),
+                "{angle}°: most faces pressed together: {f:?}"
+            );
+        }
+    }
+}

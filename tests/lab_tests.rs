@@ -116,25 +116,3 @@ fn ucs_is_quasi_static() {
         "UCS {a} at full rate, {b} at half"
     );
 }
-
-/// The CSCBD slit is a cut, not a bond: in mode II its faces close and carry compression
-/// (they interpenetrated freely when the slit had no contacts), never tension.
-#[test]
-fn the_slit_faces_carry_compression_in_mode_two() {
-    let out = run(TestKind::CscbdII, &LabSetup::default(), &[]);
-    let model = &out.records[0].solver.model;
-    let p = &model.points;
-    let faces: Vec<f64> = (0..p.sigma.len())
-        .filter(|&k| model.contacts[p.contact[k] as usize].slit)
-        .map(|k| p.sigma[k])
-        .collect();
-    assert!(!faces.is_empty(), "the slit has faces");
-    assert!(
-        faces.iter().all(|&s| s <= 0.0),
-        "no tension across the cut: {faces:?}"
-    );
-    assert!(
-        faces.iter().any(|&s| s < 0.0),
-        "some faces are closed: {faces:?}"
-    );
-}

@@ -908,8 +908,8 @@ fn refit_budget(free: usize, opts: Options) -> usize {
 
 /// Evaluations of a refit's held-out check: both models on each unseen specimen.
 const HELD_OUT_EVALS: usize = 2 * FRESH_SEEDS as usize;
-/// Evaluations a refit takes besides its search: its four starts and the held-out check.
-const REFIT_OVERHEAD: usize = 4 + HELD_OUT_EVALS;
+/// Evaluations a refit takes besides its search: its three starts and the held-out check.
+const REFIT_OVERHEAD: usize = 3 + HELD_OUT_EVALS;
 
 /// The search a refit of `free` parameters gets, its starts done, out of the `left`
 /// evaluations the deadline allows (None: no deadline): its `full` budget, or what the
@@ -964,10 +964,9 @@ struct Refit {
 }
 
 /// Refits with mechanism `m` free on every target and checks it on unseen specimens. It
-/// warm-starts at the best of four: the score's first-order step of the mechanism alone and
+/// warm-starts at the best of three: the score's first-order step of the mechanism alone and
 /// its Gauss–Newton step with the fitted parameters' moves, both from the polished fit `x`,
-/// the step alone from the fit before that polish, and the mechanism's typical magnitude
-/// from `x`. The polish fits the base model to
+/// and the step alone from the fit before that polish. The polish fits the base model to
 /// every target, so it gives up the targets the mechanism is needed for (on LdB it trades E
 /// for the hydrostatic K); the unpolished fit kept them, and the mechanism may reconcile both.
 fn refit(
@@ -993,20 +992,9 @@ fn refit(
     let mut all_free: Vec<usize> = free.to_vec();
     all_free.push(m);
     let all: Vec<&Target> = targets.targets.iter().collect();
-    // The first-order step falls short where the mechanism's effect grows faster than
-    // linearly (crack closure's compliance, which also delays cracking): its typical magnitude
-    // is the fourth start.
-    let mut typical = x.to_vec();
-    typical[m] = p
-        .name
-        .strip_prefix("physics.")
-        .and_then(mechanism)
-        .map_or(step, |mech| mech.probe.clamp(p.bounds[0], p.bounds[1]));
     let mut starts = vec![alone, joint];
-    for extra in [kept, typical] {
-        if !starts.contains(&extra) {
-            starts.push(extra);
-        }
+    if kept != starts[0] {
+        starts.push(kept);
     }
     let started = Instant::now();
     let costs = ctx.eval.misfits(&starts, &all, "refit");
