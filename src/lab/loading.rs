@@ -87,8 +87,8 @@ impl Default for Loading {
 }
 
 impl Loading {
-    /// These settings with the peak taken at failure ([`FAILURE_DROP`]): the compression
-    /// tests' strength.
+    /// These settings with the peak taken at failure ([`FAILURE_DROP`]): the strength of the
+    /// compression tests (ucs, biaxial, envelope, permeability).
     pub fn to_failure(&self) -> Loading {
         Loading {
             failure_drop: FAILURE_DROP,
