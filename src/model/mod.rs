@@ -309,20 +309,20 @@ impl Model {
             let state = &mut p.state[k];
             let (mode, broken) = (state.mode, state.damage >= 1.0);
             let (sigma, tau) = law.traction(state, u, s);
-            let c = p.contact[k] as usize;
-            let previous = self.contacts[c].mode;
-            // A contact cracks with its first point; a point that breaks through settles its
-            // mode.
-            let settles = !broken && state.damage >= 1.0 && previous != state.mode;
-            if (mode == CrackMode::Intact && state.mode != mode && previous == CrackMode::Intact)
-                || settles
-            {
-                self.contacts[c].mode = state.mode;
-                cracks.push(CrackEvent {
-                    contact: c,
-                    mode: state.mode,
-                    previous,
-                });
+            let (cracked, broke) = (state.mode != mode, !broken && state.damage >= 1.0);
+            // Only a point that cracks or breaks this step looks at its contact: a contact
+            // cracks with its first point, and a point that breaks through settles its mode.
+            if cracked || broke {
+                let c = p.contact[k] as usize;
+                let previous = self.contacts[c].mode;
+                if (cracked && previous == CrackMode::Intact) || (broke && previous != state.mode) {
+                    self.contacts[c].mode = state.mode;
+                    cracks.push(CrackEvent {
+                        contact: c,
+                        mode: state.mode,
+                        previous,
+                    });
+                }
             }
             p.opening[k] = u;
             p.slip[k] = s;
