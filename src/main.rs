@@ -5,6 +5,7 @@ use gbm_calibrate::calibrate::{record, run as calib_run, Method};
 use gbm_calibrate::diagnosis;
 use gbm_calibrate::error::{Error, Result};
 use gbm_calibrate::lab::{self, Conditions, LabSetup, TestKind};
+use gbm_calibrate::model::mesh::{DEFAULT_DIVISIONS, MAX_DIVISIONS};
 use gbm_calibrate::model::params::MicroParams;
 use gbm_calibrate::model::physics;
 use gbm_calibrate::output;
@@ -178,6 +179,10 @@ struct SimulateArgs {
     /// Mean grain size (mm).
     #[arg(long, default_value_t = 3.2)]
     grain_size: f64,
+    /// Zone faces per grain side (each grain meshed into constant-strain triangles); 0 for
+    /// uniform-strain grains.
+    #[arg(long, default_value_t = DEFAULT_DIVISIONS)]
+    zones: usize,
     /// Disc diameter for brazilian and cscbd (mm).
     #[arg(long, default_value_t = 80.0)]
     diameter: f64,
@@ -253,8 +258,19 @@ fn setup_from(args: &SimulateArgs) -> Result<LabSetup> {
         seed: args.seed,
         grain_size: positive("--grain-size", args.grain_size)? * 1e-3,
         disc_diameter: positive("--diameter", args.diameter)? * 1e-3,
+        zone_divisions: args.zones,
         ..LabSetup::default()
     };
+    if args.zones > MAX_DIVISIONS {
+        return Err(Error::bad(
+            "command line",
+            "--zones",
+            format!(
+                "expected 0 (uniform-strain grains) to {MAX_DIVISIONS} zone faces per grain side, got {}",
+                args.zones
+            ),
+        ));
+    }
     // At least five grains across the smallest specimen, and no more than ~10⁵ grains.
     let smallest = setup.rect_width.min(setup.disc_diameter);
     if setup.grain_size > smallest / 5.0 || setup.grain_size < MIN_GRAIN_SIZE_MM * 1e-3 {

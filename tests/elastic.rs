@@ -27,15 +27,15 @@ fn compress(s: &mut Solver, travel: f64, width: f64, height: f64) -> (f64, f64, 
     }
     assert!(s.relax(1e-5, 50_000), "equilibrium reached");
     let stress = 0.5 * (s.platens[0].force + s.platens[1].force) / width;
-    let axial = -(gauge(&s.platens[0].points, &s.q, End::Top.outward())
-        + gauge(&s.platens[1].points, &s.q, End::Bottom.outward()))
+    let axial = -(gauge(&s.platens[0].points, &s.u, End::Top.outward())
+        + gauge(&s.platens[1].points, &s.u, End::Bottom.outward()))
         / height;
     let side = |sign: f64| {
         let pts =
             gbm_calibrate::solver::boundary::outline_points(&s.model, |_, n| n.x * sign > 0.9);
         gauge(
             &pts,
-            &s.q,
+            &s.u,
             gbm_calibrate::specimen::geometry::Vec2::new(sign, 0.0),
         )
     };
@@ -126,35 +126,40 @@ fn stiff_contacts_give_the_minerals_3d_bulk_modulus() {
     assert!(p["K_plane_GPa"] > p["K_GPa"], "{p:?}");
 }
 
-/// Hondros: at the centre of a diametrically loaded disc σxx = 2F/(π·d·b), tensile.
+/// Hondros: at the centre of a diametrically loaded disc σxx = 2F/(π·d·b), tensile; the
+/// mean over the grains within 0.15 d of the centre, for uniform-strain and zoned grains.
 #[test]
 fn brazilian_centre_stress_matches_the_elastic_solution() {
-    let setup = LabSetup {
-        params: unbreakable(),
-        ..LabSetup::default()
-    };
-    let d = setup.disc_diameter;
-    let mut s = platen_solver(setup.model(Shape::Disc { diameter: d }));
-    for p in &mut s.platens {
-        p.advance = 0.5 * 2e-5;
-    }
-    // Between frictionless platens a disc may roll: a near-mechanism that keeps a small
-    // unbalanced force, at a load steady to well under 1 %.
-    assert!(s.relax(2e-4, 50_000), "equilibrium reached");
-    let force = 0.5 * (s.platens[0].force + s.platens[1].force);
-    let (mut sum, mut area) = (0.0, 0.0);
-    for (g, grain) in s.model.specimen.grains.iter().enumerate() {
-        if grain.centroid.norm() < 0.15 * d {
-            sum += s.model.grain_stress(&s.q, g)[0] * grain.area;
-            area += grain.area;
+    for (zones, tol) in [(0, 0.10), (1, 0.05)] {
+        let setup = LabSetup {
+            params: unbreakable(),
+            zone_divisions: zones,
+            ..LabSetup::default()
+        };
+        let d = setup.disc_diameter;
+        let mut s = platen_solver(setup.model(Shape::Disc { diameter: d }));
+        for p in &mut s.platens {
+            p.advance = 0.5 * 2e-5;
         }
+        // Between frictionless platens a disc may roll: a near-mechanism that keeps a small
+        // unbalanced force, at a load steady to well under 1 %.
+        assert!(s.relax(2e-4, 50_000), "equilibrium reached");
+        let force = 0.5 * (s.platens[0].force + s.platens[1].force);
+        let (mut sum, mut area) = (0.0, 0.0);
+        for (g, grain) in s.model.specimen.grains.iter().enumerate() {
+            if grain.centroid.norm() < 0.15 * d {
+                sum += s.model.grain_stress(&s.u, g)[0] * grain.area;
+                area += grain.area;
+            }
+        }
+        let centre = sum / area;
+        let hondros = 2.0 * force / (PI * d);
+        eprintln!("zones {zones}: {:.4}", centre / hondros);
+        assert!(
+            (centre / hondros - 1.0).abs() < tol,
+            "zones {zones}: σxx {centre:.4e} vs 2F/(πd) {hondros:.4e}"
+        );
     }
-    let centre = sum / area;
-    let hondros = 2.0 * force / (PI * d);
-    assert!(
-        (centre / hondros - 1.0).abs() < 0.10,
-        "σxx {centre:.4e} vs 2F/(πd) {hondros:.4e}"
-    );
 }
 
 /// The CSCBD slit is a cut, not a bond: its faces never carry tension, and where the load

@@ -2,9 +2,9 @@
 //! contact-law ones, closure and the bilinear envelope, are checked in the law's unit tests).
 
 use gbm_calibrate::lab::{self, loading::platens, Conditions, LabSetup, TestKind};
+use gbm_calibrate::model::mesh::NODE_DOF;
 use gbm_calibrate::model::params::MicroParams;
 use gbm_calibrate::model::physics::Physics;
-use gbm_calibrate::model::DOF;
 use std::collections::BTreeMap;
 
 fn setup(physics: Physics) -> LabSetup {
@@ -78,26 +78,26 @@ fn platen_friction_holds_each_contact_point_within_coulomb() {
     });
     let mut top = platens(&model).remove(0);
     assert_eq!(top.friction, mu);
-    let n = model.dof_count();
+    let n = model.mesh.dof_count();
     let f_at = |platen: &mut gbm_calibrate::solver::boundary::Platen, q: &[f64]| {
         let mut f = vec![0.0; n];
         platen.add_forces(q, &mut f);
-        let tangential: f64 = (0..n / DOF).map(|g| f[g * DOF]).sum();
+        let tangential: f64 = (0..n / NODE_DOF).map(|i| f[i * NODE_DOF]).sum();
         (platen.force, tangential)
     };
-    // Press the top grains into the platen (rigid shift of every grain up), then slide
+    // Press the top grains into the platen (rigid shift of every node up), then slide
     // them sideways in small steps: the friction force grows elastically, then stays at
     // μ·N, never above, and resists the slide.
     let mut q = vec![0.0; n];
-    for g in 0..n / DOF {
-        q[g * DOF + 1] = 1e-6;
+    for i in 0..n / NODE_DOF {
+        q[i * NODE_DOF + 1] = 1e-6;
     }
     let (normal, _) = f_at(&mut top, &q);
     assert!(normal > 0.0);
     let mut last = 0.0;
     for step in 1..=40 {
-        for g in 0..n / DOF {
-            q[g * DOF] = step as f64 * 2e-8;
+        for i in 0..n / NODE_DOF {
+            q[i * NODE_DOF] = step as f64 * 2e-8;
         }
         let (normal, tangential) = f_at(&mut top, &q);
         assert!(tangential <= 0.0, "friction resists the slide");

@@ -8,6 +8,9 @@ use std::time::Instant;
 pub struct Throughput {
     pub test: &'static str,
     pub grains: usize,
+    /// The grains' mesh: nodes and constant-strain zones.
+    pub nodes: usize,
+    pub zones: usize,
     pub contacts: usize,
     pub points: usize,
     pub steps: u64,
@@ -27,6 +30,8 @@ pub fn ucs_throughput(setup: &LabSetup) -> Throughput {
     Throughput {
         test: "ucs",
         grains: m.grain_count(),
+        nodes: m.mesh.nodes.len(),
+        zones: m.mesh.zones.nodes.len(),
         contacts: m.contacts.len(),
         points,
         steps: r.solver.steps,

@@ -107,7 +107,7 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> Path {
     let stored = solver.model.physics.matrix_storage * area;
     // Compressive normal strains (εxx, εyy).
     let strains = |s: &Solver| -> (f64, f64) {
-        let g = |k: usize| gauge(&faces[k].0, &s.q, faces[k].1);
+        let g = |k: usize| gauge(&faces[k].0, &s.u, faces[k].1);
         (-(g(0) + g(1)) / side, -(g(2) + g(3)) / side)
     };
     let mut states = vec![State {

@@ -196,14 +196,14 @@ pub fn run_observed(
     }
 
     let axial_gauges = |s: &Solver| {
-        gauge(&s.platens[0].points, &s.q, End::Top.outward())
-            + gauge(&s.platens[1].points, &s.q, End::Bottom.outward())
+        gauge(&s.platens[0].points, &s.u, End::Top.outward())
+            + gauge(&s.platens[1].points, &s.u, End::Bottom.outward())
     };
     let lateral_gauges = |s: &Solver| {
         if left.is_empty() {
             0.0
         } else {
-            gauge(&left, &s.q, Vec2::new(-1.0, 0.0)) + gauge(&right, &s.q, Vec2::new(1.0, 0.0))
+            gauge(&left, &s.u, Vec2::new(-1.0, 0.0)) + gauge(&right, &s.u, Vec2::new(1.0, 0.0))
         }
     };
     let (axial0, lateral0) = (axial_gauges(&solver), lateral_gauges(&solver));

@@ -76,6 +76,8 @@ pub struct LabSetup {
     /// Brazilian and CSCBD disc diameter (m).
     pub disc_diameter: f64,
     pub lloyd_iterations: usize,
+    /// Zone faces per grain side (the grains' mesh, [`crate::model::mesh`]).
+    pub zone_divisions: usize,
     pub hydraulics: Hydraulics,
     /// One mineral for every grain (verification); None for LdB's composition.
     pub mineral: Option<Mineral>,
@@ -92,6 +94,7 @@ impl Default for LabSetup {
             rect_height: 0.15,
             disc_diameter: 0.08,
             lloyd_iterations: 5,
+            zone_divisions: crate::model::mesh::DEFAULT_DIVISIONS,
             hydraulics: Hydraulics::default(),
             mineral: None,
             loading: Loading::default(),
@@ -109,7 +112,7 @@ impl LabSetup {
             lloyd_iterations: self.lloyd_iterations,
             mineral: self.mineral,
         };
-        Model::new(Specimen::build(&spec), &self.params)
+        Model::zoned(Specimen::build(&spec), &self.params, self.zone_divisions)
     }
 
     pub fn rectangle(&self) -> Shape {

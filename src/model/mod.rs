@@ -1,14 +1,17 @@
-//! The mechanical model: deformable grains and the cohesive contacts between them.
+//! The mechanical model: zoned grains and the cohesive contacts between them.
 //!
-//! Grains are first-order (uniform-strain) bodies: six degrees of freedom each, translation
-//! (ux, uy), rotation θ and strain (εxx, εyy, γxy), so a point at offset d from the centroid
-//! moves by u = (ux − θ·dy + εxx·dx + ½γ·dy, uy + θ·dx + ½γ·dx + εyy·dy). Small displacements:
-//! geometry stays the reference geometry, which holds to well past peak for strains of ~1 %.
+//! Every grain is meshed into constant-strain triangles ([`mesh`]) with nodes of its own; the
+//! nodes move freely (zoned grains) or on one uniform-strain field per grain
+//! ([`kinematics`]). Small displacements: geometry stays the
+//! reference geometry, which holds to well past peak for strains of ~1 %.
 //!
-//! Contacts sit on every shared grain edge with two Gauss points, so an edge transmits a
-//! moment and can open at one end; every point carries the cohesive law of [`contact_law`].
+//! Contacts sit on every shared grain edge; each zone face along it carries two Gauss points,
+//! so a face transmits a moment and can open at one end, and every point carries the cohesive
+//! law of [`contact_law`].
 
 pub mod contact_law;
+pub mod kinematics;
+pub mod mesh;
 pub mod params;
 pub mod physics;
 
@@ -16,42 +19,13 @@ use crate::specimen::geometry::Vec2;
 use crate::specimen::mineral::{contact_type, CONTACT_TYPES};
 use crate::specimen::Specimen;
 use contact_law::{CrackMode, PointState, PreparedLaw};
+use kinematics::Kinematics;
+use mesh::{Anchor, Mesh, NODE_DOF};
 use params::{ContactLaw, MicroParams};
 use physics::Physics;
 
-/// Degrees of freedom per grain.
-pub const DOF: usize = 6;
-/// Gauss points per contact, at ±1/√3 of the half-length.
-pub const POINTS_PER_CONTACT: usize = 2;
-
-/// Generalised displacement of a point at offset `d` of a grain with dofs `q`.
-#[inline]
-pub fn point_displacement(q: &[f64], d: Vec2) -> Vec2 {
-    let half_gamma = 0.5 * q[5];
-    Vec2::new(
-        q[0] - q[2] * d.y + q[3] * d.x + half_gamma * d.y,
-        q[1] + q[2] * d.x + half_gamma * d.x + q[4] * d.y,
-    )
-}
-
-/// Adds the generalised force of a point force `force` at offset `d` (the transpose of
-/// [`point_displacement`]).
-#[inline]
-pub fn add_point_force(f: &mut [f64], d: Vec2, force: Vec2) {
-    f[0] += force.x;
-    f[1] += force.y;
-    f[2] += d.x * force.y - d.y * force.x;
-    f[3] += d.x * force.x;
-    f[4] += d.y * force.y;
-    f[5] += 0.5 * (d.y * force.x + d.x * force.y);
-}
-
-/// |∂(u·dir)/∂q| for a point at offset `d`: the row of the point's shape for direction `dir`.
-pub fn point_gradient(d: Vec2, dir: Vec2) -> [f64; DOF] {
-    let mut g = [0.0; DOF];
-    add_point_force(&mut g, d, dir);
-    g
-}
+/// Gauss points per zone face of a contact, at ±1/√3 of the half-length.
+pub const POINTS_PER_FACE: usize = 2;
 
 /// A contact: the interface on one shared edge.
 #[derive(Clone, Debug)]
@@ -72,10 +46,9 @@ pub struct Contact {
 #[derive(Clone, Debug, Default)]
 pub struct Points {
     pub contact: Vec<u32>,
-    pub grain_a: Vec<u32>,
-    pub grain_b: Vec<u32>,
-    pub offset_a: Vec<Vec2>,
-    pub offset_b: Vec<Vec2>,
+    /// Where the point sits on grain a's and on grain b's boundary.
+    pub anchor_a: Vec<Anchor>,
+    pub anchor_b: Vec<Anchor>,
     pub normal: Vec<Vec2>,
     /// Tributary length (m).
     pub weight: Vec<f64>,
@@ -184,6 +157,10 @@ fn slit_faces(contacts: &[Contact], laws: &mut Vec<ContactLaw>, points: &mut Poi
 #[derive(Clone, Debug)]
 pub struct Model {
     pub specimen: Specimen,
+    /// The grains' nodes and zones.
+    pub mesh: Mesh,
+    /// How the nodes move: the degrees of freedom the solver integrates.
+    pub kinematics: Kinematics,
     /// One law per contact type, or per contact under `heterogeneity`.
     pub laws: Vec<ContactLaw>,
     /// `laws` with their derived constants, for the hot loop.
@@ -191,6 +168,7 @@ pub struct Model {
     /// The mechanisms beyond the base model that the tests apply (platen friction, dilation,
     /// matrix storage); the contact laws already include theirs.
     pub physics: Physics,
+    /// Per grain, its mineral's elasticity (every zone of the grain has it).
     pub elasticity: Vec<GrainElasticity>,
     pub contacts: Vec<Contact>,
     pub points: Points,
@@ -200,8 +178,21 @@ pub struct Model {
 }
 
 impl Model {
+    /// The model with grains of [`mesh::DEFAULT_DIVISIONS`] zone faces per side.
     pub fn new(specimen: Specimen, params: &MicroParams) -> Model {
+        Self::zoned(specimen, params, mesh::DEFAULT_DIVISIONS)
+    }
+
+    /// The model with grains of `divisions` zone faces per side (`divisions²` zones per fan
+    /// triangle), or uniform-strain grains for 0 (their nodes on the fan's mesh).
+    pub fn zoned(specimen: Specimen, params: &MicroParams, divisions: usize) -> Model {
         let d = specimen.spec.grain_size;
+        let mesh = Mesh::new(&specimen, divisions.max(1));
+        let kinematics = if divisions == 0 {
+            Kinematics::uniform_strain(&specimen, &mesh)
+        } else {
+            Kinematics::Zoned
+        };
         let type_laws: Vec<ContactLaw> = (0..CONTACT_TYPES).map(|t| params.law(t, d)).collect();
         let scatter = params.physics.heterogeneity;
         let elasticity = specimen
@@ -215,24 +206,23 @@ impl Model {
         let mut contacts = Vec::with_capacity(specimen.edges.len());
         let mut points = Points::default();
         let gauss = 0.5 / 3f64.sqrt();
+        let faces = mesh.divisions;
         for (ci, e) in specimen.edges.iter().enumerate() {
-            let (ga, gb) = (&specimen.grains[e.a], &specimen.grains[e.b]);
-            let ctype = contact_type(ga.mineral, gb.mineral);
-            let mid = (e.p0 + e.p1) * 0.5;
-            let along = e.p1 - e.p0;
-            let len = along.norm();
-            for t in [-gauss, gauss] {
-                let x = mid + along * t;
-                points.contact.push(ci as u32);
-                points.grain_a.push(e.a as u32);
-                points.grain_b.push(e.b as u32);
-                points.offset_a.push(x - ga.centroid);
-                points.offset_b.push(x - gb.centroid);
-                points.normal.push(e.normal);
-                points.weight.push(0.5 * len);
-                points
-                    .law
-                    .push(if scatter > 0.0 { ci } else { ctype } as u32);
+            let ctype = contact_type(specimen.grains[e.a].mineral, specimen.grains[e.b].mineral);
+            let along = (e.p1 - e.p0) * (1.0 / faces as f64);
+            for f in 0..faces {
+                let mid = e.p0 + along * (f as f64 + 0.5);
+                for t in [-gauss, gauss] {
+                    let x = mid + along * t;
+                    points.contact.push(ci as u32);
+                    points.anchor_a.push(mesh.anchor(e.a, x));
+                    points.anchor_b.push(mesh.anchor(e.b, x));
+                    points.normal.push(e.normal);
+                    points.weight.push(0.5 * along.norm());
+                    points
+                        .law
+                        .push(if scatter > 0.0 { ci } else { ctype } as u32);
+                }
             }
             contacts.push(Contact {
                 a: e.a,
@@ -259,6 +249,8 @@ impl Model {
         slit_faces(&contacts, &mut laws, &mut points);
         Model {
             specimen,
+            mesh,
+            kinematics,
             prepared: laws.iter().copied().map(PreparedLaw::from).collect(),
             laws,
             physics: params.physics,
@@ -273,11 +265,17 @@ impl Model {
         self.specimen.grains.len()
     }
 
+    /// Degrees of freedom the solver integrates.
     pub fn dof_count(&self) -> usize {
-        DOF * self.grain_count()
+        self.kinematics.dof_count(&self.mesh)
     }
 
-    /// Adds the contact forces for displacements `q` to `f`, updating point histories and
+    /// The degrees of freedom of grain `g`.
+    pub fn grain_dofs(&self, g: usize) -> std::ops::Range<usize> {
+        self.kinematics.grain_dofs(&self.mesh, g)
+    }
+
+    /// Adds the contact forces for nodal displacements `q` to `f`, updating point histories and
     /// appending new cracks to `cracks`.
     pub fn add_contact_forces(&mut self, q: &[f64], f: &mut [f64], cracks: &mut Vec<CrackEvent>) {
         self.update_tractions(q, cracks);
@@ -285,14 +283,13 @@ impl Model {
         // chains of consecutive points overlap.
         let p = &self.points;
         for k in 0..p.contact.len() {
-            let (ga, gb) = (p.grain_a[k] as usize * DOF, p.grain_b[k] as usize * DOF);
             let n = p.normal[k];
             // Tension pulls b back towards a; shear resists the slip of b relative to a; the
             // joint's fluid pushes the faces apart.
             let pore = self.joint_pressure[p.contact[k] as usize];
             let force = (n * (p.sigma[k] - pore) + n.perp() * p.tau[k]) * p.weight[k];
-            add_point_force(&mut f[gb..gb + DOF], p.offset_b[k], -force);
-            add_point_force(&mut f[ga..ga + DOF], p.offset_a[k], force);
+            p.anchor_b[k].add_force(f, -force);
+            p.anchor_a[k].add_force(f, force);
         }
     }
 
@@ -300,9 +297,7 @@ impl Model {
     fn update_tractions(&mut self, q: &[f64], cracks: &mut Vec<CrackEvent>) {
         let p = &mut self.points;
         for k in 0..p.contact.len() {
-            let (ga, gb) = (p.grain_a[k] as usize * DOF, p.grain_b[k] as usize * DOF);
-            let jump = point_displacement(&q[gb..gb + DOF], p.offset_b[k])
-                - point_displacement(&q[ga..ga + DOF], p.offset_a[k]);
+            let jump = p.anchor_b[k].displacement(q) - p.anchor_a[k].displacement(q);
             let n = p.normal[k];
             let (u, s) = (jump.dot(n), jump.dot(n.perp()));
             let law = &self.prepared[p.law[k] as usize];
@@ -331,57 +326,86 @@ impl Model {
         }
     }
 
-    /// Adds the grains' elastic resistance to strain, −A·D·ε, to `f`.
+    /// Adds the zones' elastic resistance to strain, −A·Bᵀ·D·B·u, to `f`.
     pub fn add_grain_forces(&self, q: &[f64], f: &mut [f64]) {
-        for (g, grain) in self.specimen.grains.iter().enumerate() {
-            let o = g * DOF;
-            let s = self.elasticity[g].stress([q[o + 3], q[o + 4], q[o + 5]]);
-            f[o + 3] -= grain.area * s[0];
-            f[o + 4] -= grain.area * s[1];
-            f[o + 5] -= grain.area * s[2];
+        let z = &self.mesh.zones;
+        for k in 0..z.nodes.len() {
+            let s = self.elasticity[z.grain[k] as usize].stress(z.strain(k, q));
+            let a = z.area[k];
+            for (&n, b) in z.nodes[k].iter().zip(&z.gradients[k]) {
+                let o = n as usize * NODE_DOF;
+                f[o] -= a * (b.x * s[0] + b.y * s[2]);
+                f[o + 1] -= a * (b.y * s[1] + b.x * s[2]);
+            }
         }
     }
 
-    /// Stress in grain `g` (σxx, σyy, σxy), tension positive (Pa).
+    /// Mean stress in grain `g` (σxx, σyy, σxy) over its zones, tension positive (Pa).
     pub fn grain_stress(&self, q: &[f64], g: usize) -> [f64; 3] {
-        let o = g * DOF;
-        self.elasticity[g].stress([q[o + 3], q[o + 4], q[o + 5]])
+        let z = &self.mesh.zones;
+        let mut sum = [0.0; 3];
+        let mut area = 0.0;
+        for k in self.mesh.grain_zones[g].clone() {
+            let s = self.elasticity[g].stress(z.strain(k, q));
+            for i in 0..3 {
+                sum[i] += z.area[k] * s[i];
+            }
+            area += z.area[k];
+        }
+        sum.map(|s| s / area)
     }
 
     /// Calls `visit(dofs, gradient, stiffness)` for rank-1 pieces k·g·gᵀ whose sum bounds the
-    /// initial stiffness matrix entry by entry: the normal and shear springs of every contact
-    /// point, and the grains' elasticity (split into positive rank-1 parts).
+    /// initial stiffness matrix entry by entry over the degrees of freedom the solver
+    /// integrates: the normal and shear springs of every contact point, and the zones'
+    /// elasticity (split into positive rank-1 parts).
     pub fn for_each_stiffness_block(&self, mut visit: impl FnMut(&[usize], &[f64], f64)) {
+        self.for_each_nodal_stiffness_block(|dofs, g, k| {
+            let (dofs, g) = self.kinematics.restrict_row(dofs, g);
+            visit(&dofs, &g, k);
+        });
+    }
+
+    /// [`Model::for_each_stiffness_block`] over the nodal degrees of freedom.
+    fn for_each_nodal_stiffness_block(&self, mut visit: impl FnMut(&[usize], &[f64], f64)) {
         let p = &self.points;
-        let mut dofs = [0usize; 2 * DOF];
-        let mut grad = [0.0; 2 * DOF];
         for k in 0..p.contact.len() {
             let law = &self.laws[p.law[k] as usize];
             let n = p.normal[k];
-            let (ga, gb) = (p.grain_a[k] as usize * DOF, p.grain_b[k] as usize * DOF);
-            for i in 0..DOF {
-                dofs[i] = ga + i;
-                dofs[DOF + i] = gb + i;
-            }
             // Open microcracks only soften a contact: kn and ks are its stiffest.
             for (dir, stiff) in [(n, law.kn), (n.perp(), law.ks)] {
-                let ra = point_gradient(p.offset_a[k], dir);
-                let rb = point_gradient(p.offset_b[k], dir);
-                for i in 0..DOF {
-                    grad[i] = -ra[i];
-                    grad[DOF + i] = rb[i];
-                }
+                let (da, ga) = p.anchor_a[k].gradient(dir);
+                let (db, gb) = p.anchor_b[k].gradient(dir);
+                let dofs: [usize; 8] =
+                    std::array::from_fn(|i| if i < 4 { da[i] } else { db[i - 4] });
+                let grad: [f64; 8] =
+                    std::array::from_fn(|i| if i < 4 { -ga[i] } else { gb[i - 4] });
                 visit(&dofs, &grad, stiff * p.weight[k]);
             }
         }
-        for (g, grain) in self.specimen.grains.iter().enumerate() {
-            let e = &self.elasticity[g];
-            let o = g * DOF;
-            // A·D = A·[c12·(1,1,0)(1,1,0)ᵀ + (c11 − c12)·(e1e1ᵀ + e2e2ᵀ) + c33·e3e3ᵀ].
-            visit(&[o + 3, o + 4], &[1.0, 1.0], grain.area * e.c12);
-            visit(&[o + 3], &[1.0], grain.area * (e.c11 - e.c12));
-            visit(&[o + 4], &[1.0], grain.area * (e.c11 - e.c12));
-            visit(&[o + 5], &[1.0], grain.area * e.c33);
+        let z = &self.mesh.zones;
+        for k in 0..z.nodes.len() {
+            let e = &self.elasticity[z.grain[k] as usize];
+            let dofs: [usize; 6] =
+                std::array::from_fn(|i| z.nodes[k][i / 2] as usize * NODE_DOF + i % 2);
+            let b = &z.gradients[k];
+            // Bᵀ·v for the strain directions v of D = c12·(1,1,0)(1,1,0)ᵀ
+            // + (c11 − c12)·(e1e1ᵀ + e2e2ᵀ) + c33·e3e3ᵀ.
+            let row = |v: [f64; 3]| -> [f64; 6] {
+                std::array::from_fn(|i| {
+                    let g = b[i / 2];
+                    if i % 2 == 0 {
+                        g.x * v[0] + g.y * v[2]
+                    } else {
+                        g.y * v[1] + g.x * v[2]
+                    }
+                })
+            };
+            let a = z.area[k];
+            visit(&dofs, &row([1.0, 1.0, 0.0]), a * e.c12);
+            visit(&dofs, &row([1.0, 0.0, 0.0]), a * (e.c11 - e.c12));
+            visit(&dofs, &row([0.0, 1.0, 0.0]), a * (e.c11 - e.c12));
+            visit(&dofs, &row([0.0, 0.0, 1.0]), a * e.c33);
         }
     }
 

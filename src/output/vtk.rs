@@ -1,46 +1,46 @@
-//! The final state as a VTK unstructured grid (.vtu, ASCII), readable by ParaView: grains as
-//! polygons (mineral, stress in MPa compression positive) and cracked contacts as lines (mode).
-//! Points carry the displacement, so "Warp By Vector" magnifies the deformation.
+//! The final state as a VTK unstructured grid (.vtu, ASCII), readable by ParaView: the
+//! grains' zones as triangles (grain, mineral, stress in MPa compression positive) and cracked
+//! contacts as lines (mode). Points carry the displacement, so "Warp By Vector" magnifies the
+//! deformation.
 
 use crate::flow::network::FlowNetwork;
 use crate::flow::PressureField;
 use crate::model::contact_law::CrackMode;
-use crate::model::{point_displacement, DOF};
+use crate::model::mesh::NODE_DOF;
 use crate::solver::Solver;
 use crate::specimen::geometry::Vec2;
 use std::fmt::Write;
 
 const VTK_LINE: u8 = 3;
-const VTK_POLYGON: u8 = 7;
+const VTK_TRIANGLE: u8 = 5;
 
 pub fn final_state(solver: &Solver) -> String {
     let model = &solver.model;
-    let grains = &model.specimen.grains;
-    let mut points: Vec<(Vec2, Vec2)> = Vec::new();
-    let mut cells: Vec<(Vec<usize>, u8)> = Vec::new();
-    for (g, grain) in grains.iter().enumerate() {
-        let q = &solver.q[g * DOF..(g + 1) * DOF];
-        let ids = grain
-            .polygon
-            .iter()
-            .map(|&p| {
-                points.push((p, point_displacement(q, p - grain.centroid)));
-                points.len() - 1
-            })
-            .collect();
-        cells.push((ids, VTK_POLYGON));
-    }
+    let mesh = &model.mesh;
+    let zones = &mesh.zones;
+    let mut points: Vec<(Vec2, Vec2)> = mesh
+        .nodes
+        .iter()
+        .enumerate()
+        .map(|(n, &x)| {
+            let o = n * NODE_DOF;
+            (x, Vec2::new(solver.u[o], solver.u[o + 1]))
+        })
+        .collect();
+    let mut cells: Vec<(Vec<usize>, u8)> = zones
+        .nodes
+        .iter()
+        .map(|z| (z.iter().map(|&n| n as usize).collect(), VTK_TRIANGLE))
+        .collect();
     let cracked: Vec<_> = model
         .contacts
         .iter()
         .filter(|c| c.mode != CrackMode::Intact)
         .collect();
     for c in &cracked {
-        let q = &solver.q[c.a * DOF..(c.a + 1) * DOF];
-        let centroid = grains[c.a].centroid;
         let mut ids = Vec::new();
         for p in [c.p0, c.p1] {
-            points.push((p, point_displacement(q, p - centroid)));
+            points.push((p, mesh.anchor(c.a, p).displacement(&solver.u)));
             ids.push(points.len() - 1);
         }
         cells.push((ids, VTK_LINE));
@@ -82,7 +82,7 @@ pub fn final_state(solver: &Solver) -> String {
     }
     s.push_str("</DataArray>\n</Cells>\n<CellData Scalars=\"mineral\">\n");
 
-    // Cell arrays: grains first, then cracks; each array covers every cell.
+    // Cell arrays: zones first, then cracks; each array covers every cell.
     let mut array = |name: &str, kind: &str, values: Vec<String>| {
         let _ = writeln!(
             s,
@@ -94,20 +94,30 @@ pub fn final_state(solver: &Solver) -> String {
         s.push_str("</DataArray>\n");
     };
     let n_cracks = cracked.len();
-    let grain_then = |f: &dyn Fn(usize) -> String, crack: &dyn Fn(usize) -> String| {
-        (0..grains.len())
+    let zone_then = |f: &dyn Fn(usize) -> String, crack: &dyn Fn(usize) -> String| {
+        (0..zones.nodes.len())
             .map(f)
             .chain((0..n_cracks).map(crack))
             .collect::<Vec<_>>()
     };
+    let grains = &model.specimen.grains;
+    let grain = |z: usize| zones.grain[z] as usize;
+    array(
+        "grain",
+        "Int32",
+        zone_then(&|z| grain(z).to_string(), &|_| "-1".into()),
+    );
     array(
         "mineral",
         "Int32",
-        grain_then(&|g| (grains[g].mineral as i32).to_string(), &|_| {
+        zone_then(&|z| (grains[grain(z)].mineral as i32).to_string(), &|_| {
             "-1".into()
         }),
     );
-    let stress = |g: usize, k: usize| format!("{:.4}", -model.grain_stress(&solver.q, g)[k] / 1e6);
+    let stress = |z: usize, k: usize| {
+        let s = model.elasticity[grain(z)].stress(zones.strain(z, &solver.u));
+        format!("{:.4}", -s[k] / 1e6)
+    };
     for (k, name) in ["sigma_xx_MPa", "sigma_yy_MPa", "sigma_xy_MPa"]
         .iter()
         .enumerate()
@@ -115,7 +125,7 @@ pub fn final_state(solver: &Solver) -> String {
         array(
             name,
             "Float64",
-            grain_then(&|g| stress(g, k), &|_| "0".into()),
+            zone_then(&|z| stress(z, k), &|_| "0".into()),
         );
     }
     let mode_code = |m: CrackMode| match m {
@@ -127,7 +137,7 @@ pub fn final_state(solver: &Solver) -> String {
     array(
         "crack_mode",
         "Int32",
-        grain_then(&|_| "0".into(), &|c| mode_code(cracked[c].mode).to_string()),
+        zone_then(&|_| "0".into(), &|c| mode_code(cracked[c].mode).to_string()),
     );
     s.push_str("</CellData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
     s

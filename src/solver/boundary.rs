@@ -1,39 +1,43 @@
 //! Boundary conditions on the specimen outline: rigid platens, pressure, displacement gauges.
 
-use crate::model::{add_point_force, point_displacement, point_gradient, Model, DOF};
+use crate::model::mesh::Anchor;
+use crate::model::Model;
 use crate::specimen::geometry::Vec2;
 
-/// A point on the outline: grain, offset from its centroid, reference position, outward
-/// normal and tributary length.
+/// A point on the outline: its grain, where it sits on the grain's boundary, reference
+/// position, outward normal and tributary length.
 #[derive(Clone, Copy, Debug)]
 pub struct OutlinePoint {
     pub grain: usize,
-    pub offset: Vec2,
+    pub anchor: Anchor,
     pub position: Vec2,
     pub normal: Vec2,
     pub weight: f64,
 }
 
-/// Two Gauss points on each outline edge whose outward normal satisfies `select`.
+/// Two Gauss points on each zone face of the outline edges whose outward normal satisfies
+/// `select`.
 pub fn outline_points(model: &Model, select: impl Fn(Vec2, Vec2) -> bool) -> Vec<OutlinePoint> {
     let gauss = 0.5 / 3f64.sqrt();
+    let faces = model.mesh.divisions;
     let mut out = Vec::new();
     for e in &model.specimen.outline_edges {
-        let mid = (e.p0 + e.p1) * 0.5;
-        if !select(mid, e.normal) {
+        if !select((e.p0 + e.p1) * 0.5, e.normal) {
             continue;
         }
-        let along = e.p1 - e.p0;
-        let c = model.specimen.grains[e.grain].centroid;
-        for t in [-gauss, gauss] {
-            let x = mid + along * t;
-            out.push(OutlinePoint {
-                grain: e.grain,
-                offset: x - c,
-                position: x,
-                normal: e.normal,
-                weight: 0.5 * along.norm(),
-            });
+        let along = (e.p1 - e.p0) * (1.0 / faces as f64);
+        for f in 0..faces {
+            let mid = e.p0 + along * (f as f64 + 0.5);
+            for t in [-gauss, gauss] {
+                let x = mid + along * t;
+                out.push(OutlinePoint {
+                    grain: e.grain,
+                    anchor: model.mesh.anchor(e.grain, x),
+                    position: x,
+                    normal: e.normal,
+                    weight: 0.5 * along.norm(),
+                });
+            }
         }
     }
     out
@@ -104,13 +108,12 @@ impl Platen {
         let along = dir.perp();
         let mut total = 0.0;
         for (i, p) in self.points.iter().enumerate() {
-            let o = p.grain * DOF;
-            let moved = point_displacement(&q[o..o + DOF], p.offset);
+            let moved = p.anchor.displacement(q);
             let penetration = (p.position + moved).dot(dir) - face;
             let push = if penetration > 0.0 {
                 let push = self.stiffness * penetration * p.weight;
                 total += push;
-                add_point_force(&mut f[o..o + DOF], p.offset, dir * -push);
+                p.anchor.add_force(f, dir * -push);
                 push
             } else {
                 0.0
@@ -122,7 +125,7 @@ impl Platen {
                     self.shear[i] + self.stiffness * p.weight * (slide - self.slide_prev[i]);
                 self.shear[i] = trial.clamp(-limit, limit);
                 self.slide_prev[i] = slide;
-                add_point_force(&mut f[o..o + DOF], p.offset, along * -self.shear[i]);
+                p.anchor.add_force(f, along * -self.shear[i]);
             }
         }
         self.force = total;
@@ -133,14 +136,10 @@ impl Platen {
     pub fn for_each_stiffness_block(&self, mut visit: impl FnMut(&[usize], &[f64], f64)) {
         let dir = self.end.outward();
         for p in &self.points {
-            let dofs: [usize; DOF] = std::array::from_fn(|i| p.grain * DOF + i);
-            visit(
-                &dofs,
-                &point_gradient(p.offset, dir),
-                self.stiffness * p.weight,
-            );
+            let (dofs, g) = p.anchor.gradient(dir);
+            visit(&dofs, &g, self.stiffness * p.weight);
             if self.friction > 0.0 {
-                let g = point_gradient(p.offset, dir.perp());
+                let (dofs, g) = p.anchor.gradient(dir.perp());
                 visit(&dofs, &g, self.stiffness * p.weight);
             }
         }
@@ -161,12 +160,8 @@ impl Pressure {
             return;
         }
         for p in &self.points {
-            let o = p.grain * DOF;
-            add_point_force(
-                &mut f[o..o + DOF],
-                p.offset,
-                p.normal * (-self.magnitude * p.weight),
-            );
+            p.anchor
+                .add_force(f, p.normal * (-self.magnitude * p.weight));
         }
     }
 }
@@ -175,8 +170,7 @@ impl Pressure {
 pub fn gauge(points: &[OutlinePoint], q: &[f64], dir: Vec2) -> f64 {
     let (mut sum, mut w) = (0.0, 0.0);
     for p in points {
-        let o = p.grain * DOF;
-        sum += point_displacement(&q[o..o + DOF], p.offset).dot(dir) * p.weight;
+        sum += p.anchor.displacement(q).dot(dir) * p.weight;
         w += p.weight;
     }
     sum / w

@@ -8,7 +8,7 @@
 
 pub mod boundary;
 
-use crate::model::{CrackEvent, Model, DOF};
+use crate::model::{CrackEvent, Model};
 use boundary::{Platen, Pressure};
 
 /// Bound on λmax(M⁻¹K) the masses are scaled to. The step Δt = 1 needs ω ≤ 2, and local
@@ -60,9 +60,15 @@ fn scaled_masses(n: usize, blocks: impl Fn(&mut BlockVisitor)) -> Vec<f64> {
 /// The dynamic state of a model under its boundary conditions.
 pub struct Solver {
     pub model: Model,
+    /// The degrees of freedom the model's kinematics integrates, their velocities and
+    /// out-of-balance forces.
     pub q: Vec<f64>,
     pub v: Vec<f64>,
     pub f: Vec<f64>,
+    /// Nodal displacements of `q` (what contacts, gauges and outputs read), as of the last
+    /// step or force evaluation, and the nodal forces they give.
+    pub u: Vec<f64>,
+    nodal_forces: Vec<f64>,
     inv_mass: Vec<f64>,
     /// Degrees of freedom held at their current value (displacement control).
     fixed: Vec<bool>,
@@ -77,10 +83,14 @@ pub struct Solver {
 impl Solver {
     pub fn new(model: Model, platens: Vec<Platen>, pressures: Vec<Pressure>) -> Self {
         let n = model.dof_count();
+        let nodal = model.mesh.dof_count();
         let inv_mass = scaled_masses(n, |visit| {
             model.for_each_stiffness_block(&mut *visit);
             for p in &platens {
-                p.for_each_stiffness_block(&mut *visit);
+                p.for_each_stiffness_block(|dofs, g, k| {
+                    let (dofs, g) = model.kinematics.restrict_row(dofs, g);
+                    visit(&dofs, &g, k);
+                });
             }
         })
         .iter()
@@ -91,6 +101,8 @@ impl Solver {
             q: vec![0.0; n],
             v: vec![0.0; n],
             f: vec![0.0; n],
+            u: vec![0.0; nodal],
+            nodal_forces: vec![0.0; nodal],
             inv_mass,
             fixed: vec![false; n],
             damping: LOCAL_DAMPING,
@@ -110,16 +122,18 @@ impl Solver {
 
     /// Evaluates the out-of-balance forces at the current displacements.
     pub fn compute_forces(&mut self) {
-        self.f.fill(0.0);
-        self.model.add_grain_forces(&self.q, &mut self.f);
-        self.model
-            .add_contact_forces(&self.q, &mut self.f, &mut self.cracks);
+        let (u, f) = (&mut self.u, &mut self.nodal_forces);
+        self.model.kinematics.expand(&self.q, u);
+        f.fill(0.0);
+        self.model.add_grain_forces(u, f);
+        self.model.add_contact_forces(u, f, &mut self.cracks);
         for p in &mut self.platens {
-            p.add_forces(&self.q, &mut self.f);
+            p.add_forces(u, f);
         }
         for p in &self.pressures {
-            p.add_forces(&mut self.f);
+            p.add_forces(f);
         }
+        self.model.kinematics.restrict(f, &mut self.f);
     }
 
     /// One explicit step.
@@ -138,23 +152,32 @@ impl Solver {
             self.v[i] = v;
             self.q[i] += v;
         }
+        // Gauges and outputs read the nodes where the step left them.
+        self.model.kinematics.expand(&self.q, &mut self.u);
         self.steps += 1;
     }
 
-    /// Ratio of the mean unbalanced force on the grains' translations to the mean force
-    /// carried per grain across the load path (platens, pressures and reactions of prescribed
-    /// degrees of freedom): below ~1e-3 the state is in equilibrium.
+    /// Ratio of the mean unbalanced force on a grain (the sum over its nodes, as on a rigid
+    /// grain's translation) to the mean force carried per grain across the load path
+    /// (platens, pressures and reactions of prescribed degrees of freedom): below ~1e-3 the
+    /// state is in equilibrium.
     pub fn unbalanced_ratio(&self) -> f64 {
         let n = self.model.grain_count();
         let (mut unbalanced, mut reactions) = (0.0, 0.0);
+        let kinematics = &self.model.kinematics;
         for g in 0..n {
-            for i in [g * DOF, g * DOF + 1] {
+            let mut net = [0.0; 2];
+            for i in self.model.grain_dofs(g) {
+                let Some(axis) = kinematics.translation_axis(i) else {
+                    continue;
+                };
                 if self.fixed[i] {
                     reactions += self.f[i].abs();
                 } else {
-                    unbalanced += self.f[i].abs();
+                    net[axis] += self.f[i];
                 }
             }
+            unbalanced += net[0].abs() + net[1].abs();
         }
         let applied: f64 = reactions
             + self.platens.iter().map(|p| p.force).sum::<f64>()

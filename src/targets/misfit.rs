@@ -181,6 +181,7 @@ pub fn setup_for(targets: &Targets, values: &[f64]) -> LabSetup {
     let mut setup = LabSetup {
         seed: targets.seed,
         grain_size: targets.grain_size_mm * 1e-3,
+        zone_divisions: targets.zones_per_side,
         ..LabSetup::default()
     };
     for (p, &v) in targets.parameters.iter().zip(values) {

@@ -26,6 +26,10 @@ pub struct Targets {
     /// Mean grain size of the specimens (mm); coarser grains give a fast first pass.
     #[serde(default = "default_grain_size")]
     pub grain_size_mm: f64,
+    /// Zone faces per grain side: each grain's fan of triangles from its centroid, each
+    /// divided into this many squared zones; 0 for uniform-strain grains.
+    #[serde(default = "default_zone_divisions")]
+    pub zones_per_side: usize,
     /// The tests to run, by name, with their conditions.
     pub tests: BTreeMap<String, TestSpec>,
     pub targets: Vec<Target>,
@@ -41,6 +45,10 @@ fn default_seed() -> u64 {
 
 fn default_grain_size() -> f64 {
     3.2
+}
+
+fn default_zone_divisions() -> usize {
+    crate::model::mesh::DEFAULT_DIVISIONS
 }
 
 /// Conditions of one test.
@@ -351,6 +359,16 @@ impl Targets {
             return bad(
                 "grain_size_mm".into(),
                 format!("expected 0.5..12 mm, got {}", self.grain_size_mm),
+            );
+        }
+        if self.zones_per_side > crate::model::mesh::MAX_DIVISIONS {
+            return bad(
+                "zones_per_side".into(),
+                format!(
+                    "expected 0 (uniform-strain grains) to {} zone faces per grain side, got {}",
+                    crate::model::mesh::MAX_DIVISIONS,
+                    self.zones_per_side
+                ),
             );
         }
         if self.tests.is_empty() {

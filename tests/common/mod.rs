@@ -2,7 +2,7 @@
 #![allow(dead_code)]
 
 use gbm_calibrate::model::params::{ContactLaw, MicroParams};
-use gbm_calibrate::model::{Model, DOF};
+use gbm_calibrate::model::Model;
 use gbm_calibrate::solver::Solver;
 use gbm_calibrate::specimen::geometry::Vec2;
 use gbm_calibrate::specimen::mineral::{contact_type, Mineral};
@@ -42,20 +42,18 @@ pub fn upper(model: &Model) -> usize {
     }
 }
 
-/// Holds the lower grain still and the upper grain's translation at `(ux, uy)`, with its
-/// rotation and shear strain held at zero as in a shear box (a free shear strain tilts the
-/// edge's ends against each other), then lets its normal strains settle. Returns the mean
-/// opening, slip, σ and τ of the contact.
+/// Holds the lower grain still and the upper grain rigidly translated by `(ux, uy)`, as in a
+/// shear box: the contact sees exactly that jump. Returns the mean opening, slip, σ and τ of
+/// the contact.
 pub fn hold_upper_at(solver: &mut Solver, ux: f64, uy: f64) -> (f64, f64, f64, f64) {
     let up = upper(&solver.model);
     let low = 1 - up;
-    for i in 0..DOF {
-        solver.prescribe(low * DOF + i, 0.0);
+    for (g, ux, uy) in [(low, 0.0, 0.0), (up, ux, uy)] {
+        let m = &solver.model;
+        for (dof, value) in m.kinematics.translation(&m.mesh, g, ux, uy) {
+            solver.prescribe(dof, value);
+        }
     }
-    solver.prescribe(up * DOF, ux);
-    solver.prescribe(up * DOF + 1, uy);
-    solver.prescribe(up * DOF + 2, 0.0);
-    solver.prescribe(up * DOF + 5, 0.0);
     solver.relax(1e-9, 4000);
     mean_tractions(solver)
 }
