@@ -262,8 +262,8 @@ fn a_failing_simulation_does_not_stop_the_calibration() {
 /// 4 tolerances apart, and `more` targets.
 fn rival_e_targets(name: &str, more: &[serde_json::Value]) -> PathBuf {
     let mut targets = vec![
-        serde_json::json!({ "name": "E static", "test": "ucs", "property": "E_GPa", "value": 66.8, "tol": 1.0, "unit": "GPa", "source": "model" }),
-        serde_json::json!({ "name": "E dynamic", "test": "ucs", "property": "E_GPa", "value": 70.8, "tol": 1.0, "unit": "GPa", "source": "model" }),
+        serde_json::json!({ "name": "E static", "test": "ucs", "property": "E_GPa", "value": 64.8, "tol": 1.0, "unit": "GPa", "source": "model" }),
+        serde_json::json!({ "name": "E dynamic", "test": "ucs", "property": "E_GPa", "value": 68.8, "tol": 1.0, "unit": "GPa", "source": "model" }),
     ];
     targets.extend_from_slice(more);
     ucs_only(
@@ -334,7 +334,7 @@ fn a_target_no_parameter_reaches_is_out_of_reach_and_traded_ones_are_a_trade() {
         "reach",
         &[
             serde_json::json!(
-                { "name": "E mean", "test": "ucs", "property": "E_GPa", "value": 68.8, "tol": 1.0, "unit": "GPa", "source": "model" }
+                { "name": "E mean", "test": "ucs", "property": "E_GPa", "value": 66.8, "tol": 1.0, "unit": "GPa", "source": "model" }
             ),
             serde_json::json!(
                 { "name": "nu", "test": "ucs", "property": "nu", "value": 0.1, "tol": 0.02, "unit": "-", "source": "model" }
