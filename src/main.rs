@@ -128,9 +128,13 @@ struct SynthArgs {
     /// Relative noise (standard deviation; decades for permeabilities).
     #[arg(long, default_value_t = 0.02)]
     noise: f64,
-    /// Specimen and noise seed.
+    /// Specimen and noise seed of the recordings.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Specimen seed the written file gives the fit (default: the recordings' seed + 1, another
+    /// packing, as no real rock matches the model's).
+    #[arg(long)]
+    fit_seed: Option<u64>,
     /// Mean grain size (mm).
     #[arg(long, default_value_t = 3.2)]
     grain_size: f64,
@@ -501,6 +505,7 @@ fn synth(args: SynthArgs) -> Result<()> {
         params,
         noise: args.noise,
         seed: args.seed,
+        fit_seed: args.fit_seed.unwrap_or(args.seed.wrapping_add(1)),
         grain_size_mm: args.grain_size,
         tests: if args.tests.is_empty() {
             gbm_calibrate::synth::default_tests()

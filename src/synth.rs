@@ -1,6 +1,8 @@
 //! Synthetic recordings: the model's own laboratory results (with any mechanisms switched
-//! on), with noise, written in the targets format. The file says nothing of the physics that
-//! made it; the truth goes to a separate file.
+//! on), with noise, written in the targets format as a laboratory's would be: tolerances of
+//! one standard deviation of the noise, and a specimen seed for the fit other than the
+//! recordings' (no real rock matches the model's packing). The file says nothing of the
+//! physics or the specimen that made it; the truth goes to a separate file.
 
 use crate::error::{Error, Result};
 use crate::lab::{self, LabSetup, Outcome, TestKind};
@@ -19,7 +21,10 @@ pub struct Recipe {
     pub params: MicroParams,
     /// Relative noise (standard deviation over the value; decades for log10 quantities).
     pub noise: f64,
+    /// Specimen (and noise) seed of the recordings.
     pub seed: u64,
+    /// Specimen seed the written file asks the fit to use.
+    pub fit_seed: u64,
     pub grain_size_mm: f64,
     /// Tests to record (default: all that the diagnosis reads).
     pub tests: Vec<String>,
@@ -150,7 +155,8 @@ const CURVES: [(&str, &str, &str, &str); 6] = [
     ),
 ];
 
-/// Smallest tolerance, relative (absolute decades for log10 values).
+/// Smallest tolerance, relative (absolute decades for log10 values): below it, a low-noise
+/// file would ask for more than one specimen of the model reproduces of another.
 const MIN_TOL: f64 = 0.05;
 const MIN_TOL_DECADES: f64 = 0.25;
 
@@ -267,14 +273,11 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
             continue;
         }
         let (value, tol) = if log10 {
-            (
-                v + noise * normal(&mut rng),
-                (2.0 * noise).max(MIN_TOL_DECADES),
-            )
+            (v + noise * normal(&mut rng), noise.max(MIN_TOL_DECADES))
         } else {
             (
                 v * (1.0 + noise * normal(&mut rng)),
-                (2.0 * noise).max(MIN_TOL) * v.abs(),
+                noise.max(MIN_TOL) * v.abs(),
             )
         };
         let mut t = json!({ "name": name, "test": test, "property": property,
@@ -300,9 +303,9 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
         let ys: Vec<f64> = xs.iter().filter_map(|&x| resample(&pts, x)).collect();
         let scale = ys.iter().map(|y| y.abs()).fold(0.0, f64::max);
         let tol = if unit == "log10" {
-            (2.0 * noise).max(MIN_TOL_DECADES)
+            noise.max(MIN_TOL_DECADES)
         } else {
-            (2.0 * noise).max(MIN_TOL) * scale
+            noise.max(MIN_TOL) * scale
         };
         let points: Vec<[f64; 2]> = xs
             .iter()
@@ -330,8 +333,8 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
         .map(|t| (t, spec(t, &recipe.envelope)))
         .collect();
     let file = json!({
-        "material": format!("Synthetic recordings, seed {}", recipe.seed),
-        "seed": recipe.seed,
+        "material": "Synthetic recordings",
+        "seed": recipe.fit_seed,
         "grain_size_mm": recipe.grain_size_mm,
         "tests": tests,
         "targets": targets,
@@ -345,6 +348,7 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
             .map(|m| m.id).collect::<Vec<_>>(),
         "noise": recipe.noise,
         "seed": recipe.seed,
+        "fit_seed": recipe.fit_seed,
     });
     Ok((file, truth))
 }

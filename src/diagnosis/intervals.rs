@@ -1,0 +1,181 @@
+//! How closely the recordings and the specimen fix an accepted mechanism's magnitude: its
+//! 95 % interval.
+
+use super::{three_figures, Context, FRESH_SEEDS, FRESH_SEED_OFFSET};
+use crate::calibrate::evidence::{covariance, jacobian};
+use crate::diagnosis::score;
+use crate::targets::misfit::{from_unit, to_unit, FAILED_Z};
+use crate::targets::Targets;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// An accepted mechanism's magnitude with its 95 % interval. Two parts, added in quadrature:
+/// - the recordings' own: the magnitudes whose linearised profile χ² stays within 1.96² of
+///   the final fit's, every other free parameter moving within its bounds to take up what it
+///   can (the same box-constrained least squares as the score test). Where the recordings
+///   hardly see a change of magnitude (friction that already grips the specimen's ends) it
+///   is wide;
+/// - the specimen's: the fit ran on one grain packing and the recordings came from another,
+///   so the magnitude moves with the packing. Refitting (Gauss–Newton, linearised) to each of
+///   the held-out check's unseen specimens at the final fit gives the magnitude each would
+///   have given; their spread, with Student's t for so few, widens the interval.
+///
+/// It is local: it cannot know of a better minimum the refit did not reach.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Interval {
+    pub mechanism: String,
+    pub value: f64,
+    /// The interval's ends, within the parameter's bounds.
+    pub low: f64,
+    pub high: f64,
+}
+
+impl Interval {
+    /// "0.170, 95 % interval 0.063–0.277".
+    pub fn words(&self) -> String {
+        format!(
+            "{}, 95 % interval {}–{}",
+            three_figures(self.value),
+            three_figures(self.low),
+            three_figures(self.high)
+        )
+    }
+}
+
+/// Half-width of a two-sided 95 % interval in standard errors.
+const Z95: f64 = 1.96;
+
+/// Student's t for a two-sided 95 % interval from [`FRESH_SEEDS`] specimens (3 degrees of
+/// freedom: each specimen's shift is measured from the fit's own, itself a draw).
+const T95_SPECIMENS: f64 = 3.18;
+
+/// The intervals of the `active` mechanisms at `x`, where `free` (the active among them) were
+/// fitted to χ² `chi2`: one Jacobian column per free parameter.
+pub(super) fn magnitude_intervals(
+    ctx: &Context,
+    x: &[f64],
+    free: &[usize],
+    active: &[usize],
+    chi2: f64,
+) -> Vec<Interval> {
+    let jac = ctx.scales.rows(jacobian(&ctx.eval, x, free));
+    let room = room(ctx.targets, x, free);
+    let needed = (Z95 * birge(chi2, ctx.scales.effective_n(), free.len())).powi(2);
+    let spread = specimen_spread(ctx, x, &jac);
+    active
+        .iter()
+        .filter_map(|&m| {
+            let k = free.iter().position(|&i| i == m)?;
+            let p = &ctx.targets.parameters[m];
+            let u = to_unit(p, x[m]);
+            let (down, up) = reach(&jac, &room, k, needed);
+            let widen = |d: f64| (d * d + (T95_SPECIMENS * spread[k]).powi(2)).sqrt();
+            Some(Interval {
+                mechanism: p.name.trim_start_matches("physics.").to_string(),
+                value: x[m],
+                low: from_unit(p, (u - widen(down)).max(0.0)),
+                high: from_unit(p, (u + widen(up)).min(1.0)),
+            })
+        })
+        .collect()
+}
+
+/// Per free parameter (unit of its range): the standard deviation of its estimate from one
+/// specimen to another. Each unseen specimen's residuals at `x` differ from the fit's own by
+/// δe; the Gauss–Newton step (JᵀJ)⁻¹Jᵀδe is how far a refit to that specimen would move the
+/// parameters. The shifts' root mean square over √2 (two draws apart) is the spread; zero
+/// where the sensitivities leave a parameter unseen (its interval is then the recordings').
+fn specimen_spread(ctx: &Context, x: &[f64], jac: &[Vec<f64>]) -> Vec<f64> {
+    let n = jac.first().map_or(0, |r| r.len());
+    let Some(cov) = covariance(jac, n) else {
+        return vec![0.0; n];
+    };
+    let own = ctx.scales.e(&ctx.residuals(x));
+    let first = ctx.targets.seed + FRESH_SEED_OFFSET;
+    let shifts: Vec<Vec<f64>> = (first..first + FRESH_SEEDS)
+        .into_par_iter()
+        .map(|seed| {
+            let other = ctx.scales.e(&ctx.residuals_on(x, seed));
+            // Jᵀδe over the targets both specimens produced.
+            let mut gradient = vec![0.0; n];
+            for ((row, a), b) in jac.iter().zip(&own).zip(&other) {
+                let delta = b - a;
+                if delta.is_finite() && a.abs() < FAILED_Z && b.abs() < FAILED_Z {
+                    for (g, r) in gradient.iter_mut().zip(row) {
+                        *g += r * delta;
+                    }
+                }
+            }
+            cov.iter()
+                .map(|c| c.iter().zip(&gradient).map(|(c, g)| c * g).sum())
+                .collect()
+        })
+        .collect();
+    (0..n)
+        .map(|k| {
+            let ms = shifts.iter().map(|s| s[k] * s[k]).sum::<f64>() / shifts.len() as f64;
+            (0.5 * ms).sqrt()
+        })
+        .collect()
+}
+
+/// How far column `k` of the sensitivities `jac` may move down and up (unit of its range,
+/// within its own `room`) before the linearised χ² rises by `needed`, while every other
+/// column moves within its room to take up what it can. A partner that could mimic the
+/// column only by leaving its bounds (the aperture mimicking matrix storage through the
+/// joints' porosity) takes up no more than its bounds allow.
+pub(super) fn reach(jac: &[Vec<f64>], room: &[(f64, f64)], k: usize, needed: f64) -> (f64, f64) {
+    let others: Vec<usize> = (0..room.len()).filter(|&c| c != k).collect();
+    let partners: Vec<Vec<f64>> = jac
+        .iter()
+        .map(|row| others.iter().map(|&c| row[c]).collect())
+        .collect();
+    let partner_room: Vec<(f64, f64)> = others.iter().map(|&c| room[c]).collect();
+    let side = |sign: f64, own: f64| {
+        let g: Vec<f64> = jac.iter().map(|row| sign * row[k]).collect();
+        score::detectable(&partners, &partner_room, &g, needed).map_or(own, |d| d.min(own))
+    };
+    (side(-1.0, room[k].0), side(1.0, room[k].1))
+}
+
+/// How far each of the `free` parameters may still move down and up from `x` (unit of its
+/// range) before it meets a bound.
+pub(super) fn room(targets: &Targets, x: &[f64], free: &[usize]) -> Vec<(f64, f64)> {
+    free.iter()
+        .map(|&i| {
+            let u = to_unit(&targets.parameters[i], x[i]);
+            (u, 1.0 - u)
+        })
+        .collect()
+}
+
+/// The factor that widens intervals where a fit of `free` parameters to `n` (weighted)
+/// residuals leaves more χ² than its tolerances allow: the Birge ratio √(χ²/dof), never
+/// below 1 (a fit closer than its tolerances keeps them as they say).
+pub(super) fn birge(chi2: f64, n: f64, free: usize) -> f64 {
+    let dof = (n - free as f64).max(1.0);
+    (chi2 / dof).max(1.0).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_interval_counts_only_what_a_partner_can_take_up_within_its_bounds() {
+        // Column 1 mimics column 0 at a fiftieth of its effect (the aperture's porosity against
+        // matrix storage): unbounded it would make column 0 unidentifiable; within its room
+        // of half its range it takes up 0.01 of column 0's unit.
+        let jac: Vec<Vec<f64>> = (0..4).map(|_| vec![5.0, 0.1]).collect();
+        let room = [(0.5, 0.5), (0.5, 0.5)];
+        let alone = (3.84f64 / 100.0).sqrt();
+        let (down, up) = reach(&jac, &room, 0, 3.84);
+        for side in [down, up] {
+            assert!((side - (alone + 0.01)).abs() < 1e-6, "{side}");
+        }
+        // Capped by its own range, and a fit's excess misfit widens it.
+        assert_eq!(reach(&jac, &[(0.1, 0.5), (0.5, 0.5)], 0, 3.84).0, 0.1);
+        assert!((birge(20.0, 12.0, 2) - 2f64.sqrt()).abs() < 1e-12);
+        assert_eq!(birge(5.0, 12.0, 2), 1.0);
+    }
+}
