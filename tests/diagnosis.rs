@@ -342,7 +342,10 @@ fn nothing_hidden_changes_nothing() {
     assert!(closure > 0.0 && closure < 3.0, "closure from {closure}");
     assert!(storage > 0.0 && storage < 0.004, "storage from {storage}");
     assert!(
-        d["verdict"].as_str().unwrap().contains("would have shown"),
+        d["verdict"]
+            .as_str()
+            .unwrap()
+            .contains("could not have shown"),
         "{}",
         d["verdict"]
     );

@@ -29,8 +29,12 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-/// Significance a mechanism's score must reach before it is tried.
-pub const ALPHA: f64 = 0.01;
+/// Familywise false-alarm rate of one round's ranking: the chance, with nothing missing, that
+/// any mechanism's score passes and it is tried (Holm's step-down over the catalogue). 6 %
+/// is what trying each of six mechanisms at p < 1 % implied (1 − 0.99⁶); Holm keeps that
+/// rate and tries at least as much. A tried mechanism is accepted only where BIC and the
+/// unseen specimens agree.
+pub const ALPHA: f64 = 0.06;
 /// Share of the remaining χ² a mechanism must explain before it is tried.
 pub const MIN_EXPLAINED: f64 = 0.1;
 /// A BIC difference below this is barely worth a mention (Kass & Raftery 1995).
@@ -77,8 +81,9 @@ pub struct Candidate {
     /// Tests whose residuals carry its evidence, largest share first.
     pub evidence: Vec<(String, f64)>,
     pub words: String,
-    /// The smallest magnitude (its own unit) that these recordings would have shown on their
-    /// own at this round's significance, to first order; None beyond its range.
+    /// The smallest magnitude (its own unit) that could score enough to be tried, had it made
+    /// these recordings alone, to first order: a lower bound on what they can show (another
+    /// specimen and the free parameters can hide more); None beyond its range.
     #[serde(default)]
     pub detectable: Option<f64>,
     /// After confirmation: "accepted", "rejected" (refitted, and failed BIC or the held-out
@@ -346,6 +351,18 @@ pub(crate) fn three_figures(v: f64) -> String {
     format!("{v:.decimals$}")
 }
 
+/// Holm's step-down at `alpha` over one round's p values, sorted ascending: how many lead
+/// the list significantly (the j-th smallest of m passes below alpha/(m − j), and the first
+/// that fails stops the list).
+fn holm_significant(p_sorted: &[f64], alpha: f64) -> usize {
+    let m = p_sorted.len();
+    p_sorted
+        .iter()
+        .enumerate()
+        .take_while(|(j, p)| **p < alpha / (m - j) as f64)
+        .count()
+}
+
 /// What the recordings could have shown: each mechanism's smallest detectable magnitude.
 /// The systematic mismatches of `mismatches` in words ("ucs CD/UCS (all, z −4.2), …"), or
 /// None where there are none.
@@ -366,26 +383,21 @@ fn detection_limits(candidates: &[Candidate]) -> String {
             u => u,
         };
         c.detectable
-            .map(|v| format!("{} from {}{unit}", c.mechanism, three_figures(v)))
+            .map(|v| format!("{} below {}{unit}", c.mechanism, three_figures(v)))
     };
-    let shown: Vec<String> = candidates.iter().filter_map(limit).collect();
+    let mut hidden: Vec<String> = candidates.iter().filter_map(limit).collect();
     let beyond: Vec<&str> = candidates
         .iter()
         .filter(|c| c.detectable.is_none())
         .map(|c| c.mechanism.as_str())
         .collect();
-    let mut out = format!(
-        "to first order these recordings would have shown {}",
-        if shown.is_empty() {
-            "no mechanism within its range".to_string()
-        } else {
-            shown.join(", ")
-        }
-    );
-    if !beyond.is_empty() && !shown.is_empty() {
-        out += &format!(", but not {} within its range", beyond.join(" or "));
+    if !beyond.is_empty() {
+        hidden.push(format!("{} anywhere in its range", beyond.join(" or ")));
     }
-    out
+    format!(
+        "to first order these recordings could not have shown {} (lower bounds: another specimen and the free parameters may hide more)",
+        hidden.join(", ")
+    )
 }
 
 /// Diagnoses the finished run in `dir` (its targets and best fit), writing `diagnosis.json`.
@@ -506,10 +518,11 @@ pub fn diagnose(
         let sens = ctx
             .scales
             .rows(jacobian_with_steps(&ctx.eval, &x, &idle, &steps));
-        // What a mechanism must score to be tried, had it made the recordings alone on top
-        // of what is left: significant, and its share of the grown misfit large enough.
-        let lm_needed =
-            score::lm_for_p(ALPHA).max(score::sq(&e) * MIN_EXPLAINED / (1.0 - MIN_EXPLAINED));
+        // What a mechanism must score to be tried had it made the recordings alone on top of
+        // what is left: significant at Holm's first (strictest) threshold, and its share of
+        // the grown misfit large enough.
+        let lm_needed = score::lm_for_p(ALPHA / idle.len().max(1) as f64)
+            .max(score::sq(&e) * MIN_EXPLAINED / (1.0 - MIN_EXPLAINED));
         let mut candidates: Vec<(usize, Candidate, score::Score)> = idle
             .iter()
             .enumerate()
@@ -545,9 +558,12 @@ pub fn diagnose(
             .collect();
         candidates.sort_by(|a, b| b.1.score.total_cmp(&a.1.score));
         let listed: Vec<Candidate> = candidates.iter().map(|c| c.1.clone()).collect();
+        // The scores have one degree of freedom each: best score first is smallest p first.
+        let p_sorted: Vec<f64> = candidates.iter().map(|c| c.2.p_value).collect();
         let significant: Vec<&(usize, Candidate, score::Score)> = candidates
             .iter()
-            .filter(|c| c.2.p_value < ALPHA && c.2.explained >= MIN_EXPLAINED)
+            .take(holm_significant(&p_sorted, ALPHA))
+            .filter(|c| c.2.explained >= MIN_EXPLAINED)
             .take(TRIES_PER_ROUND)
             .collect();
         if significant.is_empty() {
@@ -565,8 +581,10 @@ pub fn diagnose(
                 None => "nothing missing: no mechanism explains".to_string(),
             };
             let verdict = format!(
-                "{head} at least {:.0} % of the remaining misfit at p < {ALPHA}; {}",
+                "{head} at least {:.0} % of the remaining misfit at p < {} (familywise {ALPHA}: Holm over {} mechanisms); {}",
                 100.0 * MIN_EXPLAINED,
+                three_figures(ALPHA / p_sorted.len().max(1) as f64),
+                p_sorted.len(),
                 detection_limits(&listed)
             );
             rounds.push(Round::untried(listed, &current, verdict));
@@ -953,6 +971,23 @@ fn refit(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn holm_steps_down_and_stops_at_the_first_failure() {
+        // Six mechanisms at 1 %: thresholds 0.00167, 0.002, 0.0025, 0.00333, 0.005, 0.01.
+        assert_eq!(
+            holm_significant(&[1e-4, 1.9e-3, 3e-3, 0.2, 0.3, 0.4], 0.01),
+            2
+        );
+        // The fourth would pass its own threshold, but the third failed first.
+        assert_eq!(
+            holm_significant(&[1e-4, 1e-4, 0.003, 0.003, 0.3, 0.4], 0.01),
+            2
+        );
+        assert_eq!(holm_significant(&[0.004, 0.009], 0.01), 2);
+        assert_eq!(holm_significant(&[0.006, 0.009], 0.01), 0);
+        assert_eq!(holm_significant(&[], 0.01), 0);
+    }
 
     #[test]
     fn a_refit_short_of_time_searches_with_what_is_left_down_to_one_iteration() {

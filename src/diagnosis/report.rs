@@ -75,12 +75,12 @@ pub fn markdown(d: &Diagnosis) -> String {
             "\nRanking after confirmation by refitting: {}.",
             ranking.join(", ")
         );
-        let _ = writeln!(s, "\n\"Would show from\": the smallest magnitude of each mechanism that, had it made these recordings alone, would score enough to be tried (to first order, from the secant to its probe).");
+        let _ = writeln!(s, "\n\"Not below\": the smallest magnitude of each mechanism that, had it made these recordings alone, would score enough to be tried (to first order, from the secant to its probe). A lower bound: below it these recordings cannot show the mechanism; above it another specimen and the free parameters may still hide it.");
     }
     for (k, r) in d.rounds.iter().enumerate() {
         let _ = writeln!(s, "\n### Round {}: which physics is missing", k + 1);
         if !r.candidates.is_empty() {
-            let _ = writeln!(s, "\n| rank | mechanism | LM score | p | explains | evidence | would show from |\n|---|---|---|---|---|---|---|");
+            let _ = writeln!(s, "\n| rank | mechanism | LM score | p | explains | evidence | not below |\n|---|---|---|---|---|---|---|");
         }
         for (i, c) in r.candidates.iter().enumerate() {
             let ev: Vec<String> = c
