@@ -65,8 +65,8 @@ pub struct Solver {
     pub q: Vec<f64>,
     pub v: Vec<f64>,
     pub f: Vec<f64>,
-    /// Nodal displacements of `q` (what contacts, gauges and outputs read), as of the last
-    /// step or force evaluation, and the nodal forces they give.
+    /// Nodal displacements of `q` (what contacts, gauges and outputs read), kept current by
+    /// every step and prescription, and the nodal forces they give.
     pub u: Vec<f64>,
     nodal_forces: Vec<f64>,
     inv_mass: Vec<f64>,
@@ -118,12 +118,19 @@ impl Solver {
         self.fixed[dof] = true;
         self.q[dof] = value;
         self.v[dof] = 0.0;
+        self.model.kinematics.expand(&self.q, &mut self.u);
     }
 
-    /// Evaluates the out-of-balance forces at the current displacements.
+    /// Evaluates the out-of-balance forces at the current displacements `q`.
     pub fn compute_forces(&mut self) {
-        let (u, f) = (&mut self.u, &mut self.nodal_forces);
-        self.model.kinematics.expand(&self.q, u);
+        self.model.kinematics.expand(&self.q, &mut self.u);
+        self.forces_at_nodes();
+    }
+
+    /// The out-of-balance forces at the nodal displacements `u`, which every step and
+    /// prescription keeps equal to those of `q`.
+    fn forces_at_nodes(&mut self) {
+        let (u, f) = (&self.u, &mut self.nodal_forces);
         f.fill(0.0);
         self.model.add_grain_forces(u, f);
         self.model.add_contact_forces(u, f, &mut self.cracks);
@@ -138,7 +145,7 @@ impl Solver {
 
     /// One explicit step.
     pub fn step(&mut self) {
-        self.compute_forces();
+        self.forces_at_nodes();
         let alpha = self.damping;
         for i in 0..self.q.len() {
             if self.fixed[i] {
@@ -152,7 +159,7 @@ impl Solver {
             self.v[i] = v;
             self.q[i] += v;
         }
-        // Gauges and outputs read the nodes where the step left them.
+        // Gauges, outputs and the next step's forces read the nodes where this step left them.
         self.model.kinematics.expand(&self.q, &mut self.u);
         self.steps += 1;
     }
