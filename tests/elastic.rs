@@ -7,7 +7,7 @@ use common::unbreakable;
 use gbm_calibrate::analysis::basis::young_poisson;
 use gbm_calibrate::lab::loading::platens;
 use gbm_calibrate::lab::LabSetup;
-use gbm_calibrate::model::Model;
+use gbm_calibrate::model::{ContactKind, Model};
 use gbm_calibrate::solver::boundary::{gauge, End};
 use gbm_calibrate::solver::Solver;
 use gbm_calibrate::specimen::mineral::Mineral;
@@ -186,7 +186,7 @@ fn the_slit_faces_carry_compression_where_the_load_closes_them() {
         s.relax(2e-4, 50_000);
         let m = &s.model;
         (0..m.points.sigma.len())
-            .filter(|&k| m.contacts[m.points.contact[k] as usize].slit)
+            .filter(|&k| m.contacts[m.points.contact[k] as usize].kind == ContactKind::Slit)
             .map(|k| m.points.sigma[k])
             .collect::<Vec<f64>>()
     };

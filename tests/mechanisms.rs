@@ -1,10 +1,16 @@
 //! The catalogue's mechanisms against closed forms, and each caught when switched off (the
 //! contact-law ones, closure and the bilinear envelope, are checked in the law's unit tests).
 
+mod common;
+
+use common::{hold, two_zoned_grains, upper};
 use gbm_calibrate::lab::{self, loading::platens, Conditions, LabSetup, TestKind};
 use gbm_calibrate::model::mesh::NODE_DOF;
 use gbm_calibrate::model::params::MicroParams;
-use gbm_calibrate::model::physics::Physics;
+use gbm_calibrate::model::physics::{Physics, DILATION_SLIP};
+use gbm_calibrate::solver::boundary::{gauge, outline_points, Pressure};
+use gbm_calibrate::solver::Solver;
+use gbm_calibrate::specimen::geometry::Vec2;
 use std::collections::BTreeMap;
 
 fn setup(physics: Physics) -> LabSetup {
@@ -32,7 +38,8 @@ fn strength_scatter_has_the_requested_mean_and_spread_per_contact() {
         ..Physics::default()
     });
     assert_eq!(base.laws.len(), 10, "one law per type without scatter");
-    assert_eq!(model.laws.len(), model.contacts.len());
+    // One per contact, then one per type for contacts that form later.
+    assert_eq!(model.laws.len(), model.contacts.len() + base.laws.len());
     let f: Vec<f64> = model
         .contacts
         .iter()
@@ -148,29 +155,51 @@ fn platen_friction_holds_back_the_lateral_strain_but_not_the_strength_at_failure
     );
 }
 
-/// Broken boundaries that open as they slide, against the grains around them, press harder
-/// and rub harder (the law's unit test checks the opening against tan ψ·slip): a confined
-/// specimen's sliding fragments carry more past its peak (σ3 = 10 MPa, 8 mm grains: 365 →
-/// 396 MPa at the end of the record). Unconfined, the opening only pushes the grains apart:
-/// the UCS does not move (197.1 → 196.9 MPa). Its +25 % up to v0.2.5 came from dilated
-/// points whose faces had parted by less than the dilation pulling them together in tension;
-/// the normal spring and the tension branch now both see u − dilation.
+/// Shear dilation on a sawn joint: two blocks sawn apart slide 20 µm under a constant normal
+/// stress of 10 MPa, and the upper one rises by tan ψ times the critical slip (5 µm) that its
+/// asperities are ridden over for (physics.md §1); without dilation it does not rise.
 #[test]
-fn shear_dilation_raises_the_confined_residual_strength() {
-    let residual = |psi: f64| {
-        let s = setup(Physics {
-            shear_dilation: psi,
-            ..Physics::default()
-        });
-        let cond = Conditions {
-            sigma3: vec![10e6],
-            ..Conditions::default()
+fn a_sawn_joint_under_constant_normal_stress_rises_by_its_dilation() {
+    let rise = |psi: f64| {
+        let mut params = MicroParams::default();
+        params.physics.shear_dilation = psi;
+        let mut model = two_zoned_grains(&params, 0);
+        model.cut(0);
+        let up = upper(&model);
+        let top = outline_points(&model, |_, n| n.y > 0.5);
+        let load = Pressure {
+            points: top.clone(),
+            magnitude: 10e6,
         };
-        let out = lab::run(TestKind::Biaxial, &s, &cond);
-        out.records[0].samples.last().unwrap().axial_stress
+        let mut solver = Solver::new(model, vec![], vec![load]);
+        hold(&mut solver, 1 - up, 0.0, 0.0);
+        let m = &solver.model;
+        let along: Vec<usize> = m
+            .grain_dofs(up)
+            .filter(|&i| m.kinematics.translation_axis(i) == Some(0))
+            .collect();
+        assert!(solver.relax(1e-10, 20_000));
+        let before = gauge(&top, &solver.u, Vec2::new(0.0, 1.0));
+        for i in 1..=100 {
+            for &dof in &along {
+                solver.prescribe(dof, 20e-6 * i as f64 / 100.0);
+            }
+            solver.relax(1e-8, 200);
+        }
+        assert!(solver.relax(1e-10, 50_000));
+        gauge(&top, &solver.u, Vec2::new(0.0, 1.0)) - before
     };
-    let (plain, dilated) = (residual(0.0), residual(20.0));
-    assert!(dilated > 1.04 * plain, "residual {plain} → {dilated}");
+    let psi = 10f64;
+    let expected = psi.to_radians().tan() * DILATION_SLIP;
+    let (plain, dilated) = (rise(0.0), rise(psi));
+    assert!(
+        (dilated / expected - 1.0).abs() < 0.02,
+        "rise {dilated:.4e} for tan ψ·slip {expected:.4e}"
+    );
+    assert!(
+        plain.abs() < 0.01 * expected,
+        "no dilation, rise {plain:.3e}"
+    );
 }
 
 #[test]

@@ -97,6 +97,17 @@ impl Default for PointState {
     }
 }
 
+impl PointState {
+    /// A point with no bond: broken through from the start.
+    pub fn broken() -> Self {
+        Self {
+            damage: 1.0,
+            chi: 0.0,
+            ..Self::default()
+        }
+    }
+}
+
 /// Evans–Marathe softening curve, χ(0) = 1, χ(1) = 0.
 pub fn softening(d: f64) -> f64 {
     const A: f64 = 0.63;

@@ -38,6 +38,22 @@ pub struct Anchor {
 }
 
 impl Anchor {
+    /// The boundary point at node `n` itself.
+    pub fn at_node(n: u32) -> Self {
+        Self {
+            n0: n,
+            n1: n,
+            t: 0.0,
+        }
+    }
+
+    /// Current position of the point under nodal displacements `q`.
+    #[inline]
+    pub fn position(&self, mesh: &Mesh, q: &[f64]) -> Vec2 {
+        let (a, b) = (mesh.position(self.n0, q), mesh.position(self.n1, q));
+        a + (b - a) * self.t
+    }
+
     #[inline]
     pub fn displacement(&self, q: &[f64]) -> Vec2 {
         let (a, b) = (self.n0 as usize * NODE_DOF, self.n1 as usize * NODE_DOF);
@@ -213,24 +229,29 @@ impl Mesh {
 
     /// The point `x` of grain `g`'s boundary on the face nearest to it.
     pub fn anchor(&self, g: usize, x: Vec2) -> Anchor {
-        let mut best = (
-            f64::MAX,
-            Anchor {
-                n0: 0,
-                n1: 0,
-                t: 0.0,
-            },
-        );
-        for &[n0, n1] in &self.faces[g] {
+        self.anchor_on_face(g, x).1
+    }
+
+    /// [`Mesh::anchor`] and the index of its face in [`Mesh::faces`].
+    pub fn anchor_on_face(&self, g: usize, x: Vec2) -> (usize, Anchor) {
+        let mut best = (f64::MAX, 0, Anchor::at_node(0));
+        for (i, &[n0, n1]) in self.faces[g].iter().enumerate() {
             let (a, b) = (self.nodes[n0 as usize], self.nodes[n1 as usize]);
             let along = b - a;
             let t = ((x - a).dot(along) / along.dot(along)).clamp(0.0, 1.0);
             let dist = (a + along * t - x).norm();
             if dist < best.0 {
-                best = (dist, Anchor { n0, n1, t });
+                best = (dist, i, Anchor { n0, n1, t });
             }
         }
-        best.1
+        (best.1, best.2)
+    }
+
+    /// Current position of node `n` under nodal displacements `q`.
+    #[inline]
+    pub fn position(&self, n: u32, q: &[f64]) -> Vec2 {
+        let o = n as usize * NODE_DOF;
+        self.nodes[n as usize] + Vec2::new(q[o], q[o + 1])
     }
 
     /// The boundary faces of grain `g` as reference-position node pairs, counter-clockwise.

@@ -2,23 +2,27 @@
 //!
 //! Every grain is meshed into constant-strain triangles ([`mesh`]) with nodes of its own; the
 //! nodes move freely (zoned grains) or on one uniform-strain field per grain
-//! ([`kinematics`]). Small displacements: geometry stays the
-//! reference geometry, which holds to well past peak for strains of ~1 %.
+//! ([`kinematics`]). Grains deform in small strain; their boundaries, once broken through,
+//! slide and separate in the current geometry ([`sliding`]), and fragments that meet again
+//! get new frictional contacts ([`detection`]).
 //!
 //! Contacts sit on every shared grain edge; each zone face along it carries two Gauss points,
 //! so a face transmits a moment and can open at one end, and every point carries the cohesive
 //! law of [`contact_law`].
 
 pub mod contact_law;
+pub mod detection;
 pub mod kinematics;
 pub mod mesh;
 pub mod params;
 pub mod physics;
+mod sliding;
 
 use crate::specimen::geometry::Vec2;
 use crate::specimen::mineral::{contact_type, CONTACT_TYPES};
 use crate::specimen::Specimen;
 use contact_law::{CrackMode, PointState, PreparedLaw};
+use detection::Detection;
 use kinematics::Kinematics;
 use mesh::{Anchor, Mesh, NODE_DOF};
 use params::{ContactLaw, MicroParams};
@@ -38,8 +42,18 @@ pub struct Contact {
     pub normal: Vec2,
     /// Mode of its first cracked point (`Intact` while none cracked).
     pub mode: CrackMode,
+    pub kind: ContactKind,
+}
+
+/// What a contact is between its grains.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ContactKind {
+    /// A grain boundary of the tessellation, bonded.
+    Bond,
     /// The faces of a notch's slit: no bond, frictionless, carrying only compression.
-    pub slit: bool,
+    Slit,
+    /// Formed where fragments met after large displacements: no bond, residual friction.
+    Fresh,
 }
 
 /// Contact integration points, structure of arrays for the hot loop.
@@ -49,6 +63,12 @@ pub struct Points {
     /// Where the point sits on grain a's and on grain b's boundary.
     pub anchor_a: Vec<Anchor>,
     pub anchor_b: Vec<Anchor>,
+    /// The face of grain b's boundary ([`Mesh::faces`]) that `anchor_b` is on.
+    pub face_b: Vec<u32>,
+    /// A sliding point's opening less its geometric one, fixed when it started sliding
+    /// ([`sliding`]); zero for others.
+    pub gap: Vec<f64>,
+    /// From a to b: the contact's for intact points, the current face's for sliding ones.
     pub normal: Vec<Vec2>,
     /// Tributary length (m).
     pub weight: Vec<f64>,
@@ -137,7 +157,7 @@ fn strength_scatter(
 /// Atkinson et al.'s (1982) solution.
 fn slit_faces(contacts: &[Contact], laws: &mut Vec<ContactLaw>, points: &mut Points) {
     for k in 0..points.contact.len() {
-        if !contacts[points.contact[k] as usize].slit {
+        if contacts[points.contact[k] as usize].kind != ContactKind::Slit {
             continue;
         }
         let mut face = laws[points.law[k] as usize];
@@ -145,11 +165,7 @@ fn slit_faces(contacts: &[Contact], laws: &mut Vec<ContactLaw>, points: &mut Poi
         face.tan_psi = 0.0;
         points.law[k] = laws.len() as u32;
         laws.push(face);
-        points.state[k] = PointState {
-            damage: 1.0,
-            chi: 0.0,
-            ..PointState::default()
-        };
+        points.state[k] = PointState::broken();
     }
 }
 
@@ -175,6 +191,8 @@ pub struct Model {
     /// Fluid pressure in each contact's joint (Pa): it pushes the two grain faces apart, so
     /// the contact law sees the effective stress (Terzaghi; physics.md §3).
     pub joint_pressure: Vec<f64>,
+    /// Which grains have come loose, for the search for new contacts.
+    detection: Detection,
 }
 
 impl Model {
@@ -214,9 +232,11 @@ impl Model {
                 let mid = e.p0 + along * (f as f64 + 0.5);
                 for t in [-gauss, gauss] {
                     let x = mid + along * t;
+                    let (face_b, anchor_b) = mesh.anchor_on_face(e.b, x);
                     points.contact.push(ci as u32);
                     points.anchor_a.push(mesh.anchor(e.a, x));
-                    points.anchor_b.push(mesh.anchor(e.b, x));
+                    points.anchor_b.push(anchor_b);
+                    points.face_b.push(face_b as u32);
                     points.normal.push(e.normal);
                     points.weight.push(0.5 * along.norm());
                     points
@@ -232,7 +252,11 @@ impl Model {
                 p1: e.p1,
                 normal: e.normal,
                 mode: CrackMode::Intact,
-                slit: e.slit,
+                kind: if e.slit {
+                    ContactKind::Slit
+                } else {
+                    ContactKind::Bond
+                },
             });
         }
         let n = points.contact.len();
@@ -241,13 +265,20 @@ impl Model {
         points.slip = vec![0.0; n];
         points.sigma = vec![0.0; n];
         points.tau = vec![0.0; n];
-        let mut laws = if scatter > 0.0 {
-            strength_scatter(&type_laws, &contacts, scatter, specimen.spec.seed)
+        points.gap = vec![0.0; n];
+        // New contacts take their type's law (a scattered law differs only in strengths,
+        // which a broken point no longer has).
+        let (mut laws, type_law) = if scatter > 0.0 {
+            let mut laws = strength_scatter(&type_laws, &contacts, scatter, specimen.spec.seed);
+            let base = laws.len() as u32;
+            laws.extend_from_slice(&type_laws);
+            (laws, std::array::from_fn(|t| base + t as u32))
         } else {
-            type_laws
+            (type_laws, std::array::from_fn(|t| t as u32))
         };
         slit_faces(&contacts, &mut laws, &mut points);
-        Model {
+        let mut model = Model {
+            detection: Detection::new(specimen.grains.len(), &contacts, type_law),
             specimen,
             mesh,
             kinematics,
@@ -258,7 +289,16 @@ impl Model {
             joint_pressure: vec![0.0; contacts.len()],
             contacts,
             points,
+        };
+        let junctions = model.junction_pairs();
+        model.detection.add_neighbours(junctions);
+        let rest = vec![0.0; model.mesh.dof_count()];
+        for k in 0..n {
+            if model.points.state[k].damage >= 1.0 {
+                model.start_sliding(k, 0.0, &rest);
+            }
         }
+        model
     }
 
     pub fn grain_count(&self) -> usize {
@@ -295,14 +335,20 @@ impl Model {
 
     /// Every point's opening, slip and tractions for displacements `q`, its history updated.
     fn update_tractions(&mut self, q: &[f64], cracks: &mut Vec<CrackEvent>) {
-        let p = &mut self.points;
-        for k in 0..p.contact.len() {
-            let jump = p.anchor_b[k].displacement(q) - p.anchor_a[k].displacement(q);
-            let n = p.normal[k];
-            let (u, s) = (jump.dot(n), jump.dot(n.perp()));
+        for k in 0..self.points.contact.len() {
+            let broken = self.points.state[k].damage >= 1.0;
+            let (u, s) = if broken {
+                self.slide(k, q)
+            } else {
+                let p = &self.points;
+                let jump = p.anchor_b[k].displacement(q) - p.anchor_a[k].displacement(q);
+                let n = p.normal[k];
+                (jump.dot(n), jump.dot(n.perp()))
+            };
+            let p = &mut self.points;
             let law = &self.prepared[p.law[k] as usize];
             let state = &mut p.state[k];
-            let (mode, broken) = (state.mode, state.damage >= 1.0);
+            let mode = state.mode;
             let (sigma, tau) = law.traction(state, u, s);
             let (cracked, broke) = (state.mode != mode, !broken && state.damage >= 1.0);
             // Only a point that cracks or breaks this step looks at its contact: a contact
@@ -323,6 +369,51 @@ impl Model {
             p.slip[k] = s;
             p.sigma[k] = sigma;
             p.tau[k] = tau;
+            if broke {
+                self.start_sliding(k, u, q);
+            }
+        }
+    }
+
+    /// Opening and slip of sliding point `k` at displacements `q`, its face and normal
+    /// moved to where it is now. Out of line: few points slide, and the intact points' loop
+    /// stays tight without this path in it.
+    #[inline(never)]
+    fn slide(&mut self, k: usize, q: &[f64]) -> (f64, f64) {
+        let p = &mut self.points;
+        let b = self.contacts[p.contact[k] as usize].b;
+        let xa = p.anchor_a[k].position(&self.mesh, q);
+        let (face, facing) = (&mut p.face_b[k], &mut p.anchor_b[k]);
+        let m = sliding::meet(&self.mesh, b, face, facing, xa, p.gap[k], q);
+        p.normal[k] = m.normal;
+        // The broken law takes slip in increments from the last one it saw.
+        (m.opening, p.state[k].slip_prev + m.slip)
+    }
+
+    /// Saws through contact `c` of a model at rest: no bond is left, and its points slide
+    /// with their residual friction from the start (a saw-cut joint).
+    pub fn cut(&mut self, c: usize) {
+        let rest = vec![0.0; self.mesh.dof_count()];
+        for k in 0..self.points.contact.len() {
+            if self.points.contact[k] as usize == c {
+                self.points.state[k] = PointState::broken();
+                self.start_sliding(k, 0.0, &rest);
+            }
+        }
+    }
+
+    /// Point `k`, broken through at opening `u` (small-strain), slides from now on in the
+    /// current geometry, continuing from that opening; its bond's grains come loose.
+    fn start_sliding(&mut self, k: usize, u: f64, q: &[f64]) {
+        let p = &mut self.points;
+        let contact = &self.contacts[p.contact[k] as usize];
+        let xa = p.anchor_a[k].position(&self.mesh, q);
+        let (face, facing) = (&mut p.face_b[k], &mut p.anchor_b[k]);
+        let m = sliding::meet(&self.mesh, contact.b, face, facing, xa, 0.0, q);
+        p.gap[k] = u - m.opening;
+        p.normal[k] = m.normal;
+        if contact.kind == ContactKind::Bond {
+            self.detection.loosen(contact.a, contact.b);
         }
     }
 
@@ -415,7 +506,7 @@ impl Model {
         let mut broken = vec![false; self.contacts.len()];
         for (k, st) in self.points.state.iter().enumerate() {
             let c = self.points.contact[k] as usize;
-            if st.damage >= 1.0 && !self.contacts[c].slit {
+            if st.damage >= 1.0 && self.contacts[c].kind == ContactKind::Bond {
                 broken[c] = true;
             }
         }

@@ -8,6 +8,7 @@
 
 pub mod boundary;
 
+use crate::model::detection::DETECTION_INTERVAL;
 use crate::model::{CrackEvent, Model};
 use boundary::{Platen, Pressure};
 
@@ -57,6 +58,22 @@ fn scaled_masses(n: usize, blocks: impl Fn(&mut BlockVisitor)) -> Vec<f64> {
     mass.iter().map(|m| m * bound / STABLE_EIGENVALUE).collect()
 }
 
+/// Inverse density-scaled masses of the model's degrees of freedom with its platens.
+fn inverse_masses(model: &Model, platens: &[Platen]) -> Vec<f64> {
+    scaled_masses(model.dof_count(), |visit| {
+        model.for_each_stiffness_block(&mut *visit);
+        for p in platens {
+            p.for_each_stiffness_block(|dofs, g, k| {
+                let (dofs, g) = model.kinematics.restrict_row(dofs, g);
+                visit(&dofs, &g, k);
+            });
+        }
+    })
+    .iter()
+    .map(|&m| if m > 0.0 { 1.0 / m } else { 0.0 })
+    .collect()
+}
+
 /// The dynamic state of a model under its boundary conditions.
 pub struct Solver {
     pub model: Model,
@@ -84,18 +101,7 @@ impl Solver {
     pub fn new(model: Model, platens: Vec<Platen>, pressures: Vec<Pressure>) -> Self {
         let n = model.dof_count();
         let nodal = model.mesh.dof_count();
-        let inv_mass = scaled_masses(n, |visit| {
-            model.for_each_stiffness_block(&mut *visit);
-            for p in &platens {
-                p.for_each_stiffness_block(|dofs, g, k| {
-                    let (dofs, g) = model.kinematics.restrict_row(dofs, g);
-                    visit(&dofs, &g, k);
-                });
-            }
-        })
-        .iter()
-        .map(|&m| if m > 0.0 { 1.0 / m } else { 0.0 })
-        .collect();
+        let inv_mass = inverse_masses(&model, &platens);
         Self {
             model,
             q: vec![0.0; n],
@@ -162,6 +168,10 @@ impl Solver {
         // Gauges, outputs and the next step's forces read the nodes where this step left them.
         self.model.kinematics.expand(&self.q, &mut self.u);
         self.steps += 1;
+        // New contacts stiffen the nodes they hold: the masses follow, to stay stable.
+        if self.steps.is_multiple_of(DETECTION_INTERVAL) && self.model.detect_contacts(&self.u) {
+            self.inv_mass = inverse_masses(&self.model, &self.platens);
+        }
     }
 
     /// Ratio of the mean unbalanced force on a grain (the sum over its nodes, as on a rigid

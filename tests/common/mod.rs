@@ -1,6 +1,7 @@
 //! Helpers shared by the verification tests.
 #![allow(dead_code)]
 
+use gbm_calibrate::model::mesh::DEFAULT_DIVISIONS;
 use gbm_calibrate::model::params::{ContactLaw, MicroParams};
 use gbm_calibrate::model::Model;
 use gbm_calibrate::solver::Solver;
@@ -11,6 +12,11 @@ use gbm_calibrate::specimen::{Shape, Specimen, SpecimenSpec};
 /// Two quartz grains, 2 mm × 1 mm each, glued along the horizontal edge y = 0 (grain 0 below,
 /// grain 1 above): the paper's Fig. 8 set-up.
 pub fn two_grains(params: &MicroParams) -> Model {
+    two_zoned_grains(params, DEFAULT_DIVISIONS)
+}
+
+/// [`two_grains`] meshed with `divisions` zone faces per grain side.
+pub fn two_zoned_grains(params: &MicroParams, divisions: usize) -> Model {
     let spec = SpecimenSpec {
         shape: Shape::Rectangle {
             width: 0.002,
@@ -23,7 +29,7 @@ pub fn two_grains(params: &MicroParams) -> Model {
     };
     let seeds = [Vec2::new(0.0, -0.0005), Vec2::new(0.0, 0.0005)];
     let specimen = Specimen::from_seeds(&spec, &seeds, |a| vec![Mineral::Quartz; a.len()]);
-    let model = Model::new(specimen, params);
+    let model = Model::zoned(specimen, params, divisions);
     assert_eq!(model.contacts.len(), 1, "one glued edge");
     model
 }
@@ -47,15 +53,18 @@ pub fn upper(model: &Model) -> usize {
 /// the contact.
 pub fn hold_upper_at(solver: &mut Solver, ux: f64, uy: f64) -> (f64, f64, f64, f64) {
     let up = upper(&solver.model);
-    let low = 1 - up;
-    for (g, ux, uy) in [(low, 0.0, 0.0), (up, ux, uy)] {
-        let m = &solver.model;
-        for (dof, value) in m.kinematics.translation(&m.mesh, g, ux, uy) {
-            solver.prescribe(dof, value);
-        }
-    }
+    hold(solver, 1 - up, 0.0, 0.0);
+    hold(solver, up, ux, uy);
     solver.relax(1e-9, 4000);
     mean_tractions(solver)
+}
+
+/// Holds every degree of freedom of grain `g` at the rigid translation (ux, uy).
+pub fn hold(solver: &mut Solver, g: usize, ux: f64, uy: f64) {
+    let m = &solver.model;
+    for (dof, value) in m.kinematics.translation(&m.mesh, g, ux, uy) {
+        solver.prescribe(dof, value);
+    }
 }
 
 pub fn mean_tractions(solver: &Solver) -> (f64, f64, f64, f64) {
