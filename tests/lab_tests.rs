@@ -100,7 +100,7 @@ fn biaxial_peak_rises_with_confinement() {
 }
 
 /// Halving the loading velocity (the nominal rate and the servo's equilibrium target, which
-/// sets the actual speed) changes the UCS by less than 3 %.
+/// sets the actual speed) changes the UCS and the crack damage stress by less than 3 %.
 #[test]
 fn ucs_is_quasi_static() {
     let fast = LabSetup::default();
@@ -108,11 +108,14 @@ fn ucs_is_quasi_static() {
     slow.loading.strain_per_step *= 0.5;
     slow.loading.equilibrium_ratio *= 0.5;
     let (a, b) = (
-        run(TestKind::Ucs, &fast, &[]).properties["UCS_MPa"],
-        run(TestKind::Ucs, &slow, &[]).properties["UCS_MPa"],
+        run(TestKind::Ucs, &fast, &[]).properties,
+        run(TestKind::Ucs, &slow, &[]).properties,
     );
-    assert!(
-        (a / b - 1.0).abs() < 0.03,
-        "UCS {a} at full rate, {b} at half"
-    );
+    for key in ["UCS_MPa", "CD_MPa"] {
+        let (a, b) = (a[key], b[key]);
+        assert!(
+            (a / b - 1.0).abs() < 0.03,
+            "{key} {a} at full rate, {b} at half"
+        );
+    }
 }

@@ -116,16 +116,23 @@ impl Model {
         let d = self.specimen.spec.grain_size;
         let (reach, depth_limit) = (REACH_FRACTION * d, DEPTH_FRACTION * d);
         let cell = |p: Vec2| ((p.x / d).floor() as i64, (p.y / d).floor() as i64);
+        // Cells a face's box covers, in floating point first: a face longer than a grain, or
+        // nowhere (a specimen blown apart), meets nothing worth a contact.
+        let span = |a: f64, b: f64| {
+            let (lo, hi) = ((a.min(b) - reach) / d, (a.max(b) + reach) / d);
+            (hi.floor() - lo.floor() <= 2.0).then(|| (lo.floor() as i64, hi.floor() as i64))
+        };
         let mesh = &self.mesh;
         let det = &self.detection;
         let mut grid: HashMap<(i64, i64), Vec<(usize, usize)>> = HashMap::new();
         for b in 0..self.grain_count() {
             for (f, &[n0, n1]) in mesh.faces(b).iter().enumerate() {
                 let (y0, y1) = (mesh.position(n0, q), mesh.position(n1, q));
-                let lo = cell(Vec2::new(y0.x.min(y1.x) - reach, y0.y.min(y1.y) - reach));
-                let hi = cell(Vec2::new(y0.x.max(y1.x) + reach, y0.y.max(y1.y) + reach));
-                for i in lo.0..=hi.0 {
-                    for j in lo.1..=hi.1 {
+                let (Some(xs), Some(ys)) = (span(y0.x, y1.x), span(y0.y, y1.y)) else {
+                    continue;
+                };
+                for i in xs.0..=xs.1 {
+                    for j in ys.0..=ys.1 {
                         grid.entry((i, j)).or_default().push((b, f));
                     }
                 }
