@@ -3,10 +3,9 @@
 
 mod common;
 
-use common::{hold, quartz_law, two_zoned_grains, upper};
+use common::{hold, quartz_law, two_zoned_grains, upper, ShearBox};
 use gbm_calibrate::model::params::MicroParams;
 use gbm_calibrate::model::{ContactKind, Model};
-use gbm_calibrate::solver::boundary::{outline_points, Pressure};
 use gbm_calibrate::solver::Solver;
 use gbm_calibrate::specimen::geometry::{
     polygon_area, polygon_centroid, polygon_second_moments, Vec2,
@@ -26,44 +25,19 @@ fn contact_forces(model: &Model, kind: ContactKind) -> (f64, f64) {
 }
 
 /// Two 2 mm × 1 mm quartz blocks sawn apart along their boundary slide 15 % of a grain size
-/// (0.15 mm, past the outermost integration points of the finest mesh) under a constant normal stress of 10 MPa: the shear force is the residual
-/// friction law's, tan φres times the normal force, and the strip of face each block has
-/// slid off carries nothing. With small displacements the blocks would still press each
+/// (0.15 mm, past the outermost integration points of the finest mesh) under a constant
+/// normal stress of 10 MPa: the shear force is the residual friction law's, tan φres times
+/// the normal force, and the strip of face each block has slid off carries nothing. With small displacements the blocks would still press each
 /// other there, through the air past the other's end.
 #[test]
 fn sawn_blocks_slide_past_a_seventh_of_a_grain_on_their_residual_friction() {
     let (width, grain, sigma_n) = (0.002, 0.001, 10e6);
     let slide = 0.15 * grain;
     for divisions in [0, 4] {
-        let mut model = two_zoned_grains(&MicroParams::default(), divisions);
-        model.cut(0);
-        let tan_phi = quartz_law(&model).tan_phi_res;
-        let up = upper(&model);
-        let top = outline_points(&model, |_, n| n.y > 0.5);
-        let load = Pressure {
-            points: top,
-            magnitude: sigma_n,
-        };
-        let mut solver = Solver::new(model, vec![], vec![load]);
-        hold(&mut solver, 1 - up, 0.0, 0.0);
-        // The upper block is driven along x and free to move vertically.
-        let m = &solver.model;
-        let along: Vec<usize> = m
-            .grain_dofs(up)
-            .filter(|&i| m.kinematics.translation_axis(i) == Some(0))
-            .collect();
-        assert!(
-            solver.relax(1e-9, 20_000),
-            "settles under the normal stress"
-        );
-        let increments = 200;
-        for i in 1..=increments {
-            for &dof in &along {
-                solver.prescribe(dof, slide * i as f64 / increments as f64);
-            }
-            solver.relax(1e-7, 200);
-        }
-        assert!(solver.relax(1e-9, 50_000), "equilibrium after sliding");
+        let mut shear_box = ShearBox::new(&MicroParams::default(), divisions, sigma_n);
+        shear_box.slide_to(slide, 200);
+        let solver = &shear_box.solver;
+        let tan_phi = quartz_law(&solver.model).tan_phi_res;
         let m = &solver.model;
         let (normal, shear) = contact_forces(m, ContactKind::Bond);
         let applied = sigma_n * width;

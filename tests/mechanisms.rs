@@ -3,13 +3,12 @@
 
 mod common;
 
-use common::{hold, two_zoned_grains, upper};
+use common::ShearBox;
 use gbm_calibrate::lab::{self, loading::platens, Conditions, LabSetup, TestKind};
 use gbm_calibrate::model::mesh::NODE_DOF;
 use gbm_calibrate::model::params::MicroParams;
 use gbm_calibrate::model::physics::{Physics, DILATION_SLIP};
-use gbm_calibrate::solver::boundary::{gauge, outline_points, Pressure};
-use gbm_calibrate::solver::Solver;
+use gbm_calibrate::solver::boundary::gauge;
 use gbm_calibrate::specimen::geometry::Vec2;
 use std::collections::BTreeMap;
 
@@ -163,31 +162,11 @@ fn a_sawn_joint_under_constant_normal_stress_rises_by_its_dilation() {
     let rise = |psi: f64| {
         let mut params = MicroParams::default();
         params.physics.shear_dilation = psi;
-        let mut model = two_zoned_grains(&params, 0);
-        model.cut(0);
-        let up = upper(&model);
-        let top = outline_points(&model, |_, n| n.y > 0.5);
-        let load = Pressure {
-            points: top.clone(),
-            magnitude: 10e6,
-        };
-        let mut solver = Solver::new(model, vec![], vec![load]);
-        hold(&mut solver, 1 - up, 0.0, 0.0);
-        let m = &solver.model;
-        let along: Vec<usize> = m
-            .grain_dofs(up)
-            .filter(|&i| m.kinematics.translation_axis(i) == Some(0))
-            .collect();
-        assert!(solver.relax(1e-10, 20_000));
-        let before = gauge(&top, &solver.u, Vec2::new(0.0, 1.0));
-        for i in 1..=100 {
-            for &dof in &along {
-                solver.prescribe(dof, 20e-6 * i as f64 / 100.0);
-            }
-            solver.relax(1e-8, 200);
-        }
-        assert!(solver.relax(1e-10, 50_000));
-        gauge(&top, &solver.u, Vec2::new(0.0, 1.0)) - before
+        let mut shear_box = ShearBox::new(&params, 0, 10e6);
+        let up = Vec2::new(0.0, 1.0);
+        let before = gauge(&shear_box.top, &shear_box.solver.u, up);
+        shear_box.slide_to(20e-6, 100);
+        gauge(&shear_box.top, &shear_box.solver.u, up) - before
     };
     let psi = 10f64;
     let expected = psi.to_radians().tan() * DILATION_SLIP;

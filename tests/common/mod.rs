@@ -4,6 +4,7 @@
 use gbm_calibrate::model::mesh::DEFAULT_DIVISIONS;
 use gbm_calibrate::model::params::{ContactLaw, MicroParams};
 use gbm_calibrate::model::Model;
+use gbm_calibrate::solver::boundary::{outline_points, OutlinePoint, Pressure};
 use gbm_calibrate::solver::Solver;
 use gbm_calibrate::specimen::geometry::Vec2;
 use gbm_calibrate::specimen::mineral::{contact_type, Mineral};
@@ -91,4 +92,60 @@ pub fn unbreakable() -> MicroParams {
     let mut p = MicroParams::default();
     p.contact.tensile_mpa = 1e6;
     p
+}
+
+/// [`two_zoned_grains`] sawn apart along their boundary in a shear box: the lower block held,
+/// the upper one under a constant normal stress on its top face, driven along x and free to
+/// move vertically.
+pub struct ShearBox {
+    pub solver: Solver,
+    pub upper: usize,
+    /// The top face the normal stress acts on.
+    pub top: Vec<OutlinePoint>,
+    along: Vec<usize>,
+}
+
+impl ShearBox {
+    /// The box settled under `sigma_n` (Pa).
+    pub fn new(params: &MicroParams, divisions: usize, sigma_n: f64) -> Self {
+        let mut model = two_zoned_grains(params, divisions);
+        model.cut(0);
+        let up = upper(&model);
+        let top = outline_points(&model, |_, n| n.y > 0.5);
+        let load = Pressure {
+            points: top.clone(),
+            magnitude: sigma_n,
+        };
+        let mut solver = Solver::new(model, vec![], vec![load]);
+        hold(&mut solver, 1 - up, 0.0, 0.0);
+        let m = &solver.model;
+        let along = m
+            .grain_dofs(up)
+            .filter(|&i| m.kinematics.translation_axis(i) == Some(0))
+            .collect();
+        assert!(
+            solver.relax(1e-10, 20_000),
+            "settles under the normal stress"
+        );
+        Self {
+            solver,
+            upper: up,
+            top,
+            along,
+        }
+    }
+
+    /// Slides the upper block to `x` in `increments` equal steps, then to equilibrium.
+    pub fn slide_to(&mut self, x: f64, increments: usize) {
+        for i in 1..=increments {
+            for &dof in &self.along {
+                self.solver.prescribe(dof, x * i as f64 / increments as f64);
+            }
+            self.solver.relax(1e-8, 200);
+        }
+        assert!(
+            self.solver.relax(1e-10, 50_000),
+            "equilibrium after sliding"
+        );
+    }
 }
