@@ -380,14 +380,21 @@ impl Model {
     /// stays tight without this path in it.
     #[inline(never)]
     fn slide(&mut self, k: usize, q: &[f64]) -> (f64, f64) {
+        let m = self.meet(k, self.points.gap[k], q);
+        // The broken law takes slip in increments from the last one it saw.
+        (m.opening, self.points.state[k].slip_prev + m.slip)
+    }
+
+    /// Where sliding point `k` with opening offset `gap` meets grain b at displacements `q`;
+    /// its face, facing point and normal follow.
+    fn meet(&mut self, k: usize, gap: f64, q: &[f64]) -> sliding::Meeting {
         let p = &mut self.points;
         let b = self.contacts[p.contact[k] as usize].b;
         let xa = p.anchor_a[k].position(&self.mesh, q);
         let (face, facing) = (&mut p.face_b[k], &mut p.anchor_b[k]);
-        let m = sliding::meet(&self.mesh, b, face, facing, xa, p.gap[k], q);
+        let m = sliding::meet(&self.mesh, b, face, facing, xa, gap, q);
         p.normal[k] = m.normal;
-        // The broken law takes slip in increments from the last one it saw.
-        (m.opening, p.state[k].slip_prev + m.slip)
+        m
     }
 
     /// Saws through contact `c` of a model at rest: no bond is left, and its points slide
@@ -405,13 +412,9 @@ impl Model {
     /// Point `k`, broken through at opening `u` (small-strain), slides from now on in the
     /// current geometry, continuing from that opening; its bond's grains come loose.
     fn start_sliding(&mut self, k: usize, u: f64, q: &[f64]) {
-        let p = &mut self.points;
-        let contact = &self.contacts[p.contact[k] as usize];
-        let xa = p.anchor_a[k].position(&self.mesh, q);
-        let (face, facing) = (&mut p.face_b[k], &mut p.anchor_b[k]);
-        let m = sliding::meet(&self.mesh, contact.b, face, facing, xa, 0.0, q);
-        p.gap[k] = u - m.opening;
-        p.normal[k] = m.normal;
+        let m = self.meet(k, 0.0, q);
+        self.points.gap[k] = u - m.opening;
+        let contact = &self.contacts[self.points.contact[k] as usize];
         if contact.kind == ContactKind::Bond {
             self.detection.loosen(contact.a, contact.b);
         }
