@@ -5,6 +5,7 @@
 //! physics or the specimen that made it; the truth goes to a separate file.
 
 use crate::error::{Error, Result};
+use crate::lab::loading::Loading;
 use crate::lab::{self, LabSetup, Outcome, TestKind};
 use crate::model::params::MicroParams;
 use crate::random::normal;
@@ -217,6 +218,7 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
         params: recipe.params.clone(),
         seed: recipe.seed,
         grain_size: recipe.grain_size_mm * 1e-3,
+        loading: Loading::default().up_to_failure(),
         ..LabSetup::default()
     };
     let outcomes: BTreeMap<String, Outcome> = kinds

@@ -70,6 +70,10 @@ pub struct Loading {
     /// further from equilibrium and speed up when it is closer. Halving it and the rate halves
     /// the loading velocity everywhere (the quasi-static check).
     pub equilibrium_ratio: f64,
+    /// Stop at failure (with `failure_drop` > 0): every property and curve a targets file
+    /// asks of a compression test is measured up to its peak, and the post-peak record is a
+    /// fifth to a third of the steps.
+    pub stop_at_failure: bool,
 }
 
 impl Default for Loading {
@@ -82,6 +86,7 @@ impl Default for Loading {
             failure_drop: 0.0,
             sample_every: 10,
             equilibrium_ratio: 5e-4,
+            stop_at_failure: false,
         }
     }
 }
@@ -92,6 +97,14 @@ impl Loading {
     pub fn to_failure(&self) -> Loading {
         Loading {
             failure_drop: FAILURE_DROP,
+            ..self.clone()
+        }
+    }
+
+    /// These settings ending at failure: what a targets file asks of a compression test.
+    pub fn up_to_failure(&self) -> Loading {
+        Loading {
+            stop_at_failure: true,
             ..self.clone()
         }
     }
@@ -138,6 +151,8 @@ pub struct Record {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StopReason {
+    /// The specimen failed and only its record up to the peak was wanted.
+    Failed,
     /// The load fell below the stop fraction of the peak.
     Dropped,
     /// The strain passed the post-peak allowance on a residual plateau.
@@ -295,8 +310,11 @@ pub fn run_observed(
         let dropped =
             loaded && stress - confinement < loading.stop_fraction * (peak.1 - confinement);
         let plateau = loaded && axial > loading.post_peak_strain * peak_strain;
-        if dropped || plateau || axial > loading.max_strain {
-            stop = if dropped {
+        let done = failed && loading.stop_at_failure;
+        if done || dropped || plateau || axial > loading.max_strain {
+            stop = if done {
+                StopReason::Failed
+            } else if dropped {
                 StopReason::Dropped
             } else if plateau {
                 StopReason::Plateau

@@ -6,7 +6,7 @@
 //! pressure field of each measurement pushes on the joints' faces until the next one (the
 //! test is drained and slow, so the field is steady between measurements).
 
-use super::loading::run_observed;
+use super::loading::{run_observed, Loading};
 use super::{Curve, LabSetup, Outcome, TestKind, MPA};
 use crate::analysis::compression_properties;
 use crate::flow::{Permeameter, PressureField};
@@ -24,9 +24,14 @@ pub fn run(setup: &LabSetup, sigma3: f64, dp: f64) -> Outcome {
     let mut failures = 0usize;
     let mut count = 0usize;
     let mut field = PressureField::default();
+    // Its post-peak permeability is wanted: it runs past failure whatever the setup says.
+    let loading = Loading {
+        stop_at_failure: false,
+        ..setup.loading.to_failure()
+    };
     let record = run_observed(
         model,
-        &setup.loading.to_failure(),
+        &loading,
         w,
         h,
         sigma3,

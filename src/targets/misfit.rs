@@ -1,6 +1,7 @@
 //! From simulated properties to standardised residuals and one finite misfit.
 
 use super::{contact_field, curves, Parameter, Scale, Target, Targets};
+use crate::lab::loading::Loading;
 use crate::lab::{self, LabSetup, Outcome, TestKind};
 use crate::model::physics::mechanism;
 use rayon::prelude::*;
@@ -182,6 +183,7 @@ pub fn setup_for(targets: &Targets, values: &[f64]) -> LabSetup {
         seed: targets.seed,
         grain_size: targets.grain_size_mm * 1e-3,
         zone_divisions: targets.zones_per_side,
+        loading: Loading::default().up_to_failure(),
         ..LabSetup::default()
     };
     for (p, &v) in targets.parameters.iter().zip(values) {
