@@ -128,14 +128,30 @@ fn pre_peak(x: f64) -> f64 {
 
 /// e^y for 0 ≤ y ≤ 1, to ~1e-15 relative: Taylor series of e^(y/8) to degree 9, squared three
 /// times. The hot loop's own arithmetic, so it is both faster than libm's `exp` (a quarter of
-/// the run time otherwise) and bit-identical on every platform.
+/// the run time otherwise) and bit-identical on every platform. Estrin's scheme: the
+/// polynomial's chain of dependent operations is four deep instead of Horner's nine, and the
+/// point's tractions wait on it.
 #[inline]
 fn exp_unit(y: f64) -> f64 {
+    const C: [f64; 10] = [
+        1.0,
+        1.0,
+        1.0 / 2.0,
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+        1.0 / 5040.0,
+        1.0 / 40320.0,
+        1.0 / 362_880.0,
+    ];
     let z = 0.125 * y;
-    let mut p = 1.0 / 362_880.0;
-    for c in [40320.0, 5040.0, 720.0, 120.0, 24.0, 6.0, 2.0, 1.0, 1.0] {
-        p = p * z + 1.0 / c;
-    }
+    let z2 = z * z;
+    let z4 = z2 * z2;
+    let low = (C[0] + C[1] * z) + z2 * (C[2] + C[3] * z);
+    let mid = (C[4] + C[5] * z) + z2 * (C[6] + C[7] * z);
+    let high = C[8] + C[9] * z;
+    let p = low + z4 * (mid + z4 * high);
     let p2 = p * p;
     let p4 = p2 * p2;
     p4 * p4
