@@ -173,6 +173,7 @@ fn apart(divisions: usize, gap: f64) -> Model {
         },
         grains,
         edges: vec![],
+        wetted_edges: vec![],
         outline_edges,
     };
     Model::zoned(specimen, &MicroParams::default(), divisions)

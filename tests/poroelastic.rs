@@ -108,7 +108,9 @@ fn skempton_b_stays_at_most_one_over_the_closure_range() {
 
 /// Unjacketed, the joints feel no change of effective stress: Ks is the grains' own bulk
 /// modulus (2-D plane strain, λ + G), exactly for one mineral and between the Reuss and Voigt
-/// averages for LdB's four.
+/// averages for LdB's four. For one mineral the contacts carry nothing and the joints keep
+/// their volume: the fluid loads every grain on its whole boundary, the faces too short for
+/// a contact included (without them, the joints lost 0.14 % of their volume here).
 #[test]
 fn unjacketed_modulus_is_the_grains_own() {
     let k2d = |m: Mineral| {
@@ -119,12 +121,22 @@ fn unjacketed_modulus_is_the_grains_own() {
         mineral: Some(Mineral::Quartz),
         ..LabSetup::default()
     };
-    let ks = modulus(&load_path(&quartz, Drainage::Unjacketed));
+    let out = lab::run(TestKind::Unjacketed, &quartz, &Conditions::default());
+    let ks = out.properties["Ks_plane_GPa"] * 1e9;
     assert!(
-        (ks / k2d(Mineral::Quartz) - 1.0).abs() < 0.05,
+        (ks / k2d(Mineral::Quartz) - 1.0).abs() < 0.01,
         "Ks {ks:.4e} vs {:.4e}",
         k2d(Mineral::Quartz)
     );
+    let sigma = &out.states[0].model.points.sigma;
+    let mean = sigma.iter().sum::<f64>() / sigma.len() as f64;
+    assert!(
+        mean.abs() < 1e-3 * 10e6,
+        "mean contact stress {mean:.3e} Pa"
+    );
+    let path = load_path(&quartz, Drainage::Unjacketed);
+    let change = path[path.len() - 1].porosity / path[0].porosity - 1.0;
+    assert!(change.abs() < 1e-4, "joint volume changed by {change:.3e}");
 
     let ldb = LabSetup::default();
     let ks = modulus(&load_path(&ldb, Drainage::Unjacketed));
@@ -140,6 +152,30 @@ fn unjacketed_modulus_is_the_grains_own() {
         ks > 0.97 * reuss && ks < 1.03 * voigt,
         "Ks {ks:.4e} outside [{reuss:.4e}, {voigt:.4e}]"
     );
+}
+
+/// However soft the joints (the normal-stiffness multiplier over the calibration's whole range), the sealed
+/// fluid never takes more than the confinement, and the specimen stays whole: B ≤ 1.
+#[test]
+fn skempton_b_stays_at_most_one_over_the_stiffness_range() {
+    use rayon::prelude::*;
+    let stiffness = [0.3, 1.0, 30.0];
+    let results: Vec<(f64, usize)> = stiffness
+        .par_iter()
+        .map(|&kn| {
+            let mut setup = LabSetup::default();
+            setup.params.contact.stiffness_n = kn;
+            let out = lab::run(TestKind::Undrained, &setup, &Conditions::default());
+            (
+                out.properties["B_plane"],
+                out.states[0].model.broken_contacts(),
+            )
+        })
+        .collect();
+    for (kn, (b, broken)) in stiffness.iter().zip(results) {
+        assert!(b <= 1.0 && b > 0.5, "stiffness n {kn}: B {b}");
+        assert_eq!(broken, 0, "stiffness n {kn}: the specimen broke");
+    }
 }
 
 /// Smaller apertures store less fluid, so a sealed specimen builds more pore pressure (F&D Fig. 16).

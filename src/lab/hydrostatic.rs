@@ -36,8 +36,8 @@ const INCREMENTS: usize = 2;
 /// Equilibrium tolerance and step budget of each increment.
 const TOL: f64 = 1e-5;
 const MAX_STEPS: u64 = 20_000;
-/// Most secant iterations for the undrained pore pressure of one increment (a half-load
-/// increment under strong crack closure needs more than eight; most converge in a few).
+/// Most iterations for the undrained pore pressure of one increment (a half-load increment
+/// under strong crack closure needs more than eight; most converge in a few).
 const SECANT_ITERATIONS: usize = 16;
 /// Shear stress of the increment that measures the frame's shear modulus (Pa): a fifth of the
 /// confinement, small enough to keep every contact in its elastic range.
@@ -133,29 +133,17 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> Path {
             Drainage::Undrained => {
                 // The sealed fluid is far stiffer than the joints it fills (Kw/(kn·a0) ≈ 70),
                 // too stiff to update inside the explicit steps: its pressure is found by a
-                // secant iteration on the mass balance P = Kw·ln(V0/V(P)), the assembly in
+                // bracketed iteration on the mass balance P = Kw·ln(V0/V(P)), the assembly in
                 // equilibrium at each trial pressure.
                 let residual = |solver: &mut Solver, p: f64| {
                     settle(solver, p);
                     p - WATER_BULK_MODULUS * ((v0 + stored) / (volume(&solver.model) + stored)).ln()
                 };
-                let (mut pa, mut pb) = (pore, pore + 0.5 * (stress - pore));
-                let (mut ra, mut rb) = (residual(&mut solver, pa), residual(&mut solver, pb));
-                for _ in 0..SECANT_ITERATIONS {
-                    if rb.abs() < 1e-4 * stress || rb == ra {
-                        break;
-                    }
-                    let next = pb - rb * (pb - pa) / (rb - ra);
-                    (pa, ra) = (pb, rb);
-                    pb = next;
-                    rb = residual(&mut solver, pb);
-                }
-                pb
+                undrained_pressure(pore, stress, |p| residual(&mut solver, p))
             }
         };
-        if drainage != Drainage::Undrained {
-            settle(&mut solver, pore);
-        }
+        // (For the undrained test, at the pressure found: its last trial may be another.)
+        settle(&mut solver, pore);
         let (exx, eyy) = strains(&solver);
         states.push(State {
             stress,
@@ -180,6 +168,48 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> Path {
         shear,
         solver,
     }
+}
+
+/// The root of the undrained mass balance `residual` (increasing in the trial pressure) for
+/// confinement `stress`, from the previous increment's pressure `pore`, by false position
+/// with the Illinois correction: every trial stays inside a bracket, so none can ask the
+/// fluid for more than the confinement and fracture the specimen open (unbracketed secant
+/// steps did that to soft-jointed specimens, B = 4.3). The pressure at `pore` leaves the
+/// joints more closed than the fluid they hold (residual < 0); at `stress` the joints
+/// carry no effective stress and hold their initial volume (residual > 0). Where even
+/// that is not enough the fluid takes the confinement: B = 1, the undrained limit.
+fn undrained_pressure(pore: f64, stress: f64, mut residual: impl FnMut(f64) -> f64) -> f64 {
+    let tol = 1e-4 * stress;
+    let (mut lo, mut hi) = ((pore, residual(pore)), (stress, residual(stress)));
+    if lo.1 >= 0.0 {
+        return pore;
+    }
+    if hi.1 <= 0.0 {
+        return stress;
+    }
+    // Which end moved last: the Illinois halving of the other end's residual.
+    let mut side = 0i8;
+    for _ in 0..SECANT_ITERATIONS {
+        let p = hi.0 - hi.1 * (hi.0 - lo.0) / (hi.1 - lo.1);
+        let r = residual(p);
+        if r.abs() < tol {
+            return p;
+        }
+        if r < 0.0 {
+            lo = (p, r);
+            if side == -1 {
+                hi.1 *= 0.5;
+            }
+            side = -1;
+        } else {
+            hi = (p, r);
+            if side == 1 {
+                lo.1 *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    lo.0 - lo.1 * (hi.0 - lo.0) / (hi.1 - lo.1)
 }
 
 /// Secant of `f(state)` against the stress over the upper half of the path.
@@ -288,5 +318,27 @@ fn curve(states: &[State], drainage: Drainage) -> super::Curve {
                 ]
             })
             .collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn undrained_pressure_stays_in_its_bracket() {
+        // A steep mass balance whose unbracketed secant from the middle overshoots.
+        let mut tried = Vec::new();
+        let p = undrained_pressure(0.0, 10.0, |p| {
+            tried.push(p);
+            (p - 9.0) * (1.0 + 50.0 * (p - 9.0).abs())
+        });
+        assert!((p - 9.0).abs() < 1e-3, "{p}");
+        assert!(
+            tried.iter().all(|&t| (0.0..=10.0).contains(&t)),
+            "{tried:?}"
+        );
+        // No root below the confinement: the fluid takes it.
+        assert_eq!(undrained_pressure(0.0, 10.0, |p| p - 12.0), 10.0);
     }
 }

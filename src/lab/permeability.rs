@@ -29,33 +29,26 @@ pub fn run(setup: &LabSetup, sigma3: f64, dp: f64) -> Outcome {
         stop_at_failure: false,
         ..setup.loading.to_failure()
     };
-    let record = run_observed(
-        model,
-        &loading,
-        w,
-        h,
-        sigma3,
-        |solver, sample| {
-            count += 1;
-            if count % MEASURE_EVERY != 1 {
-                return;
+    let record = run_observed(model, &loading, w, h, sigma3, |solver, sample| {
+        count += 1;
+        if count % MEASURE_EVERY != 1 {
+            return;
+        }
+        match meter.measure(&solver.model) {
+            Ok((m, f)) => {
+                solver.model.joint_pressure.copy_from_slice(&f.joints);
+                field = f;
+                rows.push(vec![
+                    sample.step as f64,
+                    sample.axial_strain,
+                    (sample.axial_stress - sigma3) / MPA,
+                    m.k,
+                    m.k.log10(),
+                ]);
             }
-            match meter.measure(&solver.model) {
-                Ok((m, f)) => {
-                    solver.model.joint_pressure.copy_from_slice(&f.joints);
-                    field = f;
-                    rows.push(vec![
-                        sample.step as f64,
-                        sample.axial_strain,
-                        (sample.axial_stress - sigma3) / MPA,
-                        m.k,
-                        m.k.log10(),
-                    ]);
-                }
-                Err(_) => failures += 1,
-            }
-        },
-    );
+            Err(_) => failures += 1,
+        }
+    });
     let p = compression_properties(&record);
     let peak_step = record.peak_sample().step as f64;
     let mut out = Outcome::new(TestKind::Permeability, vec![record]);

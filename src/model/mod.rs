@@ -17,6 +17,7 @@ pub mod mesh;
 pub mod params;
 pub mod physics;
 mod sliding;
+pub mod wetted;
 
 use crate::specimen::geometry::Vec2;
 use crate::specimen::mineral::{contact_type, CONTACT_TYPES};
@@ -191,6 +192,8 @@ pub struct Model {
     /// Fluid pressure in each contact's joint (Pa): it pushes the two grain faces apart, so
     /// the contact law sees the effective stress (Terzaghi; physics.md §3).
     pub joint_pressure: Vec<f64>,
+    /// Faces too short for a contact, loaded only by their joints' fluid.
+    wetted: Vec<wetted::WettedFace>,
     /// Which grains have come loose, for the search for new contacts.
     detection: Detection,
 }
@@ -277,8 +280,10 @@ impl Model {
             (type_laws, std::array::from_fn(|t| t as u32))
         };
         slit_faces(&contacts, &mut laws, &mut points);
+        let wetted = wetted::wetted_faces(&specimen, &mesh, &contacts);
         let mut model = Model {
             detection: Detection::new(specimen.grains.len(), &contacts, type_law),
+            wetted,
             specimen,
             mesh,
             kinematics,
@@ -330,6 +335,9 @@ impl Model {
             let force = (n * (p.sigma[k] - pore) + n.perp() * p.tau[k]) * p.weight[k];
             p.anchor_b[k].add_force(f, -force);
             p.anchor_a[k].add_force(f, force);
+        }
+        for w in &self.wetted {
+            w.add_force(&self.joint_pressure, f);
         }
     }
 

@@ -137,6 +137,9 @@ pub struct Specimen {
     pub spec: SpecimenSpec,
     pub grains: Vec<Grain>,
     pub edges: Vec<SharedEdge>,
+    /// Shared edges too short for a contact: no bond, but their joint fluid still pushes
+    /// the two grains apart, so that a pore pressure loads every grain on all its boundary.
+    pub wetted_edges: Vec<SharedEdge>,
     pub outline_edges: Vec<OutlineEdge>,
 }
 
@@ -172,6 +175,7 @@ impl Specimen {
         let min_edge = MIN_EDGE_FRACTION * d;
         let mut grains = Vec::with_capacity(cells.len());
         let mut edges = Vec::new();
+        let mut wetted_edges = Vec::new();
         let mut outline_edges = Vec::new();
         let areas: Vec<f64> = cells.iter().map(|c| polygon_area(&c.pts)).collect();
         let minerals = minerals(&areas);
@@ -205,6 +209,14 @@ impl Specimen {
                             slit: on_slit,
                         });
                     }
+                    Side::Cell(j) if j > i => wetted_edges.push(SharedEdge {
+                        a: i,
+                        b: j,
+                        p0,
+                        p1,
+                        normal,
+                        slit: false,
+                    }),
                     Side::Cell(_) => {}
                     Side::Outline(_) => outline_edges.push(OutlineEdge {
                         grain: i,
@@ -227,6 +239,7 @@ impl Specimen {
             spec: spec.clone(),
             grains,
             edges,
+            wetted_edges,
             outline_edges,
         }
     }
