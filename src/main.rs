@@ -109,8 +109,16 @@ enum Command {
     /// Recordings made by the model (with any mechanisms on), with noise, in the targets
     /// format; the file does not say which physics made it, the truth goes to --truth.
     Synth(SynthArgs),
-    /// Throughput of the simulator on the default UCS test.
+    /// Throughput of the simulator on the default UCS test, and the cost of one full
+    /// evaluation of a targets file.
     Bench {
+        /// Also time one evaluation of this targets file (every test at its initial
+        /// parameters, side by side on the worker threads).
+        #[arg(long)]
+        targets: Option<PathBuf>,
+        /// Worker threads for the evaluation.
+        #[arg(long)]
+        threads: Option<usize>,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -218,7 +226,11 @@ fn main() {
             threads,
             json,
         }) => evaluate(&targets, threads, json),
-        Some(Command::Bench { json }) => bench(json),
+        Some(Command::Bench {
+            targets,
+            threads,
+            json,
+        }) => bench(targets.as_deref(), threads, json),
         Some(Command::Synth(args)) => synth(args),
         Some(Command::Diagnose {
             run,
@@ -578,24 +590,43 @@ fn evaluate(path: &std::path::Path, threads: Option<usize>, json: bool) -> Resul
     Ok(())
 }
 
-fn bench(json: bool) -> Result<()> {
+fn bench(targets: Option<&std::path::Path>, threads: Option<usize>, json: bool) -> Result<()> {
     use gbm_calibrate::lab::bench;
+    use gbm_calibrate::targets::Targets;
+    let evaluation = match targets {
+        Some(path) => {
+            let targets = Targets::from_file(path)?;
+            let pool = thread_pool(threads)?;
+            Some(pool.install(|| bench::evaluation_cost(&targets)))
+        }
+        None => None,
+    };
     let setup = LabSetup::default();
     let b = bench::ucs_throughput(&setup);
     let sweep = bench::resolution_sweep(&setup, 300);
     if json {
-        let v = serde_json::json!({ "ucs": b, "resolution_sweep": sweep });
+        let v =
+            serde_json::json!({ "ucs": b, "resolution_sweep": sweep, "evaluation": evaluation });
         println!("{v}");
     } else {
         eprintln!(
-            "UCS: {} grains, {} contacts, {} steps in {:.2} s: {:.3e} point updates/s (one thread)",
-            b.grains, b.contacts, b.steps, b.wall_s, b.point_updates_per_s
+            "UCS: {} grains, {} contacts, {} steps in {:.2} s: {:.1} ns per point per step (one thread)",
+            b.grains, b.contacts, b.steps, b.wall_s, b.ns_per_point_step
         );
         for c in &sweep {
             eprintln!(
                 "  x{}: {} grains, {} points, {:.0} µs/step, {:.1} ns/point",
                 c.factor, c.grains, c.points, c.us_per_step, c.ns_per_point
             );
+        }
+        if let Some(e) = &evaluation {
+            eprintln!(
+                "one evaluation of every test: {:.1} s on {} threads",
+                e.wall_s, e.threads
+            );
+            for (test, wall) in &e.tests {
+                eprintln!("  {test}: {wall:.1} s");
+            }
         }
     }
     Ok(())

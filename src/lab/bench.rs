@@ -1,7 +1,10 @@
 //! Throughput of the simulator on the default UCS test, for `calibrate bench` and `cargo bench`.
 
 use super::{ucs, LabSetup};
+use crate::targets::{misfit, Targets};
+use rayon::prelude::*;
 use serde::Serialize;
+use std::collections::BTreeMap;
 use std::time::Instant;
 
 #[derive(Clone, Debug, Serialize)]
@@ -17,7 +20,40 @@ pub struct Throughput {
     pub wall_s: f64,
     /// Contact integration-point updates per second on one thread.
     pub point_updates_per_s: f64,
+    /// Its inverse per step: the cost of one point's update, grains and solver included.
+    pub ns_per_point_step: f64,
     pub ucs_mpa: f64,
+}
+
+/// Wall time of one full evaluation of a targets file: every test at the file's initial
+/// parameters, side by side on the current thread pool, as the calibration runs them.
+#[derive(Clone, Debug, Serialize)]
+pub struct EvaluationCost {
+    pub threads: usize,
+    pub wall_s: f64,
+    /// Each test's own wall time (they overlap).
+    pub tests: BTreeMap<String, f64>,
+}
+
+pub fn evaluation_cost(targets: &Targets) -> EvaluationCost {
+    let initial: Vec<f64> = targets.parameters.iter().map(|p| p.initial).collect();
+    let setup = misfit::setup_for(targets, &initial);
+    let start = Instant::now();
+    let tests = targets
+        .tests
+        .par_iter()
+        .map(|(name, _)| {
+            let t = Instant::now();
+            // A failed test costs what it took; its reason is the evaluator's business.
+            let _ = misfit::run_test(targets, &setup, name);
+            (name.clone(), t.elapsed().as_secs_f64())
+        })
+        .collect();
+    EvaluationCost {
+        threads: rayon::current_num_threads(),
+        wall_s: start.elapsed().as_secs_f64(),
+        tests,
+    }
 }
 
 pub fn ucs_throughput(setup: &LabSetup) -> Throughput {
@@ -37,6 +73,7 @@ pub fn ucs_throughput(setup: &LabSetup) -> Throughput {
         steps: r.solver.steps,
         wall_s,
         point_updates_per_s: points as f64 * r.solver.steps as f64 / wall_s,
+        ns_per_point_step: wall_s * 1e9 / (points as f64 * r.solver.steps as f64),
         ucs_mpa: out.properties["UCS_MPa"],
     }
 }

@@ -42,6 +42,10 @@ impl Kinematics {
         Kinematics::UniformStrain { grain, offset }
     }
 
+    pub fn is_uniform_strain(&self) -> bool {
+        matches!(self, Kinematics::UniformStrain { .. })
+    }
+
     pub fn dof_count(&self, mesh: &Mesh) -> usize {
         match self {
             Kinematics::Zoned => mesh.dof_count(),

@@ -442,6 +442,20 @@ impl Model {
         }
     }
 
+    /// Adds the uniform-strain grains' elastic resistance −A·D·ε to their strain degrees of
+    /// freedom of `f` (εxx, εyy, γxy with `q`'s layout, [`kinematics`]): what their zones'
+    /// nodal forces restrict to, in one term per grain instead of a pass over the zones.
+    pub fn add_uniform_strain_forces(&self, q: &[f64], f: &mut [f64]) {
+        use kinematics::GRAIN_DOF;
+        for (g, grain) in self.specimen.grains.iter().enumerate() {
+            let o = g * GRAIN_DOF;
+            let s = self.elasticity[g].stress([q[o + 3], q[o + 4], q[o + 5]]);
+            for i in 0..3 {
+                f[o + 3 + i] -= grain.area * s[i];
+            }
+        }
+    }
+
     /// Mean stress in grain `g` (σxx, σyy, σxy) over its zones, tension positive (Pa).
     pub fn grain_stress(&self, q: &[f64], g: usize) -> [f64; 3] {
         let z = &self.mesh.zones;

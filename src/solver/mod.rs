@@ -138,7 +138,10 @@ impl Solver {
     fn forces_at_nodes(&mut self) {
         let (u, f) = (&self.u, &mut self.nodal_forces);
         f.fill(0.0);
-        self.model.add_grain_forces(u, f);
+        let on_nodes = !self.model.kinematics.is_uniform_strain();
+        if on_nodes {
+            self.model.add_grain_forces(u, f);
+        }
         self.model.add_contact_forces(u, f, &mut self.cracks);
         for p in &mut self.platens {
             p.add_forces(u, f);
@@ -147,6 +150,9 @@ impl Solver {
             p.add_forces(f);
         }
         self.model.kinematics.restrict(f, &mut self.f);
+        if !on_nodes {
+            self.model.add_uniform_strain_forces(&self.q, &mut self.f);
+        }
     }
 
     /// One explicit step.
