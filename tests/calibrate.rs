@@ -287,12 +287,14 @@ fn targets_that_no_parameters_meet_together_are_reported_as_conflicting_and_the_
     assert_eq!(rows.len(), 2);
     for r in rows {
         assert_eq!(r["conflicting"], true, "{r}");
-        // E is smooth in the stiffness: the simulation bears the prediction out.
+        // E is smooth in the stiffness but for the specimen's own scatter (it is a secant at
+        // 40-60 % of a peak that moves from point to point: ±0.4 GPa, 0.4 tolerances, between
+        // neighbouring stiffnesses in this run's log): the simulation bears the prediction out.
         let (p, s) = (
             r["predicted_z"].as_f64().unwrap(),
             r["simulated_z"].as_f64().unwrap(),
         );
-        assert!((p - s).abs() < 0.5, "{r}");
+        assert!((p - s).abs() < 0.75, "{r}");
         // The least excess is midway: 2 tolerances from each.
         assert!((p.abs() - 2.0).abs() < 0.05, "{r}");
     }
