@@ -259,11 +259,15 @@ fn a_failing_simulation_does_not_stop_the_calibration() {
 }
 
 /// A UCS-only calibration with one stiffness free against two measurements of E,
-/// 4 tolerances apart, and `more` targets.
-fn rival_e_targets(name: &str, more: &[serde_json::Value]) -> PathBuf {
+/// `static` and `dynamic` (GPa), 4 tolerances `tol` apart, and `more` targets.
+fn rival_e_targets(
+    name: &str,
+    (e_static, e_dynamic, tol): (f64, f64, f64),
+    more: &[serde_json::Value],
+) -> PathBuf {
     let mut targets = vec![
-        serde_json::json!({ "name": "E static", "test": "ucs", "property": "E_GPa", "value": 64.8, "tol": 1.0, "unit": "GPa", "source": "model" }),
-        serde_json::json!({ "name": "E dynamic", "test": "ucs", "property": "E_GPa", "value": 68.8, "tol": 1.0, "unit": "GPa", "source": "model" }),
+        serde_json::json!({ "name": "E static", "test": "ucs", "property": "E_GPa", "value": e_static, "tol": tol, "unit": "GPa", "source": "model" }),
+        serde_json::json!({ "name": "E dynamic", "test": "ucs", "property": "E_GPa", "value": e_dynamic, "tol": tol, "unit": "GPa", "source": "model" }),
     ];
     targets.extend_from_slice(more);
     ucs_only(
@@ -278,8 +282,10 @@ fn rival_e_targets(name: &str, more: &[serde_json::Value]) -> PathBuf {
 #[test]
 fn targets_that_no_parameters_meet_together_are_reported_as_conflicting_and_the_fit_meets_one() {
     // Two measurements of E, 4 tolerances apart, and one stiffness to meet both: whatever the
-    // fit, at least one is outside, and the report must say that they conflict.
-    let cwd = rival_e_targets("conflict", &[]);
+    // fit, at least one is outside, and the report must say that they conflict. Tolerances of
+    // 2 GPa: the specimen's own scatter of E (it is a secant at 40-60 % of a peak that moves
+    // from point to point, ±0.4 GPa between neighbouring stiffnesses) is then a fifth of one.
+    let cwd = rival_e_targets("conflict", (63.8, 71.8, 2.0), &[]);
     let b = best(&cwd.join("runs/r"));
     let rows = b["conflict"]["rows"]
         .as_array()
@@ -287,14 +293,12 @@ fn targets_that_no_parameters_meet_together_are_reported_as_conflicting_and_the_
     assert_eq!(rows.len(), 2);
     for r in rows {
         assert_eq!(r["conflicting"], true, "{r}");
-        // E is smooth in the stiffness but for the specimen's own scatter (it is a secant at
-        // 40-60 % of a peak that moves from point to point: ±0.4 GPa, 0.4 tolerances, between
-        // neighbouring stiffnesses in this run's log): the simulation bears the prediction out.
+        // E is smooth in the stiffness: the simulation bears the prediction out.
         let (p, s) = (
             r["predicted_z"].as_f64().unwrap(),
             r["simulated_z"].as_f64().unwrap(),
         );
-        assert!((p - s).abs() < 0.75, "{r}");
+        assert!((p - s).abs() < 0.5, "{r}");
         // The least excess is midway: 2 tolerances from each.
         assert!((p.abs() - 2.0).abs() < 0.05, "{r}");
     }
@@ -334,6 +338,7 @@ fn a_target_no_parameter_reaches_is_out_of_reach_and_traded_ones_are_a_trade() {
     // of reach, and each outer E comes inside only where the middle one is out.
     let cwd = rival_e_targets(
         "reach",
+        (64.8, 68.8, 1.0),
         &[
             serde_json::json!(
                 { "name": "E mean", "test": "ucs", "property": "E_GPa", "value": 66.8, "tol": 1.0, "unit": "GPa", "source": "model" }
