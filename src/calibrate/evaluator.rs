@@ -74,7 +74,7 @@ pub struct Evaluator<'a> {
     /// Keys of the results served in this process, in whatever order: the points this run
     /// has asked for, whether simulated now or found in the log of an earlier process.
     served: Mutex<HashSet<String>>,
-    log: Option<Mutex<std::fs::File>>,
+    log: Option<Mutex<Checkpoint>>,
     /// Simulations actually run (cache misses) and test results served.
     pub runs: Mutex<usize>,
     /// (stage, misfit of the stage's targets) of every evaluation, in the optimiser's order.
@@ -85,6 +85,29 @@ pub struct Evaluator<'a> {
     best: Mutex<(String, f64)>,
 }
 
+/// The log a run resumes from, and the first write to it that failed.
+struct Checkpoint {
+    path: PathBuf,
+    file: std::fs::File,
+    failed: Option<std::io::Error>,
+}
+
+impl Checkpoint {
+    /// Appends one result and syncs it. A failure is said at once (the run goes on: its
+    /// results are still written at the end) and kept for the caller to report.
+    fn append(&mut self, line: &str) {
+        if let Err(e) = writeln!(self.file, "{line}").and_then(|_| self.file.sync_data()) {
+            if self.failed.is_none() {
+                eprintln!(
+                    "warning: {}: {e}: results from here on are not checkpointed, so a killed run would repeat them",
+                    self.path.display()
+                );
+                self.failed = Some(e);
+            }
+        }
+    }
+}
+
 impl<'a> Evaluator<'a> {
     /// An evaluator logging to `log` (appending), its cache filled from `previous`.
     pub fn new(
@@ -93,13 +116,15 @@ impl<'a> Evaluator<'a> {
         previous: Vec<TestRecord>,
     ) -> crate::error::Result<Self> {
         let file = match log {
-            Some(p) => Some(Mutex::new(
-                std::fs::OpenOptions::new()
+            Some(p) => Some(Mutex::new(Checkpoint {
+                path: p.to_path_buf(),
+                file: std::fs::OpenOptions::new()
                     .create(true)
                     .append(true)
                     .open(p)
                     .map_err(|e| crate::error::Error::io(p, e))?,
-            )),
+                failed: None,
+            })),
             None => None,
         };
         Ok(Self {
@@ -112,6 +137,13 @@ impl<'a> Evaluator<'a> {
             progress: ProgressBar::hidden(),
             best: Mutex::new((String::new(), f64::INFINITY)),
         })
+    }
+
+    /// The first failed write to the log, as an error naming it.
+    pub fn checkpoint_error(&self) -> Option<crate::error::Error> {
+        let mut log = self.log.as_ref()?.lock().expect("log lock");
+        let path = log.path.clone();
+        log.failed.take().map(|e| crate::error::Error::io(&path, e))
     }
 
     /// Properties of `tests` at full parameter vector `params`, simulating what the cache
@@ -139,10 +171,9 @@ impl<'a> Evaluator<'a> {
             *self.runs.lock().expect("runs lock") += fresh.len();
             for r in fresh {
                 if let Some(log) = &self.log {
-                    let mut f = log.lock().expect("log lock");
                     // One line per result, synced: the log is the run's checkpoint.
                     let line = serde_json::to_string(&r).expect("records serialise");
-                    let _ = writeln!(f, "{line}").and_then(|_| f.sync_data());
+                    log.lock().expect("log lock").append(&line);
                 }
                 cache.insert(r.key.clone(), r);
             }
@@ -307,6 +338,19 @@ mod tests {
         assert_ne!(canonical(&[a]), canonical(&[moved]));
         assert!((canonical(&[a])[0] / a - 1.0).abs() < 1e-12);
         assert_eq!(canonical(&[0.0, 50.0]), vec![0.0, 50.0]);
+    }
+
+    #[test]
+    fn a_failed_checkpoint_write_is_an_error() {
+        // /dev/full opens for appending and refuses every write.
+        let targets = Targets::from_file(Path::new("tests/data/synthetic-ucs.json")).unwrap();
+        let eval = Evaluator::new(&targets, Some(Path::new("/dev/full")), vec![]).unwrap();
+        let params: Vec<f64> = targets.parameters.iter().map(|p| p.initial).collect();
+        let props = eval.properties(&params, &["brazilian".to_string()]);
+        assert!(props["brazilian"].contains_key("Ti_MPa"), "the run goes on");
+        let e = eval.checkpoint_error().expect("the failure is kept");
+        assert!(e.to_string().starts_with("/dev/full: "), "{e}");
+        assert!(eval.checkpoint_error().is_none(), "reported once");
     }
 
     #[test]

@@ -236,6 +236,10 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         &dir.join("report.md"),
         report_md(&targets, &best).as_bytes(),
     )?;
+    // The results are written; a log that could not keep them is still the user's to know.
+    if let Some(e) = eval.checkpoint_error() {
+        return Err(e);
+    }
     Ok(best)
 }
 

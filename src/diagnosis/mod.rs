@@ -762,6 +762,10 @@ pub fn diagnose(
     };
     let json = serde_json::to_string_pretty(&d).map_err(|e| Error::Internal(e.to_string()))?;
     crate::output::write_atomic(&dir.join("diagnosis.json"), json.as_bytes())?;
+    // Written; a log that could not keep its simulations is still the user's to know.
+    if let Some(e) = ctx.eval.checkpoint_error() {
+        return Err(e);
+    }
     Ok(d)
 }
 
