@@ -19,11 +19,21 @@ pub struct TestRecord {
     pub key: String,
     pub test: String,
     pub params: Vec<f64>,
+    #[serde(deserialize_with = "nan_for_null")]
     pub properties: BTreeMap<String, f64>,
     pub wall_s: f64,
     /// Set when the simulation failed (its properties are then empty).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub failure: Option<String>,
+}
+
+/// A property the test could not measure (CI without enough tensile cracks) is NaN, which
+/// JSON writes as null: it is read back as NaN, or a resumed log would end at the first one.
+fn nan_for_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<BTreeMap<String, f64>, D::Error> {
+    let m = BTreeMap::<String, Option<f64>>::deserialize(d)?;
+    Ok(m.into_iter()
+        .map(|(k, v)| (k, v.unwrap_or(f64::NAN)))
+        .collect())
 }
 
 /// Significant digits of a parameter value as it is simulated and cached. The optimisers'
@@ -374,10 +384,17 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("gbm-log-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = log_path(&dir);
-        std::fs::write(&path, serde_json::to_string(&record).unwrap() + "\n").unwrap();
-        let (back, problem) = read_log(&path);
+        // A property the test could not measure is NaN: written as null, read back as NaN.
+        let unmeasured = TestRecord {
+            properties: BTreeMap::from([("CI_MPa".to_string(), f64::NAN)]),
+            ..record.clone()
+        };
+        let lines = [&unmeasured, &record].map(|r| serde_json::to_string(r).unwrap() + "\n");
+        std::fs::write(&path, lines.concat()).unwrap();
+        let (mut back, problem) = read_log(&path);
         std::fs::remove_dir_all(&dir).ok();
-        assert!(problem.is_none());
+        assert!(problem.is_none(), "{problem:?}");
+        assert!(back.remove(0).properties["CI_MPa"].is_nan());
         let off = properties
             .iter()
             .filter(|(k, v)| back[0].properties[*k].to_bits() != v.to_bits())
