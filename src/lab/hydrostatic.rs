@@ -38,7 +38,7 @@ const TOL: f64 = 1e-5;
 const MAX_STEPS: u64 = 20_000;
 /// Most iterations for the undrained pore pressure of one increment (a half-load increment
 /// under strong crack closure needs more than eight; most converge in a few).
-const SECANT_ITERATIONS: usize = 16;
+const PRESSURE_ITERATIONS: usize = 16;
 /// Shear stress of the increment that measures the frame's shear modulus (Pa): a fifth of the
 /// confinement, small enough to keep every contact in its elastic range.
 const SHEAR_STRESS: f64 = 2e6;
@@ -180,16 +180,17 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> Path {
 /// that is not enough the fluid takes the confinement: B = 1, the undrained limit.
 fn undrained_pressure(pore: f64, stress: f64, mut residual: impl FnMut(f64) -> f64) -> f64 {
     let tol = 1e-4 * stress;
-    let (mut lo, mut hi) = ((pore, residual(pore)), (stress, residual(stress)));
+    let mut lo = (pore, residual(pore));
     if lo.1 >= 0.0 {
         return pore;
     }
+    let mut hi = (stress, residual(stress));
     if hi.1 <= 0.0 {
         return stress;
     }
     // Which end moved last: the Illinois halving of the other end's residual.
     let mut side = 0i8;
-    for _ in 0..SECANT_ITERATIONS {
+    for _ in 0..PRESSURE_ITERATIONS {
         let p = hi.0 - hi.1 * (hi.0 - lo.0) / (hi.1 - lo.1);
         let r = residual(p);
         if r.abs() < tol {
