@@ -25,6 +25,26 @@ struct Cli {
     command: Option<Command>,
     #[command(flatten)]
     calibrate: CalibrateArgs,
+    /// Under mpirun: seconds a rank may hold one simulation before the run is stopped.
+    #[cfg(feature = "mpi")]
+    #[arg(long, global = true, default_value_t = 3600)]
+    rank_timeout: u64,
+}
+
+#[cfg(feature = "mpi")]
+impl Cli {
+    /// The worker threads the command asks for (all cores when `None`).
+    fn threads(&self) -> Option<usize> {
+        match &self.command {
+            None => self.calibrate.threads,
+            Some(Command::Simulate(a)) => a.threads,
+            Some(Command::Synth(a)) => a.threads,
+            Some(Command::Evaluate { threads, .. })
+            | Some(Command::Bench { threads, .. })
+            | Some(Command::Diagnose { threads, .. }) => *threads,
+            Some(Command::Report { .. }) => None,
+        }
+    }
 }
 
 /// `calibrate --targets FILE` / `calibrate --resume runs/NAME`.
@@ -217,6 +237,21 @@ struct SimulateArgs {
 
 fn main() {
     let cli = Cli::parse();
+    // Under mpirun every rank but 0 serves simulations and ends here; rank 0 runs the
+    // command, and stops the others when its hold on the ranks is dropped.
+    #[cfg(feature = "mpi")]
+    let ranks = {
+        use gbm_calibrate::calibrate::farm::mpi;
+        let timeout = std::time::Duration::from_secs(cli.rank_timeout);
+        match mpi::start(cli.threads(), timeout) {
+            Ok(mpi::Role::Served) => return,
+            Ok(role) => role,
+            Err(e) => {
+                eprintln!("error: {e}");
+                std::process::exit(e.exit_code());
+            }
+        }
+    };
     let result = match cli.command {
         None => run_calibration(&cli.calibrate),
         Some(Command::Report { run, json }) => report(&run, json),
@@ -248,6 +283,8 @@ fn main() {
             diagnose(&run, opts, threads, quiet, json)
         }
     };
+    #[cfg(feature = "mpi")]
+    drop(ranks);
     if let Err(e) = result {
         eprintln!("error: {e}");
         std::process::exit(e.exit_code());
@@ -550,11 +587,15 @@ fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
 }
 
 fn evaluate(path: &std::path::Path, threads: Option<usize>, json: bool) -> Result<()> {
-    use gbm_calibrate::targets::{misfit, Targets};
+    use gbm_calibrate::calibrate::evaluator::Evaluator;
+    use gbm_calibrate::targets::{misfit, Target, Targets};
     let targets = Targets::from_file(path)?;
     let initial: Vec<f64> = targets.parameters.iter().map(|p| p.initial).collect();
     let start = Instant::now();
-    let (_, residuals, m) = thread_pool(threads)?.install(|| misfit::evaluate(&targets, &initial));
+    let eval = Evaluator::new(&targets, None, Vec::new())?;
+    let all: Vec<&Target> = targets.targets.iter().collect();
+    let residuals = thread_pool(threads)?.install(|| eval.residuals(&initial, &all));
+    let m = misfit::misfit(&residuals);
     let wall = start.elapsed().as_secs_f64();
     if json {
         let v = serde_json::json!({

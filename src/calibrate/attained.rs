@@ -213,7 +213,7 @@ pub fn attained(record: &Record, missed: &[&Target]) -> Vec<Attained> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::calibrate::evaluator::{key, TestRecord};
+    use crate::calibrate::job::{key, TestRecord};
     use crate::targets::Targets;
 
     fn record(t: &Targets, params: &[f64], test: &str, props: &[(&str, f64)]) -> TestRecord {

@@ -1,40 +1,17 @@
 //! Evaluations of the targets' tests at given parameters: cached per (parameters, test, seed,
 //! code version), logged one line per test result to `evaluations.jsonl` (fsync'd, so a killed
-//! run loses at most the evaluation in flight), and run side by side.
+//! run loses at most the evaluation in flight), and run side by side (`farm`).
 
-use crate::lab::LabSetup;
-use crate::targets::misfit::{residual, run_test, setup_for, Residual, TestProperties};
-use crate::targets::{tests_of, Parameter, Target, Targets};
+use super::farm;
+use super::job::{key, Job, TestRecord};
+use crate::targets::misfit::{residual, Residual, TestProperties};
+use crate::targets::{tests_of, Target, Targets};
 use indicatif::ProgressBar;
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
-
-/// One test's result at one parameter vector: a line of the evaluation log.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct TestRecord {
-    pub key: String,
-    pub test: String,
-    pub params: Vec<f64>,
-    #[serde(deserialize_with = "nan_for_null")]
-    pub properties: BTreeMap<String, f64>,
-    pub wall_s: f64,
-    /// Set when the simulation failed (its properties are then empty).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub failure: Option<String>,
-}
-
-/// A property the test could not measure (CI without enough tensile cracks) is NaN, which
-/// JSON writes as null: it is read back as NaN, or a resumed log would end at the first one.
-fn nan_for_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<BTreeMap<String, f64>, D::Error> {
-    let m = BTreeMap::<String, Option<f64>>::deserialize(d)?;
-    Ok(m.into_iter()
-        .map(|(k, v)| (k, v.unwrap_or(f64::NAN)))
-        .collect())
-}
 
 /// Significant digits of a parameter value as it is simulated and cached. The optimisers'
 /// unit-cube round trips move a value by an ulp or two, and a grain model's cracking is
@@ -52,30 +29,6 @@ fn canonical(params: &[f64]) -> Vec<f64> {
                 .unwrap_or(*v)
         })
         .collect()
-}
-
-/// Cache key: the exact bits of the parameters, the test, the seed and the code version.
-/// Mechanism parameters (`physics.*`) enter by name and only when on, so the base model
-/// has one key whichever mechanisms a parameter space lists (the diagnosis extends the
-/// calibration's space and reuses its simulations).
-pub fn key(space: &[Parameter], params: &[f64], test: &str, seed: u64) -> String {
-    let bits: Vec<String> = space
-        .iter()
-        .zip(params)
-        .filter_map(|(p, v)| {
-            let b = format!("{:016x}", v.to_bits());
-            match p.name.strip_prefix("physics.") {
-                Some(_) if *v == 0.0 => None,
-                Some(m) => Some(format!("{m}={b}")),
-                None => Some(b),
-            }
-        })
-        .collect();
-    format!(
-        "{}|{test}|{seed}|{}",
-        bits.join(","),
-        env!("CARGO_PKG_VERSION")
-    )
 }
 
 pub struct Evaluator<'a> {
@@ -172,10 +125,15 @@ impl<'a> Evaluator<'a> {
                 .filter(|t| !cache.contains_key(&key(&self.targets.parameters, params, t, seed)))
                 .collect()
         };
-        let fresh: Vec<TestRecord> = missing
-            .par_iter()
-            .map(|t| self.simulate(params, t, seed))
+        let jobs: Vec<Job> = missing
+            .into_iter()
+            .map(|t| Job {
+                params: params.clone(),
+                test: t.clone(),
+                seed,
+            })
             .collect();
+        let fresh = farm::run(self.targets, &jobs);
         {
             let mut cache = self.cache.lock().expect("cache lock");
             *self.runs.lock().expect("runs lock") += fresh.len();
@@ -199,26 +157,6 @@ impl<'a> Evaluator<'a> {
                 (t.clone(), props)
             })
             .collect()
-    }
-
-    fn simulate(&self, params: &[f64], test: &str, seed: u64) -> TestRecord {
-        let setup = LabSetup {
-            seed,
-            ..setup_for(self.targets, params)
-        };
-        let start = std::time::Instant::now();
-        let (properties, failure) = match run_test(self.targets, &setup, test) {
-            Ok(p) => (p, None),
-            Err(e) => (BTreeMap::new(), Some(e)),
-        };
-        TestRecord {
-            key: key(&self.targets.parameters, params, test, seed),
-            test: test.to_string(),
-            params: params.to_vec(),
-            properties,
-            wall_s: start.elapsed().as_secs_f64(),
-            failure,
-        }
     }
 
     /// Every base-model parameter point served so far on `seed`, its parameters and the

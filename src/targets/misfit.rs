@@ -4,7 +4,6 @@ use super::{contact_field, curves, Parameter, Scale, Target, Targets};
 use crate::lab::loading::Loading;
 use crate::lab::{self, LabSetup, Outcome, TestKind};
 use crate::model::physics::mechanism;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -162,21 +161,6 @@ pub fn run_outcome(targets: &Targets, setup: &LabSetup, name: &str) -> Result<Ou
     .map_err(|_| format!("the {name} simulation failed"))
 }
 
-/// Runs every test of the targets file (side by side) for `setup` and collects their
-/// properties; a failed test has none.
-pub fn run_tests(targets: &Targets, setup: &LabSetup) -> TestProperties {
-    targets
-        .tests
-        .par_iter()
-        .map(|(name, _)| {
-            (
-                name.clone(),
-                run_test(targets, setup, name).unwrap_or_default(),
-            )
-        })
-        .collect()
-}
-
 /// The setup the targets file describes with every parameter at `values`.
 pub fn setup_for(targets: &Targets, values: &[f64]) -> LabSetup {
     let mut setup = LabSetup {
@@ -190,19 +174,6 @@ pub fn setup_for(targets: &Targets, values: &[f64]) -> LabSetup {
         apply(&mut setup, &p.name, v);
     }
     setup
-}
-
-/// One full evaluation: the tests at `values` and the residuals of every target.
-pub fn evaluate(targets: &Targets, values: &[f64]) -> (TestProperties, Vec<Residual>, f64) {
-    let setup = setup_for(targets, values);
-    let props = run_tests(targets, &setup);
-    let res: Vec<Residual> = targets
-        .targets
-        .iter()
-        .map(|t| residual(t, &props))
-        .collect();
-    let m = misfit(&res);
-    (props, res, m)
 }
 
 #[cfg(test)]

@@ -1,0 +1,92 @@
+//! One simulation of a calibration — a test of the targets file at one parameter vector on
+//! one specimen seed — and its result, the record the evaluation log keeps. Jobs are
+//! independent of one another, so a batch of them may run anywhere (`farm`).
+
+use crate::lab::LabSetup;
+use crate::targets::misfit::{run_test, setup_for};
+use crate::targets::{Parameter, Targets};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// One test at one (canonical) parameter vector on the specimens of one seed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Job {
+    pub params: Vec<f64>,
+    pub test: String,
+    pub seed: u64,
+}
+
+impl Job {
+    /// Simulates the job on `targets`' tests and parameter space.
+    pub fn run(&self, targets: &Targets) -> TestRecord {
+        let setup = LabSetup {
+            seed: self.seed,
+            ..setup_for(targets, &self.params)
+        };
+        let start = std::time::Instant::now();
+        let (properties, failure) = match run_test(targets, &setup, &self.test) {
+            Ok(p) => (p, None),
+            Err(e) => (BTreeMap::new(), Some(e)),
+        };
+        TestRecord {
+            key: self.key(&targets.parameters),
+            test: self.test.clone(),
+            params: self.params.clone(),
+            properties,
+            wall_s: start.elapsed().as_secs_f64(),
+            failure,
+        }
+    }
+
+    /// The job's cache key in parameter space `space`.
+    pub fn key(&self, space: &[Parameter]) -> String {
+        key(space, &self.params, &self.test, self.seed)
+    }
+}
+
+/// One test's result at one parameter vector: a line of the evaluation log.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct TestRecord {
+    pub key: String,
+    pub test: String,
+    pub params: Vec<f64>,
+    #[serde(deserialize_with = "nan_for_null")]
+    pub properties: BTreeMap<String, f64>,
+    pub wall_s: f64,
+    /// Set when the simulation failed (its properties are then empty).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub failure: Option<String>,
+}
+
+/// A property the test could not measure (CI without enough tensile cracks) is NaN, which
+/// JSON writes as null: it is read back as NaN, or a resumed log would end at the first one.
+fn nan_for_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<BTreeMap<String, f64>, D::Error> {
+    let m = BTreeMap::<String, Option<f64>>::deserialize(d)?;
+    Ok(m.into_iter()
+        .map(|(k, v)| (k, v.unwrap_or(f64::NAN)))
+        .collect())
+}
+
+/// Cache key: the exact bits of the parameters, the test, the seed and the code version.
+/// Mechanism parameters (`physics.*`) enter by name and only when on, so the base model
+/// has one key whichever mechanisms a parameter space lists (the diagnosis extends the
+/// calibration's space and reuses its simulations).
+pub fn key(space: &[Parameter], params: &[f64], test: &str, seed: u64) -> String {
+    let bits: Vec<String> = space
+        .iter()
+        .zip(params)
+        .filter_map(|(p, v)| {
+            let b = format!("{:016x}", v.to_bits());
+            match p.name.strip_prefix("physics.") {
+                Some(_) if *v == 0.0 => None,
+                Some(m) => Some(format!("{m}={b}")),
+                None => Some(b),
+            }
+        })
+        .collect();
+    format!(
+        "{}|{test}|{seed}|{}",
+        bits.join(","),
+        env!("CARGO_PKG_VERSION")
+    )
+}

@@ -1,0 +1,192 @@
+//! Under `mpirun` (feature `mpi`): a calibration spread over three ranks ends bit-identical
+//! to one process; a rank that hangs or dies stops the run with a message naming it, and the
+//! run resumes from its log on another number of ranks to the same result.
+#![cfg(feature = "mpi")]
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output};
+use std::sync::{Mutex, OnceLock};
+use std::time::{Duration, Instant};
+
+const SYNTHETIC: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/synthetic-ucs.json");
+const BIN: &str = env!("CARGO_BIN_EXE_calibrate");
+
+/// One short calibration; `--threads 1` so that three ranks fit this machine's two cores.
+const RUN: [&str; 10] = [
+    "--targets",
+    SYNTHETIC,
+    "--run",
+    "r",
+    "--max-evals",
+    "12",
+    "--threads",
+    "1",
+    "--no-diagnose",
+    "--quiet",
+];
+
+/// The ranks of one test at a time: they share the machine's cores.
+static MACHINE: Mutex<()> = Mutex::new(());
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gbm-mpi-{name}-{}", std::process::id()));
+    std::fs::remove_dir_all(&d).ok();
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn mpirun(cwd: &Path, ranks: usize, args: &[&str]) -> Command {
+    let mut c = Command::new("mpirun");
+    c.current_dir(cwd)
+        .args(["--allow-run-as-root", "--oversubscribe", "-n"])
+        .arg(ranks.to_string())
+        .arg(BIN)
+        .args(args);
+    c
+}
+
+fn ok(out: Output) -> Output {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// best.json without what legitimately differs between runs (wall time, simulations run
+/// by this process rather than found in the log).
+fn best(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("runs/r/best.json")).expect("best.json written");
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let o = v.as_object_mut().unwrap();
+    o.remove("wall_s");
+    o.remove("simulations_run");
+    v
+}
+
+/// The same calibration in one process, without mpirun.
+fn one_process() -> &'static serde_json::Value {
+    static BEST: OnceLock<serde_json::Value> = OnceLock::new();
+    BEST.get_or_init(|| {
+        let cwd = scratch("one");
+        ok(Command::new(BIN)
+            .current_dir(&cwd)
+            .args(RUN)
+            .output()
+            .unwrap());
+        let b = best(&cwd);
+        std::fs::remove_dir_all(&cwd).ok();
+        b
+    })
+}
+
+/// The pid of the process of `rank` under the mpirun `child`, once it has started.
+fn rank_pid(child: &Child, rank: usize) -> u32 {
+    let start = Instant::now();
+    loop {
+        let children = std::fs::read_to_string(format!("/proc/{0}/task/{0}/children", child.id()))
+            .unwrap_or_default();
+        for pid in children.split_whitespace() {
+            let env = std::fs::read(format!("/proc/{pid}/environ")).unwrap_or_default();
+            let want = format!("OMPI_COMM_WORLD_RANK={rank}");
+            if env.split(|b| *b == 0).any(|v| v == want.as_bytes()) {
+                return pid.parse().unwrap();
+            }
+        }
+        assert!(start.elapsed().as_secs() < 60, "rank {rank} starts");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// Waits until the run in `cwd` has logged `n` results.
+fn wait_for_results(cwd: &Path, n: usize) {
+    let log = cwd.join("runs/r/evaluations.jsonl");
+    let start = Instant::now();
+    while std::fs::read_to_string(&log).map_or(0, |t| t.lines().count()) < n {
+        assert!(start.elapsed().as_secs() < 120, "the run makes progress");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn signal(pid: u32, sig: &str) {
+    assert!(Command::new("kill")
+        .args([sig, &pid.to_string()])
+        .status()
+        .unwrap()
+        .success());
+}
+
+#[test]
+fn three_ranks_end_bit_identical_to_one_process() {
+    let reference = one_process();
+    let _machine = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let cwd = scratch("three");
+    ok(mpirun(&cwd, 3, &RUN).output().unwrap());
+    assert_eq!(&best(&cwd), reference);
+    std::fs::remove_dir_all(&cwd).ok();
+}
+
+#[test]
+fn a_hung_rank_is_named_and_the_run_resumes_on_two_ranks_to_the_same_result() {
+    let reference = one_process();
+    let _machine = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let cwd = scratch("hung");
+    let mut args = RUN.to_vec();
+    args.extend(["--rank-timeout", "5"]);
+    let child = mpirun(&cwd, 3, &args)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = rank_pid(&child, 2);
+    wait_for_results(&cwd, 4);
+    signal(pid, "-STOP");
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "the run stops");
+    assert!(
+        stderr.contains("rank 2 has not"),
+        "the hung rank is named: {stderr}"
+    );
+    signal(pid, "-KILL");
+    assert!(
+        !cwd.join("runs/r/best.json").exists(),
+        "stopped before the end"
+    );
+    ok(mpirun(
+        &cwd,
+        2,
+        &["--resume", "runs/r", "--threads", "1", "--quiet"],
+    )
+    .output()
+    .unwrap());
+    assert_eq!(&best(&cwd), reference);
+    std::fs::remove_dir_all(&cwd).ok();
+}
+
+#[test]
+fn a_killed_rank_stops_the_run_and_one_process_resumes_to_the_same_result() {
+    let reference = one_process();
+    let _machine = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let cwd = scratch("killed");
+    let child = mpirun(&cwd, 3, &RUN)
+        .stderr(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = rank_pid(&child, 1);
+    wait_for_results(&cwd, 4);
+    signal(pid, "-KILL");
+    let out = child.wait_with_output().unwrap();
+    let said =
+        String::from_utf8_lossy(&out.stderr).to_string() + &String::from_utf8_lossy(&out.stdout);
+    assert!(!out.status.success(), "the run stops");
+    assert!(said.contains("rank 1"), "the dead rank is named: {said}");
+    ok(Command::new(BIN)
+        .current_dir(&cwd)
+        .args(["--resume", "runs/r", "--quiet"])
+        .output()
+        .unwrap());
+    assert_eq!(&best(&cwd), reference);
+    std::fs::remove_dir_all(&cwd).ok();
+}
