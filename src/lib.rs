@@ -6,11 +6,13 @@
 //! (laboratory tests) → [`analysis`] (properties) → [`output`] (files); [`targets`] (what
 //! to match) → [`calibrate`] (the search, its evidence and records) and [`diagnosis`] (what
 //! the fit leaves out), which know nothing of each other → [`pipeline`] (the whole command).
+//! [`farm`] runs a batch of independent simulations, on threads or MPI ranks.
 
 pub mod analysis;
 pub mod calibrate;
 pub mod diagnosis;
 pub mod error;
+pub mod farm;
 pub mod flow;
 pub mod lab;
 pub mod model;

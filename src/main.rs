@@ -139,6 +139,10 @@ enum Command {
         /// Worker threads for the evaluation.
         #[arg(long)]
         threads: Option<usize>,
+        /// Instead, time one Jacobian of the targets file over every free parameter at its
+        /// initial values: a calibration's typical batch (spread over the ranks under mpirun).
+        #[arg(long, requires = "targets")]
+        jacobian: bool,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -241,9 +245,9 @@ fn main() {
     // command, and stops the others when its hold on the ranks is dropped.
     #[cfg(feature = "mpi")]
     let ranks = {
-        use gbm_calibrate::calibrate::farm::mpi;
+        use gbm_calibrate::farm::mpi;
         let timeout = std::time::Duration::from_secs(cli.rank_timeout);
-        match mpi::start(cli.threads(), timeout) {
+        match mpi::start(cli.threads(), timeout, pipeline::answer) {
             Ok(mpi::Role::Served) => return,
             Ok(role) => role,
             Err(e) => {
@@ -262,9 +266,16 @@ fn main() {
             json,
         }) => evaluate(&targets, threads, json),
         Some(Command::Bench {
+            targets: Some(targets),
+            threads,
+            jacobian: true,
+            json,
+        }) => bench_batch(&targets, threads, json),
+        Some(Command::Bench {
             targets,
             threads,
             json,
+            ..
         }) => bench(targets.as_deref(), threads, json),
         Some(Command::Synth(args)) => synth(args),
         Some(Command::Diagnose {
@@ -626,6 +637,21 @@ fn evaluate(path: &std::path::Path, threads: Option<usize>, json: bool) -> Resul
         eprintln!(
             "misfit {m:.3} (weighted mean z²), {within}/{} within tolerance, {wall:.1} s",
             residuals.len()
+        );
+    }
+    Ok(())
+}
+
+fn bench_batch(path: &std::path::Path, threads: Option<usize>, json: bool) -> Result<()> {
+    use gbm_calibrate::calibrate::evidence;
+    let targets = gbm_calibrate::targets::Targets::from_file(path)?;
+    let c = thread_pool(threads)?.install(|| evidence::jacobian_cost(&targets))?;
+    if json {
+        println!("{}", serde_json::json!({ "jacobian": c }));
+    } else {
+        eprintln!(
+            "one Jacobian over {} parameters: {} simulations ({:.1} s of work) in {:.1} s on {} rank(s), {} threads on rank 0",
+            c.columns, c.simulations, c.simulation_s, c.wall_s, c.ranks, c.threads
         );
     }
     Ok(())

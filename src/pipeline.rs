@@ -56,3 +56,14 @@ pub fn diagnose_run(dir: &Path, opts: Options, say: impl FnMut(&str)) -> Result<
     }
     Ok(d)
 }
+
+/// A serving MPI rank's answer to a job of any kind the commands farm out.
+pub fn answer(kind: u8, file: &[u8], job: &[u8]) -> std::result::Result<Vec<u8>, String> {
+    use crate::farm::{answer, Work};
+    match kind {
+        crate::calibrate::job::Tests::KIND => answer::<crate::calibrate::job::Tests>(file, job),
+        crate::synth::Recordings::KIND => answer::<crate::synth::Recordings>(file, job),
+        k => return Err(format!("no kind of work {k}")),
+    }
+    .map_err(|e| e.to_string())
+}

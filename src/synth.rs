@@ -5,19 +5,21 @@
 //! physics or the specimen that made it; the truth goes to a separate file.
 
 use crate::error::{Error, Result};
+use crate::farm::{self, Work};
 use crate::lab::loading::Loading;
-use crate::lab::{self, LabSetup, Outcome, TestKind};
+use crate::lab::{self, LabSetup, TestKind};
 use crate::model::params::MicroParams;
 use crate::random::normal;
 use crate::targets::curves::{resample, series};
 use crate::targets::TestSpec;
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
-use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 
 /// What to synthesise.
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Recipe {
     pub params: MicroParams,
     /// Relative noise (standard deviation over the value; decades for log10 quantities).
@@ -31,6 +33,61 @@ pub struct Recipe {
     pub tests: Vec<String>,
     /// σ3 of the envelope's biaxial tests (MPa).
     pub envelope: Vec<f64>,
+}
+
+/// What a recording keeps of one simulated test: its properties and the series its curves
+/// are drawn from.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Recorded {
+    #[serde(deserialize_with = "crate::output::json::non_finite::nan_map")]
+    pub properties: BTreeMap<String, f64>,
+    #[serde(deserialize_with = "crate::output::json::non_finite::nan_series")]
+    pub series: BTreeMap<String, Vec<(f64, f64)>>,
+}
+
+/// Synth's kind of work for the farm: one test of the recipe, answered by its recording.
+pub struct Recordings;
+
+impl Work for Recordings {
+    const KIND: u8 = 1;
+    type File = Recipe;
+    type Job = String;
+    type Answer = Recorded;
+
+    fn run(recipe: &Recipe, test: &String) -> Recorded {
+        let setup = LabSetup {
+            params: recipe.params.clone(),
+            seed: recipe.seed,
+            grain_size: recipe.grain_size_mm * 1e-3,
+            loading: Loading::default().up_to_failure(),
+            ..LabSetup::default()
+        };
+        let Some(kind) = test_kind(test) else {
+            return Recorded {
+                properties: BTreeMap::new(),
+                series: BTreeMap::new(),
+            };
+        };
+        let o = lab::run(kind, &setup, &spec(test, &recipe.envelope).conditions());
+        let series = CURVES
+            .iter()
+            .filter(|c| c.1 == test)
+            .filter_map(|&(_, _, k, _)| series(&o, k).map(|pts| (k.to_string(), pts)))
+            .collect();
+        Recorded {
+            properties: o.properties,
+            series,
+        }
+    }
+
+    fn describe(test: &String) -> String {
+        format!("the {test} recording")
+    }
+}
+
+fn test_kind(test: &str) -> Option<TestKind> {
+    use clap::ValueEnum;
+    TestKind::from_str(test, false).ok()
 }
 
 /// The tests recorded by default, with their conditions.
@@ -207,28 +264,15 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
             "expected at least two confining stresses of 0..200 MPa",
         ));
     }
-    let mut kinds = Vec::new();
     for t in &recipe.tests {
-        use clap::ValueEnum;
-        let k = TestKind::from_str(t, false)
-            .map_err(|_| Error::bad("command line", "--tests", format!("unknown test `{t}`")))?;
-        kinds.push((t.clone(), k));
+        test_kind(t)
+            .ok_or_else(|| Error::bad("command line", "--tests", format!("unknown test `{t}`")))?;
     }
-    let setup = LabSetup {
-        params: recipe.params.clone(),
-        seed: recipe.seed,
-        grain_size: recipe.grain_size_mm * 1e-3,
-        loading: Loading::default().up_to_failure(),
-        ..LabSetup::default()
-    };
-    let outcomes: BTreeMap<String, Outcome> = kinds
-        .par_iter()
-        .map(|(name, kind)| {
-            (
-                name.clone(),
-                lab::run(*kind, &setup, &spec(name, &recipe.envelope).conditions()),
-            )
-        })
+    let recorded: BTreeMap<&str, Recorded> = recipe
+        .tests
+        .iter()
+        .map(String::as_str)
+        .zip(farm::run::<Recordings>(recipe, &recipe.tests))
         .collect();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(recipe.seed ^ 0x0005_1a7e_u64);
     let noise = recipe.noise;
@@ -260,7 +304,7 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
         unit,
     } in SCALARS.into_iter().chain(envelope_scalars)
     {
-        let Some(o) = outcomes.get(test) else {
+        let Some(o) = recorded.get(test) else {
             continue;
         };
         let Some(&v) = o.properties.get(property) else {
@@ -294,15 +338,15 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
     }
     let mut curves = Vec::new();
     for (name, test, kind, unit) in CURVES {
-        let Some(pts) = outcomes.get(test).and_then(|o| series(o, kind)) else {
+        let Some(pts) = recorded.get(test).and_then(|r| r.series.get(kind)) else {
             continue;
         };
         let xs = if kind.starts_with("drained") || kind.starts_with("undrained") {
             pts.iter().map(|p| p.0).filter(|&x| x > 0.0).collect()
         } else {
-            levels(&pts)
+            levels(pts)
         };
-        let ys: Vec<f64> = xs.iter().filter_map(|&x| resample(&pts, x)).collect();
+        let ys: Vec<f64> = xs.iter().filter_map(|&x| resample(pts, x)).collect();
         let scale = ys.iter().map(|y| y.abs()).fold(0.0, f64::max);
         let tol = if unit == "log10" {
             noise.max(MIN_TOL_DECADES)

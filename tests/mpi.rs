@@ -1,5 +1,5 @@
-//! Under `mpirun` (feature `mpi`): a calibration spread over three ranks ends bit-identical
-//! to one process; a rank that hangs or dies stops the run with a message naming it, and the
+//! Under `mpirun` (feature `mpi`): a calibration, and synthetic recordings, spread over three
+//! ranks end bit-identical to one process; a rank that hangs or dies stops the run with a message naming it, and the
 //! run resumes from its log on another number of ranks to the same result.
 #![cfg(feature = "mpi")]
 
@@ -124,6 +124,35 @@ fn three_ranks_end_bit_identical_to_one_process() {
     let cwd = scratch("three");
     ok(mpirun(&cwd, 3, &RUN).output().unwrap());
     assert_eq!(&best(&cwd), reference);
+    std::fs::remove_dir_all(&cwd).ok();
+}
+
+#[test]
+fn synthetic_recordings_on_three_ranks_are_byte_identical_to_one_process() {
+    let _machine = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let cwd = scratch("synth");
+    let synth = |out: &str| {
+        let mut a = vec![
+            "synth",
+            "--grain-size",
+            "6",
+            "--tests",
+            "ucs,brazilian,poroelastic",
+        ];
+        a.extend(["--threads", "1", "--out", out]);
+        a.into_iter().map(String::from).collect::<Vec<_>>()
+    };
+    let one = synth("one.json");
+    ok(Command::new(BIN)
+        .current_dir(&cwd)
+        .args(&one)
+        .output()
+        .unwrap());
+    let three = synth("three.json");
+    let three: Vec<&str> = three.iter().map(String::as_str).collect();
+    ok(mpirun(&cwd, 3, &three).output().unwrap());
+    let read = |f: &str| std::fs::read(cwd.join(f)).unwrap();
+    assert_eq!(read("one.json"), read("three.json"));
     std::fs::remove_dir_all(&cwd).ok();
 }
 

@@ -2,8 +2,8 @@
 //! code version), logged one line per test result to `evaluations.jsonl` (fsync'd, so a killed
 //! run loses at most the evaluation in flight), and run side by side (`farm`).
 
-use super::farm;
-use super::job::{key, Job, TestRecord};
+use super::job::{key, Job, TestRecord, Tests};
+use crate::farm;
 use crate::targets::misfit::{residual, Residual, TestProperties};
 use crate::targets::{tests_of, Target, Targets};
 use indicatif::ProgressBar;
@@ -133,7 +133,7 @@ impl<'a> Evaluator<'a> {
                 seed,
             })
             .collect();
-        let fresh = farm::run(self.targets, &jobs);
+        let fresh = farm::run::<Tests>(self.targets, &jobs);
         {
             let mut cache = self.cache.lock().expect("cache lock");
             *self.runs.lock().expect("runs lock") += fresh.len();
@@ -157,6 +157,12 @@ impl<'a> Evaluator<'a> {
                 (t.clone(), props)
             })
             .collect()
+    }
+
+    /// The wall times of every simulation in the cache added up.
+    pub fn simulation_walls(&self) -> f64 {
+        let cache = self.cache.lock().expect("cache lock");
+        cache.values().map(|r| r.wall_s).sum()
     }
 
     /// Every base-model parameter point served so far on `seed`, its parameters and the

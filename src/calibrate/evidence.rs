@@ -286,3 +286,36 @@ mod tests {
             .all(|e| e.is_infinite()));
     }
 }
+
+/// What one batch cost: the Jacobian of a targets file over every free parameter at its
+/// initial values (a calibration's typical batch).
+#[derive(Clone, Debug, Serialize)]
+pub struct BatchCost {
+    pub ranks: usize,
+    /// Threads of rank 0 (each rank has its own).
+    pub threads: usize,
+    pub columns: usize,
+    pub simulations: usize,
+    pub wall_s: f64,
+    /// The simulations' own wall times added up: the batch's work.
+    pub simulation_s: f64,
+}
+
+pub fn jacobian_cost(targets: &crate::targets::Targets) -> crate::error::Result<BatchCost> {
+    let eval = Evaluator::new(targets, None, Vec::new())?;
+    let initial: Vec<f64> = targets.parameters.iter().map(|p| p.initial).collect();
+    let columns: Vec<usize> = (0..targets.parameters.len())
+        .filter(|&i| targets.parameters[i].free)
+        .collect();
+    let start = std::time::Instant::now();
+    jacobian(&eval, &initial, &columns);
+    let simulations = *eval.runs.lock().expect("runs lock");
+    Ok(BatchCost {
+        ranks: crate::farm::ranks(),
+        threads: rayon::current_num_threads(),
+        columns: columns.len(),
+        simulations,
+        wall_s: start.elapsed().as_secs_f64(),
+        simulation_s: eval.simulation_walls(),
+    })
+}

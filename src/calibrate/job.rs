@@ -2,11 +2,30 @@
 //! one specimen seed — and its result, the record the evaluation log keeps. Jobs are
 //! independent of one another, so a batch of them may run anywhere (`farm`).
 
+use crate::farm::Work;
 use crate::lab::LabSetup;
 use crate::targets::misfit::{run_test, setup_for};
 use crate::targets::{Parameter, Targets};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
+
+/// The calibration's kind of work for the farm: jobs on a targets file, answered by records.
+pub struct Tests;
+
+impl Work for Tests {
+    const KIND: u8 = 0;
+    type File = Targets;
+    type Job = Job;
+    type Answer = TestRecord;
+
+    fn run(targets: &Targets, job: &Job) -> TestRecord {
+        job.run(targets)
+    }
+
+    fn describe(job: &Job) -> String {
+        format!("the {} test on seed {}", job.test, job.seed)
+    }
+}
 
 /// One test at one (canonical) parameter vector on the specimens of one seed.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -50,21 +69,14 @@ pub struct TestRecord {
     pub key: String,
     pub test: String,
     pub params: Vec<f64>,
-    #[serde(deserialize_with = "nan_for_null")]
+    /// A property the test could not measure (CI without enough tensile cracks) is NaN,
+    /// which JSON writes as null: it is read back as NaN, or a resumed log would end there.
+    #[serde(deserialize_with = "crate::output::json::non_finite::nan_map")]
     pub properties: BTreeMap<String, f64>,
     pub wall_s: f64,
     /// Set when the simulation failed (its properties are then empty).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub failure: Option<String>,
-}
-
-/// A property the test could not measure (CI without enough tensile cracks) is NaN, which
-/// JSON writes as null: it is read back as NaN, or a resumed log would end at the first one.
-fn nan_for_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<BTreeMap<String, f64>, D::Error> {
-    let m = BTreeMap::<String, Option<f64>>::deserialize(d)?;
-    Ok(m.into_iter()
-        .map(|(k, v)| (k, v.unwrap_or(f64::NAN)))
-        .collect())
 }
 
 /// Cache key: the exact bits of the parameters, the test, the seed and the code version.

@@ -15,7 +15,6 @@ pub mod attained;
 pub mod conflict;
 pub mod evaluator;
 pub mod evidence;
-pub mod farm;
 pub mod job;
 mod levenberg;
 pub mod plots;

@@ -43,6 +43,7 @@ pub fn summary(outcome: &Outcome, wall_s: f64) -> String {
 /// `#[serde(deserialize_with = …)]`), as NaN (undefined) or infinity (unbounded).
 pub mod non_finite {
     use serde::{Deserialize, Deserializer};
+    use std::collections::BTreeMap;
 
     pub fn nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
         Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
@@ -59,6 +60,26 @@ pub mod non_finite {
     pub fn nan_rows<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<Vec<f64>>, D::Error> {
         let rows: Vec<Vec<Option<f64>>> = Vec::deserialize(d)?;
         Ok(rows.into_iter().map(|r| read(r, f64::NAN)).collect())
+    }
+
+    /// Named values (a test's properties: one it could not measure is NaN).
+    pub fn nan_map<'de, D: Deserializer<'de>>(d: D) -> Result<BTreeMap<String, f64>, D::Error> {
+        let m = BTreeMap::<String, Option<f64>>::deserialize(d)?;
+        Ok(m.into_iter()
+            .map(|(k, v)| (k, v.unwrap_or(f64::NAN)))
+            .collect())
+    }
+
+    /// Named series of (x, y) points.
+    #[allow(clippy::type_complexity)]
+    pub fn nan_series<'de, D: Deserializer<'de>>(
+        d: D,
+    ) -> Result<BTreeMap<String, Vec<(f64, f64)>>, D::Error> {
+        let m = BTreeMap::<String, Vec<(Option<f64>, Option<f64>)>>::deserialize(d)?;
+        let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
+        Ok(m.into_iter()
+            .map(|(k, pts)| (k, pts.into_iter().map(|(x, y)| (nan(x), nan(y))).collect()))
+            .collect())
     }
 
     fn read(v: Vec<Option<f64>>, null: f64) -> Vec<f64> {

@@ -1,0 +1,486 @@
+//! The farm over MPI ranks. Rank 0 runs the command; every other rank serves jobs until it
+//! is told to stop. On rank 0 one thread talks to the other ranks (the only MPI caller after
+//! start-up, hence `Threading::Serialized`), handing each as many jobs at a time as it has
+//! threads, while the threads waiting for a batch compute jobs from the same queue: rank 0
+//! computes too.
+//!
+//! A job travels as its own few hundred bytes; the file it runs on (a targets file: the
+//! diagnosis extends the calibration's) goes to a rank once, and only while the rank is idle,
+//! so no rank ever waits on a large message while the other waits on it. A rank that holds a
+//! job longer than the timeout is named and the whole run aborted: the log keeps every result
+//! that came back, and `--resume` carries on with any number of ranks.
+
+use super::Work;
+use crate::error::{Error, Result};
+use mpi::environment::Universe;
+use mpi::point_to_point::{Destination, MatchedReceiveVec, Source};
+use mpi::request::scope;
+use mpi::topology::{Communicator, Rank, SimpleCommunicator};
+use mpi::Tag;
+use rayon::prelude::*;
+use std::collections::{HashMap, HashSet, VecDeque};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, OnceLock};
+use std::time::{Duration, Instant};
+
+/// A serving rank → rank 0, once: how many jobs it runs at a time.
+const READY: Tag = 1;
+/// Rank 0 → a serving rank: a file (its id, kind, then its text).
+const FILE: Tag = 2;
+/// Rank 0 → a serving rank: a job (ticket, file id, then the job).
+const JOB: Tag = 3;
+/// A serving rank → rank 0: an answer (ticket, then the answer).
+const ANSWER: Tag = 4;
+/// A serving rank → rank 0: a job it could not read (ticket, then why).
+const FAULT: Tag = 5;
+/// Rank 0 → a serving rank: no more jobs.
+const STOP: Tag = 6;
+
+/// How long the idle loops sleep between looks at their messages.
+const POLL: Duration = Duration::from_millis(1);
+
+/// A serving rank's answer to a job of a kind, from the file's and the job's text.
+pub type Answer = fn(kind: u8, file: &[u8], job: &[u8]) -> std::result::Result<Vec<u8>, String>;
+
+/// The running process's ranks, set on rank 0 of a run with more than one.
+static RANKS: OnceLock<Ranks> = OnceLock::new();
+
+/// The ranks' shared queue, if this is rank 0 of a run with more than one.
+pub fn ranks() -> Option<&'static Ranks> {
+    RANKS.get()
+}
+
+/// What this process is in the run.
+pub enum Role {
+    /// The only process: everything runs here, as without MPI.
+    Alone(Universe),
+    /// Rank 0 of several: runs the command; dropping it stops the other ranks.
+    Root(Root),
+    /// Another rank: it has served until rank 0 said stop, and has nothing else to do.
+    Served,
+}
+
+/// Starts MPI. A serving rank serves jobs with `answer` on `threads` threads (all cores when
+/// `None`) and returns when rank 0 stops it; rank 0 returns at once. `timeout`: how long a
+/// rank may hold a job before the run is aborted.
+pub fn start(threads: Option<usize>, timeout: Duration, answer: Answer) -> Result<Role> {
+    let (universe, level) = mpi::initialize_with_threading(mpi::Threading::Serialized)
+        .ok_or_else(|| Error::Internal("MPI was already initialised".into()))?;
+    let world = universe.world();
+    if world.size() == 1 {
+        return Ok(Role::Alone(universe));
+    }
+    if !matches!(level, mpi::Threading::Serialized | mpi::Threading::Multiple) {
+        eprintln!(
+            "error: this MPI cannot be called from more than one thread (MPI_THREAD_SERIALIZED)"
+        );
+        world.abort(1);
+    }
+    if world.rank() != 0 {
+        serve(&world, threads, answer);
+        return Ok(Role::Served);
+    }
+    let ranks = RANKS.get_or_init(|| Ranks {
+        queue: Mutex::new(VecDeque::new()),
+        files: Mutex::new(Vec::new()),
+        stop: AtomicBool::new(false),
+    });
+    let talker = std::thread::Builder::new()
+        .name("mpi".into())
+        .spawn(move || talk(ranks, timeout))
+        .map_err(|e| Error::Internal(e.to_string()))?;
+    Ok(Role::Root(Root {
+        talker: Some(talker),
+        _universe: universe,
+    }))
+}
+
+/// Rank 0's hold on the run: dropping it sends every other rank home, then ends MPI.
+pub struct Root {
+    talker: Option<std::thread::JoinHandle<()>>,
+    // Dropped after the talker has stopped: MPI ends with it.
+    _universe: Universe,
+}
+
+impl Drop for Root {
+    fn drop(&mut self) {
+        if let (Some(ranks), Some(t)) = (ranks(), self.talker.take()) {
+            ranks.stop.store(true, Ordering::SeqCst);
+            t.join().ok();
+        }
+    }
+}
+
+/// A file as the ranks know it: by an id, with its text for those that lack it.
+struct Shared {
+    id: u64,
+    kind: u8,
+    text: Vec<u8>,
+}
+
+/// The jobs of one call of [`Ranks::run`], whatever their kind.
+trait Batch: Send + Sync {
+    fn shared(&self) -> &Arc<Shared>;
+    fn job_text(&self, i: usize) -> Vec<u8>;
+    fn describe(&self, i: usize) -> String;
+    /// Runs job `i` on this process.
+    fn run_here(&self, i: usize);
+    /// Files the answer a rank sent for job `i`.
+    fn answered(&self, i: usize, text: &[u8]) -> std::result::Result<(), String>;
+    fn done(&self) -> bool;
+}
+
+struct Typed<W: Work> {
+    shared: Arc<Shared>,
+    file: W::File,
+    jobs: Vec<W::Job>,
+    answers: Mutex<Vec<Option<W::Answer>>>,
+    left: AtomicUsize,
+}
+
+impl<W: Work> Typed<W> {
+    fn complete(&self, i: usize, answer: W::Answer) {
+        self.answers.lock().expect("answers lock")[i] = Some(answer);
+        self.left.fetch_sub(1, Ordering::SeqCst);
+    }
+}
+
+impl<W: Work + 'static> Batch for Typed<W> {
+    fn shared(&self) -> &Arc<Shared> {
+        &self.shared
+    }
+
+    fn job_text(&self, i: usize) -> Vec<u8> {
+        serde_json::to_vec(&self.jobs[i]).expect("jobs serialise")
+    }
+
+    fn describe(&self, i: usize) -> String {
+        W::describe(&self.jobs[i])
+    }
+
+    fn run_here(&self, i: usize) {
+        self.complete(i, W::run(&self.file, &self.jobs[i]));
+    }
+
+    fn answered(&self, i: usize, text: &[u8]) -> std::result::Result<(), String> {
+        let a = serde_json::from_slice(text).map_err(|e| e.to_string())?;
+        self.complete(i, a);
+        Ok(())
+    }
+
+    fn done(&self) -> bool {
+        self.left.load(Ordering::SeqCst) == 0
+    }
+}
+
+/// Jobs waiting for a rank or a thread of rank 0.
+pub struct Ranks {
+    queue: Mutex<VecDeque<(Arc<dyn Batch>, usize)>>,
+    /// Every file jobs have run on (a calibration's and its diagnosis's), by id.
+    files: Mutex<Vec<Arc<Shared>>>,
+    stop: AtomicBool,
+}
+
+impl Ranks {
+    /// Rank 0 and the serving ranks.
+    pub fn size(&self) -> usize {
+        SimpleCommunicator::world().size() as usize
+    }
+
+    /// The answers to `jobs` on `file`, in the jobs' order. The calling thread and its pool
+    /// compute jobs from the queue (anyone's) until this batch's are all back; waiting
+    /// callers run other rayon work meanwhile, so nested batches never block one another.
+    pub fn run<W: Work + 'static>(&self, file: &W::File, jobs: &[W::Job]) -> Vec<W::Answer> {
+        let batch = Arc::new(Typed::<W> {
+            shared: self.shared(W::KIND, file),
+            file: file.clone(),
+            jobs: jobs.to_vec(),
+            answers: Mutex::new((0..jobs.len()).map(|_| None).collect()),
+            left: AtomicUsize::new(jobs.len()),
+        });
+        let erased: Arc<dyn Batch> = batch.clone();
+        self.queue
+            .lock()
+            .expect("queue lock")
+            .extend((0..jobs.len()).map(|i| (erased.clone(), i)));
+        (0..rayon::current_num_threads())
+            .into_par_iter()
+            .for_each(|_| self.help_until(&*erased));
+        let answers = std::mem::take(&mut *batch.answers.lock().expect("answers lock"));
+        answers
+            .into_iter()
+            .map(|a| a.expect("every job of a finished batch has its answer"))
+            .collect()
+    }
+
+    fn help_until(&self, batch: &dyn Batch) {
+        while !batch.done() {
+            let next = self.queue.lock().expect("queue lock").pop_front();
+            match next {
+                Some((b, i)) => b.run_here(i),
+                None => {
+                    if rayon::yield_now() != Some(rayon::Yield::Executed) {
+                        std::thread::sleep(POLL);
+                    }
+                }
+            }
+        }
+    }
+
+    /// `file` under the id the ranks know it by (a new one the first time).
+    fn shared<F: serde::Serialize>(&self, kind: u8, file: &F) -> Arc<Shared> {
+        let text = serde_json::to_vec(file).expect("files serialise");
+        let mut files = self.files.lock().expect("files lock");
+        if let Some(s) = files.iter().find(|s| s.kind == kind && s.text == text) {
+            return s.clone();
+        }
+        let s = Arc::new(Shared {
+            id: files.len() as u64,
+            kind,
+            text,
+        });
+        files.push(s.clone());
+        s
+    }
+}
+
+/// A job out at a serving rank.
+struct Out {
+    rank: Rank,
+    since: Instant,
+    batch: Arc<dyn Batch>,
+    index: usize,
+}
+
+/// Rank 0's talker: hands queued jobs to idle slots of the other ranks, files their
+/// answers, and aborts the run on a rank that holds a job past `timeout`.
+fn talk(ranks: &Ranks, timeout: Duration) {
+    let world = SimpleCommunicator::world();
+    let serving: Vec<Rank> = (1..world.size()).collect();
+    let mut slots: HashMap<Rank, usize> = HashMap::new();
+    for &r in &serving {
+        let text = receive_within(&world, r, READY, timeout);
+        slots.insert(
+            r,
+            serde_json::from_slice::<usize>(&text).unwrap_or(1).max(1),
+        );
+    }
+    let mut known: HashSet<(Rank, u64)> = HashSet::new();
+    let mut busy: HashMap<Rank, usize> = serving.iter().map(|&r| (r, 0)).collect();
+    let mut out: HashMap<u64, Out> = HashMap::new();
+    let mut ticket = 0u64;
+    loop {
+        let mut moved = false;
+        for tag in [ANSWER, FAULT] {
+            while let Some(probed) = world.any_process().immediate_matched_probe_with_tag(tag) {
+                let (text, status) = probed.matched_receive_vec::<u8>();
+                let r = status.source_rank();
+                let (t, body) = split_u64(&text);
+                let Some(o) = out.remove(&t) else {
+                    fail(&world, &format!("rank {r} answered a job it was not given"));
+                };
+                if tag == FAULT {
+                    let why = String::from_utf8_lossy(body);
+                    fail(
+                        &world,
+                        &format!(
+                            "rank {r} could not run {}: {why}",
+                            o.batch.describe(o.index)
+                        ),
+                    );
+                }
+                if let Err(e) = o.batch.answered(o.index, body) {
+                    fail(
+                        &world,
+                        &format!(
+                            "rank {r}: unreadable answer to {}: {e}",
+                            o.batch.describe(o.index)
+                        ),
+                    );
+                }
+                *busy.get_mut(&r).expect("a serving rank") -= 1;
+                moved = true;
+            }
+        }
+        for &r in &serving {
+            while busy[&r] < slots[&r] {
+                let mut queue = ranks.queue.lock().expect("queue lock");
+                let Some((batch, index)) = queue.front().cloned() else {
+                    break;
+                };
+                let shared = batch.shared().clone();
+                if !known.contains(&(r, shared.id)) {
+                    // Only to an idle rank: it is then reading, never itself sending.
+                    if busy[&r] > 0 {
+                        break;
+                    }
+                    drop(queue);
+                    let mut msg = shared.id.to_le_bytes().to_vec();
+                    msg.push(shared.kind);
+                    msg.extend_from_slice(&shared.text);
+                    send_within(&world, r, &msg, timeout);
+                    known.insert((r, shared.id));
+                    continue;
+                }
+                queue.pop_front();
+                drop(queue);
+                let mut msg = ticket.to_le_bytes().to_vec();
+                msg.extend_from_slice(&shared.id.to_le_bytes());
+                msg.extend(batch.job_text(index));
+                world.process_at_rank(r).send_with_tag(&msg[..], JOB);
+                let since = Instant::now();
+                out.insert(
+                    ticket,
+                    Out {
+                        rank: r,
+                        since,
+                        batch,
+                        index,
+                    },
+                );
+                ticket += 1;
+                *busy.get_mut(&r).expect("a serving rank") += 1;
+                moved = true;
+            }
+        }
+        if let Some(o) = out.values().find(|o| o.since.elapsed() > timeout) {
+            fail(
+                &world,
+                &format!(
+                    "rank {} has not answered for {} s ({})",
+                    o.rank,
+                    timeout.as_secs(),
+                    o.batch.describe(o.index)
+                ),
+            );
+        }
+        if out.is_empty() && ranks.stop.load(Ordering::SeqCst) {
+            for &r in &serving {
+                world.process_at_rank(r).send_with_tag(&[0u8][..], STOP);
+            }
+            return;
+        }
+        if !moved {
+            std::thread::sleep(POLL);
+        }
+    }
+}
+
+/// The little-endian u64 a message starts with, and the rest.
+fn split_u64(text: &[u8]) -> (u64, &[u8]) {
+    let (head, rest) = text.split_at(8.min(text.len()));
+    let mut b = [0u8; 8];
+    b[..head.len()].copy_from_slice(head);
+    (u64::from_le_bytes(b), rest)
+}
+
+/// Says why, then aborts every rank: what the log holds is the run's checkpoint.
+fn fail(world: &SimpleCommunicator, why: &str) -> ! {
+    eprintln!("error: {why}; stopping every rank (the evaluation log keeps each result that came back: `--resume` continues with any number of ranks)");
+    world.abort(4)
+}
+
+/// A message with `tag` from rank `r`, or the run aborted after `timeout`.
+fn receive_within(world: &SimpleCommunicator, r: Rank, tag: Tag, timeout: Duration) -> Vec<u8> {
+    let since = Instant::now();
+    loop {
+        if let Some(probed) = world
+            .process_at_rank(r)
+            .immediate_matched_probe_with_tag(tag)
+        {
+            return probed.matched_receive_vec::<u8>().0;
+        }
+        if since.elapsed() > timeout {
+            fail(
+                world,
+                &format!("rank {r} has not started for {} s", timeout.as_secs()),
+            );
+        }
+        std::thread::sleep(POLL);
+    }
+}
+
+/// Sends a file to rank `r`, or aborts the run when `r` has not taken it in `timeout`.
+fn send_within(world: &SimpleCommunicator, r: Rank, text: &[u8], timeout: Duration) {
+    let since = Instant::now();
+    scope(|s| {
+        let mut req = world
+            .process_at_rank(r)
+            .immediate_send_with_tag(s, text, FILE);
+        loop {
+            match req.test() {
+                Ok(_) => return,
+                Err(pending) => req = pending,
+            }
+            if since.elapsed() > timeout {
+                fail(
+                    world,
+                    &format!("rank {r} has not taken a file for {} s", timeout.as_secs()),
+                );
+            }
+            std::thread::sleep(POLL);
+        }
+    });
+}
+
+/// A serving rank's loop: jobs in, on its own threads, answers out, until rank 0 says stop.
+fn serve(world: &SimpleCommunicator, threads: Option<usize>, answer: Answer) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .expect("a thread pool");
+    let root = world.process_at_rank(0);
+    let ready = serde_json::to_vec(&pool.current_num_threads()).expect("serialise");
+    root.send_with_tag(&ready[..], READY);
+    let (tx, rx) = std::sync::mpsc::channel::<(Tag, Vec<u8>)>();
+    // Each file's kind and text, by id.
+    let mut files: HashMap<u64, (u8, Arc<Vec<u8>>)> = HashMap::new();
+    loop {
+        let mut moved = false;
+        if let Some(probed) = root.immediate_matched_probe() {
+            let (text, status) = probed.matched_receive_vec::<u8>();
+            moved = true;
+            match status.tag() {
+                STOP => return,
+                FILE => {
+                    let (id, rest) = split_u64(&text);
+                    if let Some((&kind, body)) = rest.split_first() {
+                        files.insert(id, (kind, Arc::new(body.to_vec())));
+                    }
+                }
+                JOB => {
+                    let (ticket, rest) = split_u64(&text);
+                    let (id, job) = split_u64(rest);
+                    let (job, tx) = (job.to_vec(), tx.clone());
+                    let file = files.get(&id).cloned();
+                    pool.spawn(move || {
+                        let mut msg = ticket.to_le_bytes().to_vec();
+                        let result = match file {
+                            Some((kind, text)) => answer(kind, &text, &job),
+                            None => Err(format!("no file {id}")),
+                        };
+                        let tag = match result {
+                            Ok(a) => {
+                                msg.extend(a);
+                                ANSWER
+                            }
+                            Err(why) => {
+                                msg.extend(why.into_bytes());
+                                FAULT
+                            }
+                        };
+                        tx.send((tag, msg)).ok();
+                    });
+                }
+                _ => {}
+            }
+        }
+        while let Ok((tag, msg)) = rx.try_recv() {
+            root.send_with_tag(&msg[..], tag);
+            moved = true;
+        }
+        if !moved {
+            std::thread::sleep(POLL);
+        }
+    }
+}
