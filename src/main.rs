@@ -256,6 +256,15 @@ fn main() {
             }
         }
     };
+    // Without the feature every rank would run the whole command into the same run directory.
+    #[cfg(not(feature = "mpi"))]
+    if ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE"]
+        .iter()
+        .any(|v| std::env::var(v).is_ok_and(|n| n != "1"))
+    {
+        eprintln!("error: started by mpirun, but built without MPI: build with `cargo build --release --features mpi`");
+        std::process::exit(2);
+    }
     let result = match cli.command {
         None => run_calibration(&cli.calibrate),
         Some(Command::Report { run, json }) => report(&run, json),

@@ -177,3 +177,17 @@ fn shipped_default_params_match_the_built_in_ones() {
         gbm_calibrate::model::params::MicroParams::from_file(std::path::Path::new(path)).unwrap();
     assert_eq!(p, gbm_calibrate::model::params::MicroParams::default());
 }
+
+/// A binary built without MPI refuses to run as one of several ranks: each would run the
+/// whole command into the same run directory.
+#[cfg(not(feature = "mpi"))]
+#[test]
+fn a_binary_without_mpi_refuses_to_run_under_mpirun() {
+    let out = Command::new(env!("CARGO_BIN_EXE_calibrate"))
+        .args(["evaluate", "--targets", "targets/ldb.json"])
+        .env("OMPI_COMM_WORLD_SIZE", "3")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--features mpi"));
+}
