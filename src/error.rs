@@ -13,7 +13,11 @@ pub enum Error {
         message: String,
     },
     #[error("{path}: {err}")]
-    Io { path: String, err: std::io::Error },
+    Io {
+        path: String,
+        #[source]
+        err: std::io::Error,
+    },
     #[error("internal error: {0}")]
     Internal(String),
 }

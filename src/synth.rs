@@ -19,7 +19,7 @@ use serde_json::{json, Value};
 use std::collections::BTreeMap;
 
 /// What to synthesise.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Recipe {
     pub params: MicroParams,
     /// Relative noise (standard deviation over the value; decades for log10 quantities).
@@ -53,6 +53,14 @@ impl Work for Recordings {
     type File = Recipe;
     type Job = String;
     type Answer = Recorded;
+
+    fn write_file(recipe: &Recipe) -> Vec<u8> {
+        serde_json::to_vec(recipe).expect("recipes serialise")
+    }
+
+    fn read_file(text: &[u8]) -> std::result::Result<Recipe, serde_json::Error> {
+        serde_json::from_slice(text)
+    }
 
     fn run(recipe: &Recipe, test: &String) -> Recorded {
         let setup = LabSetup {

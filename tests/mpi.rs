@@ -1,5 +1,5 @@
-//! Under `mpirun` (feature `mpi`): a calibration, and synthetic recordings, spread over three
-//! ranks end bit-identical to one process; a rank that hangs or dies stops the run with a message naming it, and the
+//! Under `mpirun` (feature `mpi`): a calibration, synthetic recordings and a fit to their
+//! curves, spread over three ranks, end bit-identical to one process; a rank that hangs or dies stops the run with a message naming it, and the
 //! run resumes from its log on another number of ranks to the same result.
 #![cfg(feature = "mpi")]
 
@@ -56,8 +56,8 @@ fn ok(out: Output) -> Output {
 
 /// best.json without what legitimately differs between runs (wall time, simulations run
 /// by this process rather than found in the log).
-fn best(dir: &Path) -> serde_json::Value {
-    let text = std::fs::read_to_string(dir.join("runs/r/best.json")).expect("best.json written");
+fn best(run: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(run.join("best.json")).expect("best.json written");
     let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
     let o = v.as_object_mut().unwrap();
     o.remove("wall_s");
@@ -75,7 +75,7 @@ fn one_process() -> &'static serde_json::Value {
             .args(RUN)
             .output()
             .unwrap());
-        let b = best(&cwd);
+        let b = best(&cwd.join("runs/r"));
         std::fs::remove_dir_all(&cwd).ok();
         b
     })
@@ -123,36 +123,48 @@ fn three_ranks_end_bit_identical_to_one_process() {
     let _machine = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
     let cwd = scratch("three");
     ok(mpirun(&cwd, 3, &RUN).output().unwrap());
-    assert_eq!(&best(&cwd), reference);
+    assert_eq!(&best(&cwd.join("runs/r")), reference);
     std::fs::remove_dir_all(&cwd).ok();
 }
 
+/// Synthetic recordings (curves among them), then a short calibration against them on two
+/// threads per process: jobs with inner parallel work (the poroelastic test's three paths)
+/// and curve targets, which the targets format alone does not carry to a rank.
 #[test]
-fn synthetic_recordings_on_three_ranks_are_byte_identical_to_one_process() {
+fn recordings_and_a_fit_to_their_curves_on_three_ranks_match_one_process() {
     let _machine = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
     let cwd = scratch("synth");
-    let synth = |out: &str| {
-        let mut a = vec![
-            "synth",
-            "--grain-size",
-            "6",
-            "--tests",
-            "ucs,brazilian,poroelastic",
-        ];
-        a.extend(["--threads", "1", "--out", out]);
-        a.into_iter().map(String::from).collect::<Vec<_>>()
+    let synth = |out: &str| -> Vec<String> {
+        let tests = "ucs,brazilian,poroelastic";
+        ["synth", "--grain-size", "6", "--tests", tests, "--out", out]
+            .map(String::from)
+            .to_vec()
     };
-    let one = synth("one.json");
     ok(Command::new(BIN)
         .current_dir(&cwd)
-        .args(&one)
+        .args(synth("one.json"))
         .output()
         .unwrap());
     let three = synth("three.json");
     let three: Vec<&str> = three.iter().map(String::as_str).collect();
     ok(mpirun(&cwd, 3, &three).output().unwrap());
-    let read = |f: &str| std::fs::read(cwd.join(f)).unwrap();
+    let read = |f: &str| std::fs::read_to_string(cwd.join(f)).unwrap();
     assert_eq!(read("one.json"), read("three.json"));
+    assert!(
+        read("one.json").contains("\"curves\""),
+        "the recordings have curves"
+    );
+    let fit = |run: &'static str| {
+        let r = ["--targets", "one.json", "--run", run, "--max-evals", "4"];
+        [&r[..], &["--threads", "2", "--no-diagnose", "--quiet"]].concat()
+    };
+    ok(Command::new(BIN)
+        .current_dir(&cwd)
+        .args(fit("one"))
+        .output()
+        .unwrap());
+    ok(mpirun(&cwd, 3, &fit("three")).output().unwrap());
+    assert_eq!(best(&cwd.join("runs/one")), best(&cwd.join("runs/three")));
     std::fs::remove_dir_all(&cwd).ok();
 }
 
@@ -189,7 +201,7 @@ fn a_hung_rank_is_named_and_the_run_resumes_on_two_ranks_to_the_same_result() {
     )
     .output()
     .unwrap());
-    assert_eq!(&best(&cwd), reference);
+    assert_eq!(&best(&cwd.join("runs/r")), reference);
     std::fs::remove_dir_all(&cwd).ok();
 }
 
@@ -216,6 +228,6 @@ fn a_killed_rank_stops_the_run_and_one_process_resumes_to_the_same_result() {
         .args(["--resume", "runs/r", "--quiet"])
         .output()
         .unwrap());
-    assert_eq!(&best(&cwd), reference);
+    assert_eq!(&best(&cwd.join("runs/r")), reference);
     std::fs::remove_dir_all(&cwd).ok();
 }

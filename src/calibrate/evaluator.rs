@@ -11,6 +11,7 @@ use rayon::prelude::*;
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 /// Significant digits of a parameter value as it is simulated and cached. The optimisers'
@@ -38,8 +39,8 @@ pub struct Evaluator<'a> {
     /// has asked for, whether simulated now or found in the log of an earlier process.
     served: Mutex<HashSet<String>>,
     log: Option<Mutex<Checkpoint>>,
-    /// Simulations actually run (cache misses) and test results served.
-    pub runs: Mutex<usize>,
+    /// Simulations actually run (cache misses).
+    runs: AtomicUsize,
     /// (stage, misfit of the stage's targets) of every evaluation, in the optimiser's order.
     pub history: Mutex<Vec<(String, f64)>>,
     /// Shows evaluations done, the stage, its best misfit and its targets within tolerance;
@@ -95,7 +96,7 @@ impl<'a> Evaluator<'a> {
             cache: Mutex::new(previous.into_iter().map(|r| (r.key.clone(), r)).collect()),
             served: Mutex::new(HashSet::new()),
             log: file,
-            runs: Mutex::new(0),
+            runs: AtomicUsize::new(0),
             history: Mutex::new(Vec::new()),
             progress: ProgressBar::hidden(),
             best: Mutex::new((String::new(), f64::INFINITY)),
@@ -136,7 +137,7 @@ impl<'a> Evaluator<'a> {
         let fresh = farm::run::<Tests>(self.targets, &jobs);
         {
             let mut cache = self.cache.lock().expect("cache lock");
-            *self.runs.lock().expect("runs lock") += fresh.len();
+            self.runs.fetch_add(fresh.len(), Ordering::Relaxed);
             for r in fresh {
                 if let Some(log) = &self.log {
                     // One line per result, synced: the log is the run's checkpoint.
@@ -157,6 +158,11 @@ impl<'a> Evaluator<'a> {
                 (t.clone(), props)
             })
             .collect()
+    }
+
+    /// Simulations this process has run (cache misses).
+    pub fn simulations_run(&self) -> usize {
+        self.runs.load(Ordering::Relaxed)
     }
 
     /// The wall times of every simulation in the cache added up.

@@ -309,7 +309,7 @@ pub fn jacobian_cost(targets: &crate::targets::Targets) -> crate::error::Result<
         .collect();
     let start = std::time::Instant::now();
     jacobian(&eval, &initial, &columns);
-    let simulations = *eval.runs.lock().expect("runs lock");
+    let simulations = eval.simulations_run();
     Ok(BatchCost {
         ranks: crate::farm::ranks(),
         threads: rayon::current_num_threads(),

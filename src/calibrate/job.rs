@@ -4,6 +4,7 @@
 
 use crate::farm::Work;
 use crate::lab::LabSetup;
+use crate::targets::curves::CurvePoint;
 use crate::targets::misfit::{run_test, setup_for};
 use crate::targets::{Parameter, Targets};
 use serde::{Deserialize, Serialize};
@@ -17,6 +18,22 @@ impl Work for Tests {
     type File = Targets;
     type Job = Job;
     type Answer = TestRecord;
+
+    /// The file with each point target's place on its curve, which the targets format
+    /// itself does not carry (a file's curves expand into point targets on reading).
+    fn write_file(targets: &Targets) -> Vec<u8> {
+        let points: Vec<&Option<CurvePoint>> = targets.targets.iter().map(|t| &t.curve).collect();
+        serde_json::to_vec(&(targets, points)).expect("targets serialise")
+    }
+
+    fn read_file(text: &[u8]) -> Result<Targets, serde_json::Error> {
+        let (mut targets, points): (Targets, Vec<Option<CurvePoint>>) =
+            serde_json::from_slice(text)?;
+        for (t, p) in targets.targets.iter_mut().zip(points) {
+            t.curve = p;
+        }
+        Ok(targets)
+    }
 
     fn run(targets: &Targets, job: &Job) -> TestRecord {
         job.run(targets)

@@ -212,7 +212,7 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         stages: fit.stages,
         targets: residuals,
         evaluations,
-        simulations_run: *eval.runs.lock().expect("runs"),
+        simulations_run: eval.simulations_run(),
         wall_s: start.elapsed().as_secs_f64(),
         spread,
         sensitivity,

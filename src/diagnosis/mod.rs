@@ -757,7 +757,7 @@ pub fn diagnose(
         targets_after: current_res,
         mismatches_after,
         verdict,
-        simulations_run: *ctx.eval.runs.lock().expect("runs"),
+        simulations_run: ctx.eval.simulations_run(),
         wall_s: start.elapsed().as_secs_f64(),
     };
     let json = serde_json::to_string_pretty(&d).map_err(|e| Error::Internal(e.to_string()))?;

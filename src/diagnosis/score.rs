@@ -27,26 +27,6 @@ pub struct Score {
     pub shares: Vec<f64>,
 }
 
-/// Complementary error function (Numerical Recipes' Chebyshev fit, relative error < 1.2e-7).
-pub fn erfc(x: f64) -> f64 {
-    let z = x.abs();
-    let t = 1.0 / (1.0 + 0.5 * z);
-    let poly = -z * z - 1.265_512_23
-        + t * (1.000_023_68
-            + t * (0.374_091_96
-                + t * (0.096_784_18
-                    + t * (-0.186_288_06
-                        + t * (0.278_868_07
-                            + t * (-1.135_203_98
-                                + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77))))))));
-    let r = t * poly.exp();
-    if x >= 0.0 {
-        r
-    } else {
-        2.0 - r
-    }
-}
-
 /// Least squares of `e + J·δ` over the box `lo ≤ δ ≤ hi` by cyclic coordinate descent (exact
 /// on each coordinate, then clamped; converges for this convex quadratic): the residual
 /// vector at the minimum and δ.
@@ -101,7 +81,7 @@ pub fn lm_for_p(alpha: f64) -> f64 {
     let (mut lo, mut hi) = (0.0f64, 100.0f64);
     for _ in 0..60 {
         let mid = 0.5 * (lo + hi);
-        if 0.5 * erfc((mid / 2.0).sqrt()) < alpha {
+        if 0.5 * libm::erfc((mid / 2.0).sqrt()) < alpha {
             hi = mid;
         } else {
             lo = mid;
@@ -160,7 +140,7 @@ pub fn score(e: &[f64], jac: &[Vec<f64>], room: &[(f64, f64)], g: &[f64]) -> Sco
     Score {
         lm,
         p_value: if lm > 0.0 {
-            0.5 * erfc((lm / 2.0).sqrt())
+            0.5 * libm::erfc((lm / 2.0).sqrt())
         } else {
             1.0
         },
@@ -176,11 +156,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn erfc_matches_known_values() {
-        assert!((erfc(0.0) - 1.0).abs() < 1e-7);
-        assert!((erfc(1.0) - 0.157_299_207).abs() < 1e-7);
-        assert!((erfc(2.0) - 0.004_677_735).abs() < 1e-8);
-        assert!((erfc(-1.0) - 1.842_700_793).abs() < 1e-7);
+    fn the_lm_threshold_is_the_squared_one_sided_normal_quantile() {
+        // z(0.95) = 1.644854, z(0.99) = 2.326348.
+        assert!((lm_for_p(0.05) - 1.644_854f64.powi(2)).abs() < 1e-5);
+        assert!((lm_for_p(0.01) - 2.326_348f64.powi(2)).abs() < 1e-5);
     }
 
     #[test]

@@ -18,9 +18,12 @@ use serde::Serialize;
 pub trait Work {
     /// Names the kind between ranks.
     const KIND: u8;
-    type File: Serialize + DeserializeOwned + Clone + Send + Sync + 'static;
+    type File: PartialEq + Clone + Send + Sync + 'static;
     type Job: Serialize + DeserializeOwned + Clone + Send + Sync + 'static;
     type Answer: Serialize + DeserializeOwned + Send + Sync + 'static;
+    /// The file as it travels, whole: what a rank reads back must equal it.
+    fn write_file(file: &Self::File) -> Vec<u8>;
+    fn read_file(text: &[u8]) -> Result<Self::File, serde_json::Error>;
     fn run(file: &Self::File, job: &Self::Job) -> Self::Answer;
     /// The job in a message naming a rank that holds it.
     fn describe(job: &Self::Job) -> String;
@@ -28,6 +31,9 @@ pub trait Work {
 
 /// The answers to `jobs` on `file`, in the jobs' order.
 pub fn run<W: Work + 'static>(file: &W::File, jobs: &[W::Job]) -> Vec<W::Answer> {
+    if jobs.is_empty() {
+        return Vec::new();
+    }
     #[cfg(feature = "mpi")]
     if let Some(ranks) = mpi::ranks() {
         return ranks.run::<W>(file, jobs);
@@ -38,7 +44,7 @@ pub fn run<W: Work + 'static>(file: &W::File, jobs: &[W::Job]) -> Vec<W::Answer>
 /// A serving rank's answer to a job of kind `W` as it travels: the file and the job as rank 0
 /// wrote them, the answer as rank 0 reads it.
 pub fn answer<W: Work>(file: &[u8], job: &[u8]) -> Result<Vec<u8>, serde_json::Error> {
-    let file: W::File = serde_json::from_slice(file)?;
+    let file = W::read_file(file)?;
     let job: W::Job = serde_json::from_slice(job)?;
     serde_json::to_vec(&W::run(&file, &job))
 }
@@ -47,7 +53,7 @@ pub fn answer<W: Work>(file: &[u8], job: &[u8]) -> Result<Vec<u8>, serde_json::E
 pub fn ranks() -> usize {
     #[cfg(feature = "mpi")]
     if let Some(r) = mpi::ranks() {
-        return r.size();
+        return r.size;
     }
     1
 }

@@ -1,8 +1,9 @@
 //! The farm over MPI ranks. Rank 0 runs the command; every other rank serves jobs until it
 //! is told to stop. On rank 0 one thread talks to the other ranks (the only MPI caller after
 //! start-up, hence `Threading::Serialized`), handing each as many jobs at a time as it has
-//! threads, while the threads waiting for a batch compute jobs from the same queue: rank 0
-//! computes too.
+//! threads, while the thread that asked for a batch runs the batch's jobs on its own pool:
+//! rank 0 computes too. Whoever takes a job first runs it; the caller then waits only for
+//! the jobs out at other ranks, which depend on nothing of rank 0's.
 //!
 //! A job travels as its own few hundred bytes; the file it runs on (a targets file: the
 //! diagnosis extends the calibration's) goes to a rank once, and only while the rank is idle,
@@ -81,13 +82,24 @@ pub fn start(threads: Option<usize>, timeout: Duration, answer: Answer) -> Resul
         return Ok(Role::Served);
     }
     let ranks = RANKS.get_or_init(|| Ranks {
+        size: world.size() as usize,
         queue: Mutex::new(VecDeque::new()),
         files: Mutex::new(Vec::new()),
         stop: AtomicBool::new(false),
     });
     let talker = std::thread::Builder::new()
         .name("mpi".into())
-        .spawn(move || talk(ranks, timeout))
+        .spawn(move || {
+            let talked =
+                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| talk(ranks, timeout)));
+            if let Err(panic) = talked {
+                let world = SimpleCommunicator::world();
+                fail(
+                    &world,
+                    &format!("rank 0's talker failed: {}", panic_text(&*panic)),
+                );
+            }
+        })
         .map_err(|e| Error::Internal(e.to_string()))?;
     Ok(Role::Root(Root {
         talker: Some(talker),
@@ -121,6 +133,8 @@ struct Shared {
 /// The jobs of one call of [`Ranks::run`], whatever their kind.
 trait Batch: Send + Sync {
     fn shared(&self) -> &Arc<Shared>;
+    /// Claims job `i`: true for the first to ask.
+    fn take(&self, i: usize) -> bool;
     fn job_text(&self, i: usize) -> Vec<u8>;
     fn describe(&self, i: usize) -> String;
     /// Runs job `i` on this process.
@@ -134,6 +148,7 @@ struct Typed<W: Work> {
     shared: Arc<Shared>,
     file: W::File,
     jobs: Vec<W::Job>,
+    taken: Vec<AtomicBool>,
     answers: Mutex<Vec<Option<W::Answer>>>,
     left: AtomicUsize,
 }
@@ -148,6 +163,10 @@ impl<W: Work> Typed<W> {
 impl<W: Work + 'static> Batch for Typed<W> {
     fn shared(&self) -> &Arc<Shared> {
         &self.shared
+    }
+
+    fn take(&self, i: usize) -> bool {
+        !self.taken[i].swap(true, Ordering::SeqCst)
     }
 
     fn job_text(&self, i: usize) -> Vec<u8> {
@@ -175,6 +194,9 @@ impl<W: Work + 'static> Batch for Typed<W> {
 
 /// Jobs waiting for a rank or a thread of rank 0.
 pub struct Ranks {
+    /// Rank 0 and the serving ranks.
+    pub size: usize,
+    /// Jobs any rank may take (some already taken by rank 0's own threads).
     queue: Mutex<VecDeque<(Arc<dyn Batch>, usize)>>,
     /// Every file jobs have run on (a calibration's and its diagnosis's), by id.
     files: Mutex<Vec<Arc<Shared>>>,
@@ -182,19 +204,15 @@ pub struct Ranks {
 }
 
 impl Ranks {
-    /// Rank 0 and the serving ranks.
-    pub fn size(&self) -> usize {
-        SimpleCommunicator::world().size() as usize
-    }
-
-    /// The answers to `jobs` on `file`, in the jobs' order. The calling thread and its pool
-    /// compute jobs from the queue (anyone's) until this batch's are all back; waiting
-    /// callers run other rayon work meanwhile, so nested batches never block one another.
+    /// The answers to `jobs` on `file`, in the jobs' order. The caller's pool runs every job
+    /// the other ranks have not taken, then the caller waits for theirs, running other rayon
+    /// work meanwhile (another point's batch, say).
     pub fn run<W: Work + 'static>(&self, file: &W::File, jobs: &[W::Job]) -> Vec<W::Answer> {
         let batch = Arc::new(Typed::<W> {
-            shared: self.shared(W::KIND, file),
+            shared: self.shared::<W>(file),
             file: file.clone(),
             jobs: jobs.to_vec(),
+            taken: jobs.iter().map(|_| AtomicBool::new(false)).collect(),
             answers: Mutex::new((0..jobs.len()).map(|_| None).collect()),
             left: AtomicUsize::new(jobs.len()),
         });
@@ -203,9 +221,16 @@ impl Ranks {
             .lock()
             .expect("queue lock")
             .extend((0..jobs.len()).map(|i| (erased.clone(), i)));
-        (0..rayon::current_num_threads())
-            .into_par_iter()
-            .for_each(|_| self.help_until(&*erased));
+        (0..jobs.len()).into_par_iter().for_each(|i| {
+            if batch.take(i) {
+                batch.run_here(i);
+            }
+        });
+        while !batch.done() {
+            if rayon::yield_now() != Some(rayon::Yield::Executed) {
+                std::thread::sleep(POLL);
+            }
+        }
         let answers = std::mem::take(&mut *batch.answers.lock().expect("answers lock"));
         answers
             .into_iter()
@@ -213,27 +238,18 @@ impl Ranks {
             .collect()
     }
 
-    fn help_until(&self, batch: &dyn Batch) {
-        while !batch.done() {
-            let next = self.queue.lock().expect("queue lock").pop_front();
-            match next {
-                Some((b, i)) => b.run_here(i),
-                None => {
-                    if rayon::yield_now() != Some(rayon::Yield::Executed) {
-                        std::thread::sleep(POLL);
-                    }
-                }
-            }
-        }
-    }
-
     /// `file` under the id the ranks know it by (a new one the first time).
-    fn shared<F: serde::Serialize>(&self, kind: u8, file: &F) -> Arc<Shared> {
-        let text = serde_json::to_vec(file).expect("files serialise");
+    fn shared<W: Work>(&self, file: &W::File) -> Arc<Shared> {
+        let (kind, text) = (W::KIND, W::write_file(file));
         let mut files = self.files.lock().expect("files lock");
         if let Some(s) = files.iter().find(|s| s.kind == kind && s.text == text) {
             return s.clone();
         }
+        // What a rank reads back is what rank 0 runs, or the ranks would disagree.
+        assert!(
+            W::read_file(&text).is_ok_and(|back| back == *file),
+            "a file of kind {kind} does not survive the trip to the ranks"
+        );
         let s = Arc::new(Shared {
             id: files.len() as u64,
             kind,
@@ -308,6 +324,10 @@ fn talk(ranks: &Ranks, timeout: Duration) {
                 let Some((batch, index)) = queue.front().cloned() else {
                     break;
                 };
+                if batch.done() {
+                    queue.pop_front();
+                    continue;
+                }
                 let shared = batch.shared().clone();
                 if !known.contains(&(r, shared.id)) {
                     // Only to an idle rank: it is then reading, never itself sending.
@@ -324,6 +344,9 @@ fn talk(ranks: &Ranks, timeout: Duration) {
                 }
                 queue.pop_front();
                 drop(queue);
+                if !batch.take(index) {
+                    continue; // rank 0 runs it
+                }
                 let mut msg = ticket.to_le_bytes().to_vec();
                 msg.extend_from_slice(&shared.id.to_le_bytes());
                 msg.extend(batch.job_text(index));
@@ -364,6 +387,15 @@ fn talk(ranks: &Ranks, timeout: Duration) {
             std::thread::sleep(POLL);
         }
     }
+}
+
+/// What a panic said.
+fn panic_text(panic: &(dyn std::any::Any + Send)) -> String {
+    panic
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "no message".into())
 }
 
 /// The little-endian u64 a message starts with, and the rest.
@@ -456,7 +488,12 @@ fn serve(world: &SimpleCommunicator, threads: Option<usize>, answer: Answer) {
                     pool.spawn(move || {
                         let mut msg = ticket.to_le_bytes().to_vec();
                         let result = match file {
-                            Some((kind, text)) => answer(kind, &text, &job),
+                            Some((kind, text)) => {
+                                std::panic::catch_unwind(|| answer(kind, &text, &job))
+                                    .unwrap_or_else(|p| {
+                                        Err(format!("panicked: {}", panic_text(&*p)))
+                                    })
+                            }
                             None => Err(format!("no file {id}")),
                         };
                         let tag = match result {

@@ -37,7 +37,7 @@ pub struct CurveTarget {
 }
 
 /// Where a point target sits on its curve.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CurvePoint {
     /// The curve's name in the targets file.
     pub curve: String,
