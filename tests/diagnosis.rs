@@ -53,6 +53,9 @@ struct Case<'a> {
     /// the cases that do not yet hold under the user's protocol (issue 22), measured there
     /// as crack closure 3.15 recovered for 6 and platen friction 0.15 not found.
     own_specimen: bool,
+    /// Mechanisms the diagnosis may add: 1 where a second round is not asserted (it would
+    /// polish the extended model and rank again, half the case's time).
+    max_mechanisms: &'a str,
 }
 
 /// Synthesises the case's recordings into `dir/rec.json`, its parameters left free; the
@@ -107,7 +110,14 @@ fn run(case: &Case) -> (Value, String) {
         &dir,
         // The refits get the main command's budget: a 12-evaluation refit stopped short of
         // the minimum (platen friction 0.189 for 0.15, 0.162 with 24).
-        &["diagnose", "runs/r", "--json", "--quiet"],
+        &[
+            "diagnose",
+            "runs/r",
+            "--max-mechanisms",
+            case.max_mechanisms,
+            "--json",
+            "--quiet",
+        ],
     );
     let d: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(dir.join("runs/r/diagnosis.json").exists());
@@ -164,6 +174,7 @@ fn assert_close(d: &Value, id: &str, truth: f64, within: f64) {
 fn hidden_crack_closure_is_found_and_recovered() {
     let (d, recordings) = run(&Case {
         name: "closure",
+        max_mechanisms: "1",
         own_specimen: true,
         params: r#"{"contact": {"stiffness_n": 3.0, "tensile_mpa": 14.0}}"#,
         physics: "crack_closure=6",
@@ -189,6 +200,7 @@ fn hidden_crack_closure_is_found_and_recovered() {
 fn hidden_matrix_storage_is_found_and_recovered() {
     let (d, _) = run(&Case {
         name: "storage",
+        max_mechanisms: "1",
         own_specimen: false,
         params: "{}",
         physics: "matrix_storage=0.004",
@@ -215,6 +227,7 @@ fn hidden_matrix_storage_is_found_and_recovered() {
 fn hidden_bilinear_envelope_is_found_and_recovered() {
     let (d, _) = run(&Case {
         name: "bilinear",
+        max_mechanisms: "1",
         own_specimen: false,
         params: "{}",
         physics: "bilinear_envelope=0.6",
@@ -231,6 +244,7 @@ fn hidden_bilinear_envelope_is_found_and_recovered() {
 fn hidden_platen_friction_is_found_and_recovered() {
     let (d, _) = run(&Case {
         name: "platen",
+        max_mechanisms: "1",
         own_specimen: true,
         params: "{}",
         physics: "platen_friction=0.15",
@@ -259,6 +273,7 @@ fn hidden_heterogeneity_is_found_and_recovered() {
     // grains resolve it.
     let (d, _) = run(&Case {
         name: "heterogeneity",
+        max_mechanisms: "1",
         own_specimen: false,
         params: "{}",
         physics: "heterogeneity=0.5",
@@ -281,6 +296,7 @@ fn hidden_heterogeneity_is_found_and_recovered() {
 fn hidden_shear_dilation_without_a_signature_is_not_claimed() {
     let (d, _) = run(&Case {
         name: "dilation",
+        max_mechanisms: "2",
         own_specimen: false,
         params: "{}",
         physics: "shear_dilation=20",
@@ -315,6 +331,7 @@ fn hidden_shear_dilation_without_a_signature_is_not_claimed() {
 fn nothing_hidden_changes_nothing() {
     let (d, _) = run(&Case {
         name: "null",
+        max_mechanisms: "2",
         own_specimen: false,
         params: r#"{"contact": {"stiffness_n": 4.0, "tensile_mpa": 15.0}}"#,
         physics: "",
@@ -357,6 +374,7 @@ fn nothing_hidden_changes_nothing() {
 fn two_hidden_mechanisms_are_both_found() {
     let (d, _) = run(&Case {
         name: "two",
+        max_mechanisms: "2",
         own_specimen: false,
         params: r#"{"contact": {"stiffness_n": 3.0, "tensile_mpa": 14.0}}"#,
         physics: "crack_closure=6,matrix_storage=0.004",
@@ -397,6 +415,7 @@ fn the_automatic_diagnosis_keeps_to_the_time_budget() {
         &dir,
         &Case {
             name: "budget",
+            max_mechanisms: "2",
             own_specimen: false,
             params: "{}",
             physics: "platen_friction=0.15",
