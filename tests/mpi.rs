@@ -109,6 +109,24 @@ fn wait_for_results(cwd: &Path, n: usize) {
     }
 }
 
+/// Runs `args` on three ranks, sends `sig` to `rank` once a few results are logged, and
+/// insists that the run stopped: what it said (stderr, then stdout) and the rank's pid.
+fn signalled(cwd: &Path, args: &[&str], rank: usize, sig: &str) -> (String, u32) {
+    let child = mpirun(cwd, 3, args)
+        .stderr(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = rank_pid(&child, rank);
+    wait_for_results(cwd, 4);
+    signal(pid, sig);
+    let out = child.wait_with_output().unwrap();
+    assert!(!out.status.success(), "the run stops");
+    let said =
+        String::from_utf8_lossy(&out.stderr).to_string() + &String::from_utf8_lossy(&out.stdout);
+    (said, pid)
+}
+
 fn signal(pid: u32, sig: &str) {
     assert!(Command::new("kill")
         .args([sig, &pid.to_string()])
@@ -175,19 +193,10 @@ fn a_hung_rank_is_named_and_the_run_resumes_on_two_ranks_to_the_same_result() {
     let cwd = scratch("hung");
     let mut args = RUN.to_vec();
     args.extend(["--rank-timeout", "5"]);
-    let child = mpirun(&cwd, 3, &args)
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let pid = rank_pid(&child, 2);
-    wait_for_results(&cwd, 4);
-    signal(pid, "-STOP");
-    let out = child.wait_with_output().unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "the run stops");
+    let (said, pid) = signalled(&cwd, &args, 2, "-STOP");
     assert!(
-        stderr.contains("rank 2 has not"),
-        "the hung rank is named: {stderr}"
+        said.contains("rank 2 has not"),
+        "the hung rank is named: {said}"
     );
     signal(pid, "-KILL");
     assert!(
@@ -210,18 +219,7 @@ fn a_killed_rank_stops_the_run_and_one_process_resumes_to_the_same_result() {
     let reference = one_process();
     let _machine = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
     let cwd = scratch("killed");
-    let child = mpirun(&cwd, 3, &RUN)
-        .stderr(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let pid = rank_pid(&child, 1);
-    wait_for_results(&cwd, 4);
-    signal(pid, "-KILL");
-    let out = child.wait_with_output().unwrap();
-    let said =
-        String::from_utf8_lossy(&out.stderr).to_string() + &String::from_utf8_lossy(&out.stdout);
-    assert!(!out.status.success(), "the run stops");
+    let (said, _) = signalled(&cwd, &RUN, 1, "-KILL");
     assert!(said.contains("rank 1"), "the dead rank is named: {said}");
     ok(Command::new(BIN)
         .current_dir(&cwd)
