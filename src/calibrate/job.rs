@@ -47,9 +47,30 @@ impl Work for Tests {
 /// One test at one (canonical) parameter vector on the specimens of one seed.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Job {
+    /// As their bits between ranks: exact, and a NaN the optimiser might ask for travels
+    /// (JSON has no NaN).
+    #[serde(with = "bits")]
     pub params: Vec<f64>,
     pub test: String,
     pub seed: u64,
+}
+
+mod bits {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
+        v.iter()
+            .map(|x| x.to_bits())
+            .collect::<Vec<u64>>()
+            .serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+        Ok(Vec::<u64>::deserialize(d)?
+            .into_iter()
+            .map(f64::from_bits)
+            .collect())
+    }
 }
 
 impl Job {
@@ -118,4 +139,22 @@ pub fn key(space: &[Parameter], params: &[f64], test: &str, seed: u64) -> String
         bits.join(","),
         env!("CARGO_PKG_VERSION")
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_job_travels_exactly_even_with_a_nan() {
+        let job = Job {
+            params: vec![0.1 + 0.2, f64::MIN_POSITIVE / 3.0, f64::NAN, -0.0],
+            test: "ucs".into(),
+            seed: 7,
+        };
+        let back: Job = serde_json::from_slice(&serde_json::to_vec(&job).unwrap()).unwrap();
+        let bits = |j: &Job| j.params.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&back), bits(&job));
+        assert_eq!((back.test, back.seed), (job.test, job.seed));
+    }
 }
