@@ -63,6 +63,9 @@ pub fn answer(kind: u8, file: &[u8], job: &[u8]) -> std::result::Result<Vec<u8>,
     match kind {
         crate::calibrate::job::Tests::KIND => answer::<crate::calibrate::job::Tests>(file, job),
         crate::synth::Recordings::KIND => answer::<crate::synth::Recordings>(file, job),
+        crate::calibrate::plots::Figures::KIND => {
+            answer::<crate::calibrate::plots::Figures>(file, job)
+        }
         k => return Err(format!("no kind of work {k}")),
     }
     .map_err(|e| e.to_string())

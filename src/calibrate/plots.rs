@@ -1,9 +1,11 @@
 //! The figures of a calibration report (runs/NAME/plots/*.svg): the best model's curves
 //! against the laboratory targets, and the misfit history.
 
+use super::job::Tests;
+use crate::farm::Work;
 use crate::lab::Outcome;
 use crate::output::plot::{LinePlot, RatioBars, Series};
-use crate::targets::misfit::{achieved, TestProperties};
+use crate::targets::misfit::{achieved, run_outcome, setup_for, TestProperties};
 use crate::targets::{Target, Targets};
 
 /// The target on `test`'s `property` (not a ratio), if the file has one.
@@ -241,4 +243,51 @@ pub fn misfit_history(history: &[(String, f64)]) -> String {
         series,
     }
     .to_svg()
+}
+
+/// The figures drawn from a test's curves, re-run at the fit's parameters (the log keeps
+/// properties only): a kind of work for the farm, answered by (file name, SVG) pairs.
+pub struct Figures;
+
+impl Work for Figures {
+    const KIND: u8 = 2;
+    /// The targets file and the parameters to draw at.
+    type File = (Targets, Vec<f64>);
+    type Job = String;
+    type Answer = Vec<(String, String)>;
+
+    fn write_file((targets, params): &(Targets, Vec<f64>)) -> Vec<u8> {
+        let file: serde_json::Value =
+            serde_json::from_slice(&Tests::write_file(targets)).expect("targets serialise");
+        let bits: Vec<u64> = params.iter().map(|v| v.to_bits()).collect();
+        serde_json::to_vec(&(file, bits)).expect("figures' file serialises")
+    }
+
+    fn read_file(text: &[u8]) -> Result<(Targets, Vec<f64>), serde_json::Error> {
+        let (file, bits): (serde_json::Value, Vec<u64>) = serde_json::from_slice(text)?;
+        let targets = Tests::read_file(&serde_json::to_vec(&file)?)?;
+        Ok((targets, bits.into_iter().map(f64::from_bits).collect()))
+    }
+
+    fn run((targets, params): &(Targets, Vec<f64>), test: &String) -> Vec<(String, String)> {
+        let Ok(o) = run_outcome(targets, &setup_for(targets, params), test) else {
+            return Vec::new();
+        };
+        let figures = match test.as_str() {
+            "ucs" => vec![
+                ("ucs-stress-strain.svg", ucs_curves(&o, targets)),
+                ("ucs-crack-counts.svg", crack_counts(&o, targets)),
+            ],
+            "permeability" => vec![("permeability-k-stress.svg", permeability(&o, targets))],
+            _ => Vec::new(),
+        };
+        figures
+            .into_iter()
+            .map(|(name, svg)| (name.to_string(), svg))
+            .collect()
+    }
+
+    fn describe(test: &String) -> String {
+        format!("the {test} figures")
+    }
 }

@@ -13,11 +13,10 @@ use super::report::report_md;
 use super::{calibrate, plots, stages, Fit, Method};
 use crate::error::{Error, Result};
 use crate::output::write_atomic;
-use crate::targets::misfit::{misfit, run_outcome, setup_for, Residual};
+use crate::targets::misfit::{misfit, Residual};
 use crate::targets::reach::{is_set_aside, out_of_reach, OutOfReach};
 use crate::targets::{tests_of, Target, Targets};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use rayon::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -301,7 +300,7 @@ fn progress_bar(quiet: bool, len: u64) -> ProgressBar {
 }
 
 /// The report's figures in `dir/plots/`: the UCS and permeability tests are re-run at the best
-/// parameters for their curves (the log keeps properties only).
+/// parameters for their curves (the log keeps properties only), side by side or on the ranks.
 fn write_plots(
     dir: &Path,
     targets: &Targets,
@@ -311,36 +310,21 @@ fn write_plots(
 ) -> Result<()> {
     let plots_dir = dir.join("plots");
     std::fs::create_dir_all(&plots_dir).map_err(io(&plots_dir))?;
-    let setup = setup_for(targets, params);
-    let curves: Vec<(&str, Option<crate::lab::Outcome>)> = ["ucs", "permeability"]
-        .par_iter()
-        .map(|&t| {
-            let o = targets
-                .tests
-                .contains_key(t)
-                .then(|| run_outcome(targets, &setup, t).ok())
-                .flatten();
-            (t, o)
-        })
+    let drawn: Vec<String> = ["ucs", "permeability"]
+        .into_iter()
+        .filter(|t| targets.tests.contains_key(*t))
+        .map(String::from)
         .collect();
-    let mut files: Vec<(&str, String)> = Vec::new();
-    for (test, outcome) in &curves {
-        match (*test, outcome) {
-            ("ucs", Some(o)) => {
-                files.push(("ucs-stress-strain.svg", plots::ucs_curves(o, targets)));
-                files.push(("ucs-crack-counts.svg", plots::crack_counts(o, targets)));
-            }
-            ("permeability", Some(o)) => {
-                files.push(("permeability-k-stress.svg", plots::permeability(o, targets)));
-            }
-            _ => {}
-        }
-    }
+    let file = (targets.clone(), params.to_vec());
+    let mut files: Vec<(String, String)> = crate::farm::run::<plots::Figures>(&file, &drawn)
+        .into_iter()
+        .flatten()
+        .collect();
     if targets.tests.contains_key("envelope") {
-        files.push(("envelope.svg", plots::envelope(props, targets)));
+        files.push(("envelope.svg".into(), plots::envelope(props, targets)));
     }
-    files.push(("poroelastic.svg", plots::poroelastic(props, targets)));
-    files.push(("misfit-history.svg", plots::misfit_history(history)));
+    files.push(("poroelastic.svg".into(), plots::poroelastic(props, targets)));
+    files.push(("misfit-history.svg".into(), plots::misfit_history(history)));
     for (name, svg) in files {
         write_atomic(&plots_dir.join(name), svg.as_bytes())?;
     }
