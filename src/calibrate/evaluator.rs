@@ -126,15 +126,33 @@ impl<'a> Evaluator<'a> {
                 .filter(|t| !cache.contains_key(&key(&self.targets.parameters, params, t, seed)))
                 .collect()
         };
-        let jobs: Vec<Job> = missing
+        let wholes: Vec<Job> = missing
             .into_iter()
             .map(|t| Job {
                 params: params.clone(),
                 test: t.clone(),
                 seed,
+                part: None,
             })
             .collect();
-        let fresh = farm::run::<Tests>(self.targets, &jobs);
+        // Each test as its independent parts, all side by side, then whole again.
+        let split: Vec<Vec<Job>> = wholes
+            .iter()
+            .map(|j| j.clone().split(self.targets))
+            .collect();
+        let jobs: Vec<Job> = split.iter().flatten().cloned().collect();
+        let mut records = farm::run::<Tests>(self.targets, &jobs).into_iter();
+        let fresh: Vec<TestRecord> = wholes
+            .iter()
+            .zip(&split)
+            .map(|(whole, parts)| {
+                let mut rs: Vec<TestRecord> = records.by_ref().take(parts.len()).collect();
+                match parts.len() {
+                    1 => rs.remove(0),
+                    _ => whole.join(self.targets, rs),
+                }
+            })
+            .collect();
         {
             let mut cache = self.cache.lock().expect("cache lock");
             self.runs.fetch_add(fresh.len(), Ordering::Relaxed);

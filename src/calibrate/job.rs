@@ -5,7 +5,7 @@
 use crate::farm::Work;
 use crate::lab::LabSetup;
 use crate::targets::curves::CurvePoint;
-use crate::targets::misfit::{run_test, setup_for};
+use crate::targets::misfit::{join_parts, parts, run_part, run_test, setup_for};
 use crate::targets::{Parameter, Targets};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -53,6 +53,9 @@ pub struct Job {
     pub params: Vec<f64>,
     pub test: String,
     pub seed: u64,
+    /// One independent part of the test ([`crate::targets::misfit::parts`]), or the whole.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub part: Option<usize>,
 }
 
 mod bits {
@@ -81,7 +84,11 @@ impl Job {
             ..setup_for(targets, &self.params)
         };
         let start = std::time::Instant::now();
-        let (properties, failure) = match run_test(targets, &setup, &self.test) {
+        let result = match self.part {
+            Some(k) => run_part(targets, &setup, &self.test, k),
+            None => run_test(targets, &setup, &self.test),
+        };
+        let (properties, failure) = match result {
             Ok(p) => (p, None),
             Err(e) => (BTreeMap::new(), Some(e)),
         };
@@ -91,6 +98,40 @@ impl Job {
             params: self.params.clone(),
             properties,
             wall_s: start.elapsed().as_secs_f64(),
+            failure,
+        }
+    }
+
+    /// The jobs the test runs as: its independent parts, or itself.
+    pub fn split(self, targets: &Targets) -> Vec<Job> {
+        match parts(targets, &self.test) {
+            n if n > 1 => (0..n)
+                .map(|k| Job {
+                    part: Some(k),
+                    ..self.clone()
+                })
+                .collect(),
+            _ => vec![self],
+        }
+    }
+
+    /// The whole test's record from the records of the parts [`Job::split`] made of it.
+    pub fn join(&self, targets: &Targets, parts: Vec<TestRecord>) -> TestRecord {
+        let failure = parts.iter().find_map(|r| r.failure.clone());
+        let properties = match failure {
+            Some(_) => BTreeMap::new(),
+            None => {
+                let props: Vec<BTreeMap<String, f64>> =
+                    parts.iter().map(|r| r.properties.clone()).collect();
+                join_parts(targets, &self.test, &props)
+            }
+        };
+        TestRecord {
+            key: self.key(&targets.parameters),
+            test: self.test.clone(),
+            params: self.params.clone(),
+            properties,
+            wall_s: parts.iter().map(|r| r.wall_s).sum(),
             failure,
         }
     }
@@ -145,12 +186,40 @@ pub fn key(space: &[Parameter], params: &[f64], test: &str, seed: u64) -> String
 mod tests {
     use super::*;
 
+    /// An envelope run as its independent parts, then joined, is the envelope run whole.
+    #[test]
+    fn a_test_split_into_its_parts_and_joined_is_the_whole() {
+        let targets: Targets = serde_json::from_str(
+            r#"{"material": "m", "grain_size_mm": 8.0,
+                "tests": {"envelope": {"sigma3_mpa": [5.0, 10.0, 20.0]}},
+                "targets": [{"name": "q", "test": "envelope", "property": "q", "value": 10.0,
+                             "tol": 1.0, "unit": "-", "source": "s"}],
+                "parameters": [{"name": "contact.tensile_mpa", "initial": 18.0,
+                                "bounds": [5.0, 30.0]}]}"#,
+        )
+        .unwrap();
+        let job = Job {
+            params: vec![18.0],
+            test: "envelope".into(),
+            seed: 1,
+            part: None,
+        };
+        let parts = job.clone().split(&targets);
+        assert_eq!(parts.len(), 3);
+        let joined = job.join(&targets, parts.iter().map(|p| p.run(&targets)).collect());
+        let whole = job.run(&targets);
+        assert!(whole.failure.is_none() && whole.properties.contains_key("q"));
+        assert_eq!(joined.properties, whole.properties);
+        assert_eq!(joined.key, whole.key);
+    }
+
     #[test]
     fn a_job_travels_exactly_even_with_a_nan() {
         let job = Job {
             params: vec![0.1 + 0.2, f64::MIN_POSITIVE / 3.0, f64::NAN, -0.0],
             test: "ucs".into(),
             seed: 7,
+            part: None,
         };
         let back: Job = serde_json::from_slice(&serde_json::to_vec(&job).unwrap()).unwrap();
         let bits = |j: &Job| j.params.iter().map(|v| v.to_bits()).collect::<Vec<_>>();

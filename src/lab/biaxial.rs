@@ -5,6 +5,7 @@ use super::loading::{run as load, Loading, Record};
 use super::{LabSetup, Outcome, TestKind, MPA};
 use crate::analysis::{compression_properties, envelope as fit_envelope};
 use rayon::prelude::*;
+use std::collections::BTreeMap;
 
 /// σ3 when none is given (Pa): the paper's permeability-test confinement.
 pub const DEFAULT_SIGMA3: f64 = 10e6;
@@ -54,34 +55,57 @@ pub fn run(setup: &LabSetup, sigma3: f64, pore: f64) -> Outcome {
 /// Biaxial tests at each σ3 (in parallel; each is sequential, so results do not depend on
 /// the thread count) and the linear envelope through their peaks.
 pub fn envelope(setup: &LabSetup, sigma3: &[f64]) -> Outcome {
-    let series: Vec<f64> = if sigma3.len() >= 2 {
+    let series = envelope_series(sigma3);
+    let records: Vec<Record> = series
+        .par_iter()
+        .map(|&s| envelope_record(setup, s))
+        .collect();
+    let peaks: Vec<f64> = records
+        .iter()
+        .map(|r| compression_properties(r).peak)
+        .collect();
+    let mut out = Outcome::new(TestKind::Envelope, records);
+    out.properties = envelope_properties(&series, &peaks);
+    out
+}
+
+/// The σ3 series an envelope runs (Pa): the one given, or the default for fewer than two.
+pub fn envelope_series(sigma3: &[f64]) -> Vec<f64> {
+    if sigma3.len() >= 2 {
         sigma3.to_vec()
     } else {
         DEFAULT_SERIES.to_vec()
-    };
+    }
+}
+
+/// One of an envelope's tests, run to its peak only.
+fn envelope_record(setup: &LabSetup, sigma3: f64) -> Record {
     let peak_only = Loading {
         stop_fraction: PEAK_ONLY_STOP,
         post_peak_strain: PEAK_ONLY_PLATEAU,
         ..setup.loading.clone()
     };
-    let records: Vec<Record> = series
-        .par_iter()
-        .map(|&s| record_with(setup, &peak_only, s, 0.0))
-        .collect();
-    let points: Vec<(f64, f64)> = series
-        .iter()
-        .zip(&records)
-        .map(|(&s3, r)| (s3, compression_properties(r).peak))
-        .collect();
-    let mut out = Outcome::new(TestKind::Envelope, records);
+    record_with(setup, &peak_only, sigma3, 0.0)
+}
+
+/// The peak (Pa) of the envelope's test at `sigma3`: one of its independent parts.
+pub fn envelope_peak(setup: &LabSetup, sigma3: f64) -> f64 {
+    compression_properties(&envelope_record(setup, sigma3)).peak
+}
+
+/// An envelope's properties from the peaks (Pa) of its tests at `series`: each peak, and the
+/// linear envelope through them.
+pub fn envelope_properties(series: &[f64], peaks: &[f64]) -> BTreeMap<String, f64> {
+    let points: Vec<(f64, f64)> = series.iter().copied().zip(peaks.iter().copied()).collect();
+    let mut p = BTreeMap::new();
     for &(s3, s1) in &points {
-        out.set(&format!("peak_MPa_at_sigma3_{}", s3 / MPA), s1 / MPA);
+        p.insert(format!("peak_MPa_at_sigma3_{}", s3 / MPA), s1 / MPA);
     }
     if let Some(e) = fit_envelope(&points) {
-        out.set("sigma_c_MPa", e.sigma_c / MPA);
-        out.set("q", e.q);
-        out.set("c_MPa", e.cohesion / MPA);
-        out.set("phi_deg", e.friction_deg);
+        p.insert("sigma_c_MPa".into(), e.sigma_c / MPA);
+        p.insert("q".into(), e.q);
+        p.insert("c_MPa".into(), e.cohesion / MPA);
+        p.insert("phi_deg".into(), e.friction_deg);
     }
-    out
+    p
 }

@@ -161,6 +161,63 @@ pub fn run_outcome(targets: &Targets, setup: &LabSetup, name: &str) -> Result<Ou
     .map_err(|_| format!("the {name} simulation failed"))
 }
 
+/// The independent parts the file's test `name` can run as: an envelope's biaxial tests,
+/// one per σ3 (they share nothing, and one of them is an evaluation's longest simulation);
+/// any other test is one.
+pub fn parts(targets: &Targets, name: &str) -> usize {
+    match targets.tests.get(name) {
+        Some(spec) if name == "envelope" => {
+            lab::biaxial::envelope_series(&spec.conditions().sigma3).len()
+        }
+        _ => 1,
+    }
+}
+
+/// Part `k` of the file's test `name` (see [`parts`]): an envelope test's peak (Pa), as
+/// `peak_Pa`.
+pub fn run_part(
+    targets: &Targets,
+    setup: &LabSetup,
+    name: &str,
+    k: usize,
+) -> Result<BTreeMap<String, f64>, String> {
+    setup
+        .params
+        .validate("parameters")
+        .map_err(|e| e.to_string())?;
+    let spec = &targets.tests[name];
+    let (cond, setup) = (spec.conditions(), spec.sized(setup));
+    let series = lab::biaxial::envelope_series(&cond.sigma3);
+    let s3 = *series
+        .get(k)
+        .ok_or_else(|| format!("{name} has no part {k}"))?;
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        BTreeMap::from([(
+            PART_PEAK.to_string(),
+            lab::biaxial::envelope_peak(&setup, s3),
+        )])
+    }))
+    .map_err(|_| format!("the {name} simulation failed"))
+}
+
+/// A part's result in [`run_part`].
+const PART_PEAK: &str = "peak_Pa";
+
+/// The properties of the file's test `name` from its parts' results, in order: what
+/// [`run_test`] gives for the whole.
+pub fn join_parts(
+    targets: &Targets,
+    name: &str,
+    parts: &[BTreeMap<String, f64>],
+) -> BTreeMap<String, f64> {
+    let series = lab::biaxial::envelope_series(&targets.tests[name].conditions().sigma3);
+    let peaks: Vec<f64> = parts
+        .iter()
+        .map(|p| p.get(PART_PEAK).copied().unwrap_or(f64::NAN))
+        .collect();
+    lab::biaxial::envelope_properties(&series, &peaks)
+}
+
 /// The setup the targets file describes with every parameter at `values`.
 pub fn setup_for(targets: &Targets, values: &[f64]) -> LabSetup {
     let mut setup = LabSetup {
