@@ -143,22 +143,33 @@ pub fn run_test(
 /// [`run_test`] with everything the test recorded (curves for plots).
 pub fn run_outcome(targets: &Targets, setup: &LabSetup, name: &str) -> Result<Outcome, String> {
     use clap::ValueEnum;
-    setup
-        .params
-        .validate("parameters")
-        .map_err(|e| e.to_string())?;
     let kind = TestKind::from_str(name, false).map_err(|e| e.to_string())?;
-    let spec = &targets.tests[name];
-    let (cond, setup) = (spec.conditions(), spec.sized(setup));
-    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        let mut outcome = lab::run(kind, &setup, &cond);
+    guarded(targets, setup, name, |setup, cond| {
+        let mut outcome = lab::run(kind, setup, cond);
         curves::annotate(
             &mut outcome,
             targets.targets.iter().filter(|t| t.test == name),
         );
         outcome
-    }))
-    .map_err(|_| format!("the {name} simulation failed"))
+    })
+}
+
+/// Runs `simulate` on the file's test `name` with its conditions and its specimen's size,
+/// once the parameters are valid; a simulation that panics is reported, not propagated.
+fn guarded<T>(
+    targets: &Targets,
+    setup: &LabSetup,
+    name: &str,
+    simulate: impl FnOnce(&LabSetup, &lab::Conditions) -> T,
+) -> Result<T, String> {
+    setup
+        .params
+        .validate("parameters")
+        .map_err(|e| e.to_string())?;
+    let spec = &targets.tests[name];
+    let (cond, setup) = (spec.conditions(), spec.sized(setup));
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| simulate(&setup, &cond)))
+        .map_err(|_| format!("the {name} simulation failed"))
 }
 
 /// The independent parts the file's test `name` can run as: an envelope's biaxial tests,
@@ -181,23 +192,14 @@ pub fn run_part(
     name: &str,
     k: usize,
 ) -> Result<BTreeMap<String, f64>, String> {
-    setup
-        .params
-        .validate("parameters")
-        .map_err(|e| e.to_string())?;
-    let spec = &targets.tests[name];
-    let (cond, setup) = (spec.conditions(), spec.sized(setup));
-    let series = lab::biaxial::envelope_series(&cond.sigma3);
+    let series = lab::biaxial::envelope_series(&targets.tests[name].conditions().sigma3);
     let s3 = *series
         .get(k)
         .ok_or_else(|| format!("{name} has no part {k}"))?;
-    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        BTreeMap::from([(
-            PART_PEAK.to_string(),
-            lab::biaxial::envelope_peak(&setup, s3),
-        )])
-    }))
-    .map_err(|_| format!("the {name} simulation failed"))
+    guarded(targets, setup, name, |setup, _| {
+        let peak = lab::biaxial::envelope_peak(setup, s3);
+        BTreeMap::from([(PART_PEAK.to_string(), peak)])
+    })
 }
 
 /// A part's result in [`run_part`].
