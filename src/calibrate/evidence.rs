@@ -208,7 +208,7 @@ pub fn covariance(rows: &[Vec<f64>], n: usize) -> Option<Vec<Vec<f64>>> {
             }
         }
     }
-    invert(&info)
+    super::dense::inverse(&info)
 }
 
 /// Each parameter's standard error from [`covariance`]; infinite where it has none.
@@ -218,59 +218,9 @@ pub fn std_errors(cov: Option<&[Vec<f64>]>, n: usize) -> Vec<f64> {
         .collect()
 }
 
-/// Inverse of a small symmetric matrix by Gauss–Jordan with partial pivoting; `None` when it
-/// is singular to working precision (a parameter the data cannot see).
-pub fn invert(m: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
-    let n = m.len();
-    let scale = (0..n).map(|i| m[i][i].abs()).fold(0.0, f64::max);
-    let mut a: Vec<Vec<f64>> = m
-        .iter()
-        .enumerate()
-        .map(|(i, row)| {
-            let mut r = row.clone();
-            r.extend((0..n).map(|j| if i == j { 1.0 } else { 0.0 }));
-            r
-        })
-        .collect();
-    for c in 0..n {
-        let p = (c..n).max_by(|&x, &y| a[x][c].abs().total_cmp(&a[y][c].abs()))?;
-        if a[p][c].abs() <= 1e-12 * scale.max(f64::MIN_POSITIVE) {
-            return None;
-        }
-        a.swap(c, p);
-        let d = a[c][c];
-        a[c].iter_mut().for_each(|v| *v /= d);
-        for r in 0..n {
-            if r != c {
-                let f = a[r][c];
-                let pivot = a[c].clone();
-                a[r].iter_mut().zip(&pivot).for_each(|(v, pv)| *v -= f * pv);
-            }
-        }
-    }
-    Some(a.into_iter().map(|r| r[n..].to_vec()).collect())
-}
-
 #[cfg(test)]
 mod tests {
-    use super::{covariance, invert, std_errors};
-
-    #[test]
-    fn inverse_of_a_spd_matrix() {
-        let m = vec![
-            vec![4.0, 1.0, 0.5],
-            vec![1.0, 3.0, 0.2],
-            vec![0.5, 0.2, 2.0],
-        ];
-        let inv = invert(&m).unwrap();
-        for (i, row) in m.iter().enumerate() {
-            for j in 0..3 {
-                let e: f64 = row.iter().zip(&inv).map(|(a, b)| a * b[j]).sum();
-                assert!((e - f64::from(u8::from(i == j))).abs() < 1e-12);
-            }
-        }
-        assert!(invert(&[vec![1.0, 2.0], vec![2.0, 4.0]]).is_none());
-    }
+    use super::{covariance, std_errors};
 
     #[test]
     fn standard_errors_of_a_straight_line_fit() {

@@ -8,7 +8,7 @@
 //! evaluations a stage gets). The damping keeps each step inside the region where the
 //! linearisation holds on the rough surface a finite specimen gives.
 
-use super::evidence::{invert, jacobian_of, Moved};
+use super::evidence::{jacobian_of, Moved};
 use super::{Stage, StageProblem};
 use crate::targets::misfit::{misfit, Residual};
 use argmin::core::{
@@ -238,12 +238,10 @@ fn gauss_newton(jac: &[Vec<f64>], res: &[Residual], x: &[f64], damping: f64) -> 
     for (a, row) in h.iter_mut().enumerate() {
         row[a] += damping * row[a].max(1e-9 * scale);
     }
-    let Some(inv) = invert(&h) else {
+    let minus_g: Vec<f64> = g.iter().map(|v| -v).collect();
+    let Some(delta) = super::dense::solve(&h, &minus_g) else {
         return x.to_vec();
     };
-    let delta: Vec<f64> = (0..n)
-        .map(|a| -(0..n).map(|b| inv[a][b] * g[b]).sum::<f64>())
-        .collect();
     if delta.iter().any(|d| !d.is_finite()) {
         return x.to_vec();
     }

@@ -13,6 +13,7 @@
 pub mod alone;
 pub mod attained;
 pub mod conflict;
+mod dense;
 pub mod evaluator;
 pub mod evidence;
 pub mod job;
