@@ -213,12 +213,13 @@ pub fn attained(record: &Record, missed: &[&Target]) -> Vec<Attained> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::calibrate::job::{key, TestRecord};
+    use crate::calibrate::cache_key::CacheKey;
+    use crate::calibrate::job::TestRecord;
     use crate::targets::Targets;
 
     fn record(t: &Targets, params: &[f64], test: &str, props: &[(&str, f64)]) -> TestRecord {
         TestRecord {
-            key: key(&t.parameters, params, test, t.seed),
+            key: CacheKey::new(&t.parameters, params, test, t.seed),
             test: test.into(),
             params: params.to_vec(),
             properties: props.iter().map(|&(k, v)| (k.to_string(), v)).collect(),
@@ -251,7 +252,7 @@ mod tests {
         }
         // A point on another seed is another specimen, not a point of the search.
         let mut other = record(&t, &p(4.0), "brazilian", &[("Ti_MPa", 9.3)]);
-        other.key = other.key.replace("|brazilian|1|", "|brazilian|2|");
+        other.key.seed = 2;
         log.push(other);
         // A point in the log that this run has not asked for (yet) is not in its record.
         log.push(record(&t, &p(5.0), "brazilian", &[("Ti_MPa", 9.3)]));

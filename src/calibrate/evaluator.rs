@@ -1,8 +1,9 @@
 //! Evaluations of the targets' tests at given parameters: cached per (parameters, test, seed,
-//! code version), logged one line per test result to `evaluations.jsonl` (fsync'd, so a killed
+//! simulator version), logged one line per test result to `evaluations.jsonl` (fsync'd, so a killed
 //! run loses at most the evaluation in flight), and run side by side (`farm`).
 
-use super::job::{key, Job, TestRecord, Tests};
+use super::cache_key::CacheKey;
+use super::job::{Job, TestRecord, Tests};
 use crate::farm;
 use crate::targets::misfit::{residual, Residual, TestProperties};
 use crate::targets::{tests_of, Target, Targets};
@@ -34,10 +35,10 @@ fn canonical(params: &[f64]) -> Vec<f64> {
 
 pub struct Evaluator<'a> {
     pub targets: &'a Targets,
-    cache: Mutex<HashMap<String, TestRecord>>,
+    cache: Mutex<HashMap<CacheKey, TestRecord>>,
     /// Keys of the results served in this process, in whatever order: the points this run
     /// has asked for, whether simulated now or found in the log of an earlier process.
-    served: Mutex<HashSet<String>>,
+    served: Mutex<HashSet<CacheKey>>,
     log: Option<Mutex<Checkpoint>>,
     /// Simulations actually run (cache misses).
     runs: AtomicUsize,
@@ -123,7 +124,9 @@ impl<'a> Evaluator<'a> {
             let cache = self.cache.lock().expect("cache lock");
             tests
                 .iter()
-                .filter(|t| !cache.contains_key(&key(&self.targets.parameters, params, t, seed)))
+                .filter(|t| {
+                    !cache.contains_key(&CacheKey::new(&self.targets.parameters, params, t, seed))
+                })
                 .collect()
         };
         let wholes: Vec<Job> = missing
@@ -170,7 +173,7 @@ impl<'a> Evaluator<'a> {
         tests
             .iter()
             .map(|t| {
-                let k = key(&self.targets.parameters, params, t, seed);
+                let k = CacheKey::new(&self.targets.parameters, params, t, seed);
                 let props = cache[&k].properties.clone();
                 served.insert(k);
                 (t.clone(), props)
@@ -194,23 +197,17 @@ impl<'a> Evaluator<'a> {
     /// resumed run's log may hold points its earlier process reached beyond where the
     /// replay now stands, and an uninterrupted run would not see those yet.
     pub fn points(&self, seed: u64) -> Vec<(Vec<f64>, TestProperties)> {
-        let seed = seed.to_string();
-        let mut points: BTreeMap<&str, (Vec<f64>, TestProperties)> = BTreeMap::new();
+        let mut points: BTreeMap<Vec<u64>, (Vec<f64>, TestProperties)> = BTreeMap::new();
         let cache = self.cache.lock().expect("cache lock");
         let served = self.served.lock().expect("served lock");
         for r in served
             .iter()
             .filter_map(|k| cache.get(k))
-            .filter(|r| r.failure.is_none())
+            .filter(|r| r.failure.is_none() && r.key.seed == seed)
         {
-            // The key is `bits|test|seed|version`; a mechanism switched on shows as `id=`.
-            let mut part = r.key.split('|');
-            let (Some(bits), Some(_), Some(s)) = (part.next(), part.next(), part.next()) else {
-                continue;
-            };
-            if s == seed && !bits.contains('=') {
+            if let Some(base) = r.key.base_point() {
                 points
-                    .entry(bits)
+                    .entry(base)
                     .or_insert_with(|| (r.params.clone(), TestProperties::new()))
                     .1
                     .insert(r.test.clone(), r.properties.clone());
@@ -342,7 +339,7 @@ mod tests {
             .map(|i| (format!("p{i}"), rng.random_range(1e-3..1e3)))
             .collect();
         let record = TestRecord {
-            key: "k".into(),
+            key: CacheKey::new(&[], &[], "ucs", 1),
             test: "ucs".into(),
             params: vec![],
             properties: properties.clone(),

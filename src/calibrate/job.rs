@@ -2,6 +2,7 @@
 //! one specimen seed — and its result, the record the evaluation log keeps. Jobs are
 //! independent of one another, so a batch of them may run anywhere (`farm`).
 
+use super::cache_key::CacheKey;
 use crate::farm::Work;
 use crate::lab::LabSetup;
 use crate::targets::curves::CurvePoint;
@@ -137,15 +138,15 @@ impl Job {
     }
 
     /// The job's cache key in parameter space `space`.
-    pub fn key(&self, space: &[Parameter]) -> String {
-        key(space, &self.params, &self.test, self.seed)
+    pub fn key(&self, space: &[Parameter]) -> CacheKey {
+        CacheKey::new(space, &self.params, &self.test, self.seed)
     }
 }
 
 /// One test's result at one parameter vector: a line of the evaluation log.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct TestRecord {
-    pub key: String,
+    pub key: CacheKey,
     pub test: String,
     pub params: Vec<f64>,
     /// A property the test could not measure (CI without enough tensile cracks) is NaN,
@@ -156,30 +157,6 @@ pub struct TestRecord {
     /// Set when the simulation failed (its properties are then empty).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub failure: Option<String>,
-}
-
-/// Cache key: the exact bits of the parameters, the test, the seed and the code version.
-/// Mechanism parameters (`physics.*`) enter by name and only when on, so the base model
-/// has one key whichever mechanisms a parameter space lists (the diagnosis extends the
-/// calibration's space and reuses its simulations).
-pub fn key(space: &[Parameter], params: &[f64], test: &str, seed: u64) -> String {
-    let bits: Vec<String> = space
-        .iter()
-        .zip(params)
-        .filter_map(|(p, v)| {
-            let b = format!("{:016x}", v.to_bits());
-            match p.name.strip_prefix("physics.") {
-                Some(_) if *v == 0.0 => None,
-                Some(m) => Some(format!("{m}={b}")),
-                None => Some(b),
-            }
-        })
-        .collect();
-    format!(
-        "{}|{test}|{seed}|{}",
-        bits.join(","),
-        env!("CARGO_PKG_VERSION")
-    )
 }
 
 #[cfg(test)]

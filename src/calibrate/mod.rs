@@ -12,6 +12,7 @@
 
 pub mod alone;
 pub mod attained;
+pub mod cache_key;
 pub mod conflict;
 mod dense;
 pub mod evaluator;
