@@ -169,6 +169,114 @@ fn out_writes_curves_vtk_and_pictures() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// The one piece of an ASCII `.vtu` file, as a VTK reader (vtkio) reads it.
+fn read_vtu(path: &std::path::Path) -> vtkio::model::UnstructuredGridPiece {
+    let vtk = vtkio::Vtk::import(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let vtkio::model::DataSet::UnstructuredGrid { mut pieces, .. } = vtk.data else {
+        panic!("{} is not an unstructured grid", path.display());
+    };
+    assert_eq!(pieces.len(), 1);
+    match pieces.remove(0) {
+        vtkio::model::Piece::Inline(p) => *p,
+        _ => panic!("{}: the piece is not inline", path.display()),
+    }
+}
+
+/// A named array of `data` (point or cell), as f64 values.
+fn array(data: &[vtkio::model::Attribute], name: &str) -> Vec<f64> {
+    data.iter()
+        .find_map(|a| match a {
+            vtkio::model::Attribute::DataArray(d) if d.name == name => d.data.cast_into(),
+            _ => None,
+        })
+        .unwrap_or_else(|| panic!("no array {name}"))
+}
+
+/// The final state and the flow network read back through a VTK reader: every cell and
+/// point array as long as the grid, the cracked contacts as lines with the crack CSV's
+/// modes, the pore pressures within the boundary pressures.
+#[test]
+fn the_vtk_files_read_back_through_a_vtk_reader() {
+    use vtkio::model::CellType;
+    let dir = std::env::temp_dir().join(format!("gbm-vtu-{}", std::process::id()));
+    let out = calibrate(&[
+        "simulate",
+        "permeability",
+        "--grain-size",
+        "8",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let state = read_vtu(&dir.join("permeability-final.vtu"));
+    let points = state.points.len() / 3;
+    let cells = state.cells.types.len();
+    assert_eq!(state.cells.cell_verts.num_cells(), cells);
+    let lines: Vec<usize> = (0..cells)
+        .filter(|&c| state.cells.types[c] == CellType::Line)
+        .collect();
+    let triangles = cells - lines.len();
+    assert!(triangles > 1000, "{triangles} zones");
+    assert!(state
+        .cells
+        .types
+        .iter()
+        .all(|t| matches!(t, CellType::Line | CellType::Triangle)));
+    assert_eq!(array(&state.data.point, "displacement").len(), 3 * points);
+    for name in [
+        "grain",
+        "mineral",
+        "sigma_xx_MPa",
+        "sigma_yy_MPa",
+        "sigma_xy_MPa",
+        "crack_mode",
+    ] {
+        let v = array(&state.data.cell, name);
+        assert_eq!(v.len(), cells, "{name}");
+        assert!(v.iter().all(|x| x.is_finite()), "{name}");
+    }
+    // Each cracked contact once in the CSV, by its settled mode; in the grid, a line of it.
+    let csv = std::fs::read_to_string(dir.join("permeability-cracks.csv")).unwrap();
+    let mut by_mode = [0usize; 4];
+    for row in csv.lines().skip(1) {
+        let code = ["", "tensile", "shear", "mixed"]
+            .iter()
+            .position(|m| row.split(',').nth(2) == Some(m))
+            .unwrap_or_else(|| panic!("mode of {row}"));
+        by_mode[code] += 1;
+    }
+    let modes = array(&state.data.cell, "crack_mode");
+    let mut in_grid = [0usize; 4];
+    for &c in &lines {
+        in_grid[modes[c] as usize] += 1;
+    }
+    assert_eq!(in_grid, by_mode);
+    assert!(lines.len() > 50, "{} cracks", lines.len());
+    assert!(modes
+        .iter()
+        .enumerate()
+        .all(|(c, &m)| (m > 0.0) == lines.contains(&c)));
+
+    let flow = read_vtu(&dir.join("permeability-flow.vtu"));
+    let domains = flow.points.len() / 3;
+    let pipes = flow.cells.types.len();
+    assert!(flow.cells.types.iter().all(|t| *t == CellType::Line));
+    let pressure = array(&flow.data.point, "pore_pressure_MPa");
+    assert_eq!(pressure.len(), domains);
+    let high = pressure.iter().cloned().fold(f64::MIN, f64::max);
+    let low = pressure.iter().cloned().fold(f64::MAX, f64::min);
+    assert!(low >= 0.0 && high > low, "pressures {low}..{high}");
+    let apertures = array(&flow.data.cell, "aperture_um");
+    assert_eq!(apertures.len(), pipes);
+    assert!(apertures.iter().all(|a| *a > 0.0));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 /// The example params file in targets/ is exactly the built-in default.
 #[test]
 fn shipped_default_params_match_the_built_in_ones() {

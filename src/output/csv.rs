@@ -2,6 +2,7 @@
 
 use crate::lab::loading::Record;
 use crate::lab::Curve;
+use crate::model::contact_law::CrackMode;
 use std::fmt::Write;
 
 pub fn curve(record: &Record) -> String {
@@ -27,18 +28,26 @@ pub fn curve(record: &Record) -> String {
     s
 }
 
+/// Every crack, once: the mode it formed in (as the acoustic emission and CI count it) and
+/// the mode its contact's breakage settled (as the crack counts and the `.vtu` show it).
 pub fn cracks(record: &Record) -> String {
-    let mut s = String::from("contact,mode,step,axial_stress_MPa,x_mm,y_mm\n");
+    let mut s = String::from("contact,mode,settled_mode,step,axial_stress_MPa,x_mm,y_mm\n");
     let contacts = &record.solver.model.contacts;
+    let name = |m: CrackMode| {
+        serde_json::to_value(m)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_string))
+            .unwrap_or_default()
+    };
     for c in &record.cracks {
-        let mid = (contacts[c.contact].p0 + contacts[c.contact].p1) * 0.5;
-        let mode = serde_json::to_value(c.mode).ok();
-        let mode = mode.as_ref().and_then(|m| m.as_str()).unwrap_or("");
+        let contact = &contacts[c.contact];
+        let mid = (contact.p0 + contact.p1) * 0.5;
         let _ = writeln!(
             s,
-            "{},{},{},{:.4},{:.3},{:.3}",
+            "{},{},{},{},{:.4},{:.3},{:.3}",
             c.contact,
-            mode,
+            name(c.mode),
+            name(contact.mode),
             c.step,
             c.axial_stress / 1e6,
             mid.x * 1e3,
