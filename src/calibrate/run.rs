@@ -145,9 +145,7 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
     let start = std::time::Instant::now();
     let aside = out_of_reach(&targets);
     let plan = stages(&targets, manifest.method, manifest.max_evals, &aside);
-    let free = targets.parameters.iter().filter(|p| p.free).count();
-    // The budget, then the evidence (the spread seeds and a Jacobian) and the conflict check.
-    eval.progress = progress_bar(quiet, (manifest.max_evals + free + 3) as u64);
+    eval.progress = progress_bar(quiet, manifest.max_evals as u64);
     let bar = eval.progress.clone();
     let say = |m: &str| {
         if !quiet {
@@ -170,6 +168,10 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         .map_err(|e| Error::Internal(e.to_string()))?;
     // The fit's evaluations; the searches on single targets below are not full ones.
     let evaluations = eval.history.lock().expect("history").len();
+    // The bar counts the fit's evaluations, as the final line does: it ends at their number.
+    bar.set_length(evaluations as u64);
+    bar.set_position(evaluations as u64);
+    bar.set_message("evidence");
     say("evidence: the sensitivities at the least-squares minimum, and the fit on more specimen seeds");
     let sensitivity = evidence::sensitivity(&eval, &fit.params);
     let every: Vec<&Target> = targets.targets.iter().collect();

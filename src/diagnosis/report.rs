@@ -1,7 +1,7 @@
 //! The diagnosis in words, in the contract's JSON, and in before/after figures.
 
 use super::Diagnosis;
-use crate::output::plot::{LinePlot, Series};
+use crate::output::plot::{LinePlot, ResidualRows, Series};
 use crate::targets::Targets;
 use serde_json::{json, Value};
 use std::fmt::Write as _;
@@ -118,13 +118,19 @@ pub fn markdown(d: &Diagnosis) -> String {
             b.name, b.target, b.z, a.z
         );
     }
-    let _ = writeln!(s, "\nFigures: plots/diagnosis-*.svg (each laboratory curve against the base and the extended model; every target's z before and after).");
+    let figures = match d.accepted.is_empty() {
+        true => "each laboratory curve against the calibrated model; every target's z",
+        false => "each laboratory curve against the base and the extended model; every target's z before and after",
+    };
+    let _ = writeln!(s, "\nFigures: plots/diagnosis-*.svg ({figures}).");
     s
 }
 
 /// Before/after figures: each laboratory curve with the base and extended models at its
 /// points, and every target's standardised residual.
 pub fn plots(d: &Diagnosis, targets: &Targets) -> Vec<(String, String)> {
+    // Without a mechanism accepted there is no extended model to show.
+    let extended = !d.accepted.is_empty();
     let mut out = Vec::new();
     for c in &targets.curves {
         let pick = |res: &[crate::targets::misfit::Residual], lab: bool| -> Vec<(f64, f64)> {
@@ -143,31 +149,34 @@ pub fn plots(d: &Diagnosis, targets: &Targets) -> Vec<(String, String)> {
                 .collect()
         };
         let plot = LinePlot {
-            title: format!(
-                "{} ({}): laboratory against base and extended model",
-                c.name, c.test
-            ),
+            title: match extended {
+                true => format!(
+                    "{} ({}): laboratory against base and extended model",
+                    c.name, c.test
+                ),
+                false => format!(
+                    "{} ({}): laboratory against the calibrated model",
+                    c.name, c.test
+                ),
+            },
             x_label: crate::targets::curves::KINDS
                 .iter()
                 .find(|k| k.1 == c.curve)
                 .map_or("x", |k| k.2)
                 .into(),
             y_label: format!("{} ({})", c.curve, c.unit),
-            series: vec![
+            series: [
                 Series::markers("laboratory", pick(&d.targets_before, true)),
                 Series::dashed("base model (calibrated)", pick(&d.targets_before, false)),
+            ]
+            .into_iter()
+            .chain(extended.then(|| {
                 Series::line(
-                    format!(
-                        "extended: {}",
-                        if d.accepted.is_empty() {
-                            "none".into()
-                        } else {
-                            d.accepted.join(" + ")
-                        }
-                    ),
+                    format!("extended: {}", d.accepted.join(" + ")),
                     pick(&d.targets_after, false),
-                ),
-            ],
+                )
+            }))
+            .collect(),
         };
         let file: String = c
             .name
@@ -185,19 +194,26 @@ pub fn plots(d: &Diagnosis, targets: &Targets) -> Vec<(String, String)> {
     let z = |res: &[crate::targets::misfit::Residual]| -> Vec<(f64, f64)> {
         res.iter()
             .enumerate()
-            .map(|(k, r)| (k as f64 + 1.0, r.z))
+            .map(|(k, r)| (k as f64, r.z))
             .collect()
     };
+    let before = Series::markers("base model (calibrated)", z(&d.targets_before));
+    let after = extended.then(|| {
+        Series::markers(
+            format!("extended: {}", d.accepted.join(" + ")),
+            z(&d.targets_after),
+        )
+    });
     out.push((
         "diagnosis-residuals.svg".into(),
-        LinePlot {
-            title: "standardised residual of every target, before and after".into(),
-            x_label: "target (file order; curve points after the scalars)".into(),
-            y_label: "z = (model − laboratory) / tolerance".into(),
-            series: vec![
-                Series::markers("base model", z(&d.targets_before)),
-                Series::markers("extended model", z(&d.targets_after)),
-            ],
+        ResidualRows {
+            title: match extended {
+                true => "standardised residual of every target, before and after".into(),
+                false => "standardised residual of every target (no mechanism accepted)".into(),
+            },
+            x_label: "z = (model − laboratory) / tolerance; shaded: within tolerance".into(),
+            rows: d.targets_before.iter().map(|r| r.name.clone()).collect(),
+            series: [before].into_iter().chain(after).collect(),
         }
         .to_svg(),
     ));

@@ -10,6 +10,8 @@ const LEFT: f64 = 70.0;
 const RIGHT: f64 = 20.0;
 const TOP: f64 = 40.0;
 const BOTTOM: f64 = 55.0;
+/// Height of a legend row, and of a row of a [`ResidualRows`] chart.
+const LEGEND_ROW: f64 = 15.0;
 const COLOURS: [&str; 6] = [
     "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#555555",
 ];
@@ -110,7 +112,8 @@ impl LinePlot {
         let (y0, y1) = ((y0 / ys).floor() * ys, (y1 / ys).ceil() * ys);
         let px = |x: f64| LEFT + (x - x0) / (x1 - x0) * (W - LEFT - RIGHT);
         let py = |y: f64| H - BOTTOM - (y - y0) / (y1 - y0) * (H - TOP - BOTTOM);
-        let mut s = header(&self.title);
+        let rows = self.series.iter().filter(|x| !x.name.is_empty()).count() as f64;
+        let mut s = header(&self.title, W, H + LEGEND_ROW * rows);
         let _ = writeln!(s, "<rect x=\"{LEFT}\" y=\"{TOP}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"black\"/>", W - LEFT - RIGHT, H - TOP - BOTTOM);
         let mut x = x0;
         while x <= x1 + 0.5 * xs {
@@ -160,12 +163,8 @@ impl LinePlot {
                     line.join(" ")
                 );
             }
-            if series.name.is_empty() {
-                continue;
-            }
-            let ly = TOP + 15.0 + 15.0 * k as f64;
-            let _ = writeln!(s, "<line x1=\"{0}\" y1=\"{1}\" x2=\"{2}\" y2=\"{1}\" stroke=\"{colour}\" stroke-width=\"2\"/><text x=\"{3}\" y=\"{4}\">{5}</text>", LEFT + 10.0, ly, LEFT + 30.0, LEFT + 35.0, ly + 4.0, escape(&series.name));
         }
+        legend(&mut s, &self.series, H);
         s.push_str("</svg>\n");
         s
     }
@@ -192,7 +191,7 @@ impl RatioBars {
         let top = (top / ys).ceil() * ys;
         let py = |y: f64| H - BOTTOM - y.clamp(0.0, top) / top * (H - TOP - BOTTOM);
         let slot = (W - LEFT - RIGHT) / self.bars.len().max(1) as f64;
-        let mut s = header(&self.title);
+        let mut s = header(&self.title, W, H);
         let mut y = 0.0;
         while y <= top + 0.5 * ys {
             let _ = writeln!(s, "<line x1=\"{LEFT}\" y1=\"{0:.1}\" x2=\"{1}\" y2=\"{0:.1}\" stroke=\"#dddddd\"/><text x=\"{2}\" y=\"{3:.1}\" text-anchor=\"end\">{4}</text>", py(y), W - RIGHT, LEFT - 5.0, py(y) + 4.0, fmt_tick(y, ys));
@@ -218,18 +217,114 @@ impl RatioBars {
     }
 }
 
-/// An empty white figure with its title.
-fn header(title: &str) -> String {
+/// Each target's standardised residual on a row of its own, named: the rows down the page,
+/// z across, one marker per series (models) on each row, the tolerance band |z| ≤ 1 shaded.
+pub struct ResidualRows {
+    pub title: String,
+    pub x_label: String,
+    pub rows: Vec<String>,
+    /// Markers; each series' points are (row index, z).
+    pub series: Vec<Series>,
+}
+
+impl ResidualRows {
+    /// Room for the row names left of the frame.
+    const NAMES: f64 = 230.0;
+
+    pub fn to_svg(&self) -> String {
+        let zs = self
+            .series
+            .iter()
+            .flat_map(|x| x.points.iter().map(|p| p.1));
+        let reach = zs
+            .filter(|z| z.is_finite())
+            .fold(2.0f64, |m, z| m.max(z.abs()));
+        let xs = tick_step(2.0 * reach);
+        let reach = (reach / xs).ceil() * xs;
+        let left = Self::NAMES;
+        let frame_h = LEGEND_ROW * (self.rows.len().max(1) as f64 + 1.0);
+        let bottom = TOP + frame_h;
+        let px =
+            |z: f64| left + (z.clamp(-reach, reach) + reach) / (2.0 * reach) * (W - left - RIGHT);
+        let py = |row: f64| TOP + LEGEND_ROW * (row + 1.0);
+        let named = self.series.iter().filter(|x| !x.name.is_empty()).count() as f64;
+        let height = bottom + BOTTOM + LEGEND_ROW * named;
+        let mut s = header(&self.title, W, height);
+        let _ = writeln!(
+            s,
+            "<rect x=\"{:.1}\" y=\"{TOP}\" width=\"{:.1}\" height=\"{frame_h}\" fill=\"#eeeeee\"/>",
+            px(-1.0),
+            px(1.0) - px(-1.0)
+        );
+        let _ = writeln!(s, "<rect x=\"{left}\" y=\"{TOP}\" width=\"{}\" height=\"{frame_h}\" fill=\"none\" stroke=\"black\"/>", W - left - RIGHT);
+        let mut z = -reach;
+        while z <= reach + 0.5 * xs {
+            let _ = writeln!(s, "<line x1=\"{0:.1}\" y1=\"{TOP}\" x2=\"{0:.1}\" y2=\"{bottom}\" stroke=\"#dddddd\"/><text x=\"{0:.1}\" y=\"{1}\" text-anchor=\"middle\">{2}</text>", px(z), bottom + 15.0, fmt_tick(z, xs));
+            z += xs;
+        }
+        for (k, name) in self.rows.iter().enumerate() {
+            let y = py(k as f64);
+            let _ = writeln!(s, "<line x1=\"{left}\" y1=\"{y:.1}\" x2=\"{}\" y2=\"{y:.1}\" stroke=\"#f4f4f4\"/><text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>", W - RIGHT, left - 5.0, y + 4.0, escape(name));
+        }
+        for (k, series) in self.series.iter().enumerate() {
+            let colour = COLOURS[k % COLOURS.len()];
+            for &(row, z) in series.points.iter().filter(|p| p.1.is_finite()) {
+                let _ = writeln!(s, "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"4\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\"/>", px(z), py(row));
+            }
+        }
+        let _ = writeln!(
+            s,
+            "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>",
+            (left + W - RIGHT) / 2.0,
+            bottom + 35.0,
+            escape(&self.x_label)
+        );
+        legend(&mut s, &self.series, bottom + BOTTOM);
+        s.push_str("</svg>\n");
+        s
+    }
+}
+
+/// An empty white figure of `width` × `height` with its title.
+fn header(title: &str, width: f64, height: f64) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" viewBox=\"0 0 {W} {H}\" font-family=\"sans-serif\" font-size=\"11\">");
+    let _ = writeln!(s, "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width}\" height=\"{height}\" viewBox=\"0 0 {width} {height}\" font-family=\"sans-serif\" font-size=\"11\">");
     let _ = writeln!(s, "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>");
     let _ = writeln!(
         s,
         "<text x=\"{}\" y=\"22\" font-size=\"13\" text-anchor=\"middle\">{}</text>",
-        W / 2.0,
+        width / 2.0,
         escape(title)
     );
     s
+}
+
+/// The legend of `series`, one row each below the figure's frame (`top` its first row), so
+/// that it never covers a curve; the rows' height in all.
+fn legend(s: &mut String, series: &[Series], top: f64) -> f64 {
+    let named = series
+        .iter()
+        .enumerate()
+        .filter(|(_, x)| !x.name.is_empty());
+    let mut rows = 0.0;
+    for (k, x) in named {
+        let colour = COLOURS[k % COLOURS.len()];
+        let y = top + LEGEND_ROW * rows;
+        let mark = match x.style {
+            Style::Markers => format!("<circle cx=\"{:.1}\" cy=\"{y}\" r=\"4\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\"/>", LEFT + 20.0),
+            Style::Dashed => format!("<line x1=\"{}\" y1=\"{y}\" x2=\"{}\" y2=\"{y}\" stroke=\"{colour}\" stroke-width=\"2\" stroke-dasharray=\"6 4\"/>", LEFT + 10.0, LEFT + 30.0),
+            Style::Line => format!("<line x1=\"{}\" y1=\"{y}\" x2=\"{}\" y2=\"{y}\" stroke=\"{colour}\" stroke-width=\"2\"/>", LEFT + 10.0, LEFT + 30.0),
+        };
+        let _ = writeln!(
+            s,
+            "{mark}<text x=\"{}\" y=\"{}\">{}</text>",
+            LEFT + 35.0,
+            y + 4.0,
+            escape(&x.name)
+        );
+        rows += 1.0;
+    }
+    LEGEND_ROW * rows
 }
 
 fn fmt_tick(v: f64, step: f64) -> String {
@@ -349,5 +444,63 @@ mod tests {
         let svg = plot.to_svg();
         assert!(svg.ends_with("</svg>\n") || svg.trim_end().ends_with("</svg>"));
         assert!(svg.len() < 100_000);
+    }
+
+    /// The y of every `<text>` whose content is `label`.
+    fn text_y(svg: &str, label: &str) -> Vec<f64> {
+        svg.lines()
+            .filter(|l| l.contains(&format!(">{label}</text>")))
+            .filter_map(|l| {
+                let at = l.rfind("<text")?;
+                let y = l[at..].split("y=\"").nth(1)?.split('"').next()?;
+                y.parse().ok()
+            })
+            .collect()
+    }
+
+    /// The legend sits below the frame, where no curve is drawn, however many series.
+    #[test]
+    fn the_legend_never_covers_the_curves() {
+        let series = (0..5)
+            .map(|k| Series::line(format!("series {k}"), vec![(0.0, k as f64), (1.0, 9.0)]))
+            .collect();
+        let plot = LinePlot {
+            title: "t".into(),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            series,
+        };
+        let svg = plot.to_svg();
+        for k in 0..5 {
+            let y = text_y(&svg, &format!("series {k}"));
+            assert_eq!(y.len(), 1);
+            assert!(
+                y[0] > H - BOTTOM,
+                "legend row {k} at y = {} inside the frame",
+                y[0]
+            );
+        }
+        assert!(svg.contains(&format!("height=\"{}\"", H + 5.0 * LEGEND_ROW)));
+    }
+
+    /// Each target's row carries its name, in order down the page.
+    #[test]
+    fn residual_rows_are_named_by_their_targets() {
+        let rows = ResidualRows {
+            title: "z".into(),
+            x_label: "z".into(),
+            rows: vec!["E".into(), "UCS".into(), "ucs axial @ 100".into()],
+            series: vec![Series::markers(
+                "model",
+                vec![(0.0, 0.5), (1.0, -3.0), (2.0, 1.2)],
+            )],
+        };
+        let svg = rows.to_svg();
+        let y: Vec<f64> = ["E", "UCS", "ucs axial @ 100"]
+            .iter()
+            .map(|n| text_y(&svg, n)[0])
+            .collect();
+        assert!(y[0] < y[1] && y[1] < y[2], "{y:?}");
+        assert_eq!(svg.matches("<circle").count(), 3 + 1);
     }
 }
