@@ -1,5 +1,6 @@
 //! `calibrate`: the command line. Parses arguments, calls the library, prints; no physics here.
 
+use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use clap::{Parser, Subcommand};
 use gbm_calibrate::calibrate::{record, run as calib_run, Method};
 use gbm_calibrate::diagnosis;
@@ -57,7 +58,7 @@ struct CalibrateArgs {
     #[arg(long)]
     run: Option<String>,
     /// Search strategy.
-    #[arg(long, value_enum, default_value = "staged")]
+    #[arg(long, value_parser = method(), default_value = "staged")]
     method: Method,
     /// Evaluations in all stages together.
     #[arg(long, default_value_t = 40)]
@@ -171,8 +172,8 @@ struct SynthArgs {
     #[arg(long, default_value_t = 3.2)]
     grain_size: f64,
     /// Tests to record (default: ucs, brazilian, envelope, permeability, poroelastic).
-    #[arg(long, value_delimiter = ',')]
-    tests: Vec<String>,
+    #[arg(long, value_delimiter = ',', value_parser = test_kind())]
+    tests: Vec<TestKind>,
     /// σ3 of the envelope's biaxial tests (MPa; default 5,10,20).
     #[arg(long, value_delimiter = ',')]
     sigma3: Vec<f64>,
@@ -190,7 +191,7 @@ struct SynthArgs {
 #[derive(clap::Args)]
 struct SimulateArgs {
     /// The test to run.
-    #[arg(value_enum)]
+    #[arg(value_parser = test_kind())]
     test: TestKind,
     /// Micro-parameters file (JSON); defaults are used for anything it leaves out.
     #[arg(long)]
@@ -237,6 +238,19 @@ struct SimulateArgs {
     /// Print one JSON object on stdout.
     #[arg(long)]
     json: bool,
+}
+
+/// Names the library's enums answer to, listed in `--help`; parsed here, at the edge.
+const LISTED: &str = "clap passes only a listed name";
+
+fn test_kind() -> impl TypedValueParser<Value = TestKind> {
+    PossibleValuesParser::new(TestKind::ALL.map(TestKind::name))
+        .map(|name| name.parse().expect(LISTED))
+}
+
+fn method() -> impl TypedValueParser<Value = Method> {
+    PossibleValuesParser::new(Method::ALL.map(|m| PossibleValue::new(m.name()).help(m.what())))
+        .map(|name| name.parse().expect(LISTED))
 }
 
 fn main() {

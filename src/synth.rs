@@ -30,7 +30,7 @@ pub struct Recipe {
     pub fit_seed: u64,
     pub grain_size_mm: f64,
     /// Tests to record (default: all that the diagnosis reads).
-    pub tests: Vec<String>,
+    pub tests: Vec<TestKind>,
     /// σ3 of the envelope's biaxial tests (MPa).
     pub envelope: Vec<f64>,
 }
@@ -51,7 +51,7 @@ pub struct Recordings;
 impl Work for Recordings {
     const KIND: u8 = 1;
     type File = Recipe;
-    type Job = String;
+    type Job = TestKind;
     type Answer = Recorded;
 
     fn write_file(recipe: &Recipe) -> Vec<u8> {
@@ -62,7 +62,7 @@ impl Work for Recordings {
         serde_json::from_slice(text)
     }
 
-    fn run(recipe: &Recipe, test: &String) -> Recorded {
+    fn run(recipe: &Recipe, &test: &TestKind) -> Recorded {
         let setup = LabSetup {
             params: recipe.params.clone(),
             seed: recipe.seed,
@@ -70,13 +70,7 @@ impl Work for Recordings {
             loading: Loading::default().up_to_failure(),
             ..LabSetup::default()
         };
-        let Some(kind) = test_kind(test) else {
-            return Recorded {
-                properties: BTreeMap::new(),
-                series: BTreeMap::new(),
-            };
-        };
-        let o = lab::run(kind, &setup, &spec(test, &recipe.envelope).conditions());
+        let o = lab::run(test, &setup, &spec(test, &recipe.envelope).conditions());
         let series = CURVES
             .iter()
             .filter(|c| c.1 == test)
@@ -88,39 +82,32 @@ impl Work for Recordings {
         }
     }
 
-    fn describe(test: &String) -> String {
+    fn describe(test: &TestKind) -> String {
         format!("the {test} recording")
     }
 }
 
-fn test_kind(test: &str) -> Option<TestKind> {
-    use clap::ValueEnum;
-    TestKind::from_str(test, false).ok()
-}
-
 /// The tests recorded by default, with their conditions.
-pub fn default_tests() -> Vec<String> {
-    [
-        "ucs",
-        "brazilian",
-        "envelope",
-        "permeability",
-        "poroelastic",
+pub fn default_tests() -> Vec<TestKind> {
+    vec![
+        TestKind::Ucs,
+        TestKind::Brazilian,
+        TestKind::Envelope,
+        TestKind::Permeability,
+        TestKind::Poroelastic,
     ]
-    .map(String::from)
-    .to_vec()
 }
 
 /// σ3 series of the recorded envelope when none is given (MPa).
 pub const DEFAULT_ENVELOPE: [f64; 3] = [5.0, 10.0, 20.0];
 
-fn spec(test: &str, envelope: &[f64]) -> TestSpec {
+fn spec(test: TestKind, envelope: &[f64]) -> TestSpec {
     match test {
-        "envelope" => TestSpec {
+        TestKind::Envelope => TestSpec {
             sigma3_mpa: envelope.to_vec(),
             ..TestSpec::default()
         },
-        "permeability" => TestSpec {
+        TestKind::Permeability => TestSpec {
             sigma3_mpa: vec![10.0],
             dp_mpa: Some(5.0),
             ..TestSpec::default()
@@ -132,7 +119,7 @@ fn spec(test: &str, envelope: &[f64]) -> TestSpec {
 /// A scalar the synthesiser records.
 struct Scalar<'a> {
     name: &'a str,
-    test: &'a str,
+    test: TestKind,
     property: &'a str,
     over: Option<&'a str>,
     log10: bool,
@@ -141,7 +128,7 @@ struct Scalar<'a> {
 
 const fn scalar(
     name: &'static str,
-    test: &'static str,
+    test: TestKind,
     property: &'static str,
     over: Option<&'static str>,
     log10: bool,
@@ -159,16 +146,30 @@ const fn scalar(
 
 /// Scalar recordings (the envelope's peaks come from its σ3 series).
 const SCALARS: [Scalar<'static>; 14] = [
-    scalar("E", "ucs", "E_GPa", None, false, "GPa"),
-    scalar("nu", "ucs", "nu", None, false, "-"),
-    scalar("UCS", "ucs", "UCS_MPa", None, false, "MPa"),
-    scalar("CI/UCS", "ucs", "CI_MPa", Some("UCS_MPa"), false, "-"),
-    scalar("CD/UCS", "ucs", "CD_MPa", Some("UCS_MPa"), false, "-"),
-    scalar("Ti", "brazilian", "Ti_MPa", None, false, "MPa"),
-    scalar("k0", "permeability", "k0_m2", None, true, "log10"),
+    scalar("E", TestKind::Ucs, "E_GPa", None, false, "GPa"),
+    scalar("nu", TestKind::Ucs, "nu", None, false, "-"),
+    scalar("UCS", TestKind::Ucs, "UCS_MPa", None, false, "MPa"),
+    scalar(
+        "CI/UCS",
+        TestKind::Ucs,
+        "CI_MPa",
+        Some("UCS_MPa"),
+        false,
+        "-",
+    ),
+    scalar(
+        "CD/UCS",
+        TestKind::Ucs,
+        "CD_MPa",
+        Some("UCS_MPa"),
+        false,
+        "-",
+    ),
+    scalar("Ti", TestKind::Brazilian, "Ti_MPa", None, false, "MPa"),
+    scalar("k0", TestKind::Permeability, "k0_m2", None, true, "log10"),
     scalar(
         "kmin/k0",
-        "permeability",
+        TestKind::Permeability,
         "kmin_m2",
         Some("k0_m2"),
         true,
@@ -176,46 +177,58 @@ const SCALARS: [Scalar<'static>; 14] = [
     ),
     scalar(
         "kpost/k0",
-        "permeability",
+        TestKind::Permeability,
         "kpost_m2",
         Some("k0_m2"),
         true,
         "log10",
     ),
-    scalar("K (drained)", "poroelastic", "K_GPa", None, false, "GPa"),
+    scalar(
+        "K (drained)",
+        TestKind::Poroelastic,
+        "K_GPa",
+        None,
+        false,
+        "GPa",
+    ),
     scalar(
         "Ku (undrained)",
-        "poroelastic",
+        TestKind::Poroelastic,
         "Ku_GPa",
         None,
         false,
         "GPa",
     ),
-    scalar("Ks", "poroelastic", "Ks_GPa", None, false, "GPa"),
-    scalar("B", "poroelastic", "B", None, false, "-"),
-    scalar("alpha", "poroelastic", "alpha", None, false, "-"),
+    scalar("Ks", TestKind::Poroelastic, "Ks_GPa", None, false, "GPa"),
+    scalar("B", TestKind::Poroelastic, "B", None, false, "-"),
+    scalar("alpha", TestKind::Poroelastic, "alpha", None, false, "-"),
 ];
 
 /// Curve recordings: (name, test, curve kind, unit).
-const CURVES: [(&str, &str, &str, &str); 6] = [
-    ("UCS axial strain", "ucs", "axial_strain", "1e-3"),
-    ("UCS lateral strain", "ucs", "lateral_strain", "1e-3"),
+const CURVES: [(&str, TestKind, &str, &str); 6] = [
+    ("UCS axial strain", TestKind::Ucs, "axial_strain", "1e-3"),
+    (
+        "UCS lateral strain",
+        TestKind::Ucs,
+        "lateral_strain",
+        "1e-3",
+    ),
     (
         "UCS acoustic emission (cumulative cracks / cracks at peak)",
-        "ucs",
+        TestKind::Ucs,
         "crack_fraction",
         "-",
     ),
-    ("k under load", "permeability", "log10_k", "log10"),
+    ("k under load", TestKind::Permeability, "log10_k", "log10"),
     (
         "drained volumetric strain",
-        "poroelastic",
+        TestKind::Poroelastic,
         "drained_volumetric_strain",
         "1e-3",
     ),
     (
         "undrained pore pressure",
-        "poroelastic",
+        TestKind::Poroelastic,
         "undrained_pore_pressure",
         "MPa",
     ),
@@ -272,14 +285,10 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
             "expected at least two confining stresses of 0..200 MPa",
         ));
     }
-    for t in &recipe.tests {
-        test_kind(t)
-            .ok_or_else(|| Error::bad("command line", "--tests", format!("unknown test `{t}`")))?;
-    }
-    let recorded: BTreeMap<&str, Recorded> = recipe
+    let recorded: BTreeMap<TestKind, Recorded> = recipe
         .tests
         .iter()
-        .map(String::as_str)
+        .copied()
         .zip(farm::run::<Recordings>(recipe, &recipe.tests))
         .collect();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(recipe.seed ^ 0x0005_1a7e_u64);
@@ -296,7 +305,7 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
         .collect();
     let envelope_scalars = peaks.iter().map(|(name, property)| Scalar {
         name,
-        test: "envelope",
+        test: TestKind::Envelope,
         property,
         over: None,
         log10: false,
@@ -312,7 +321,7 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
         unit,
     } in SCALARS.into_iter().chain(envelope_scalars)
     {
-        let Some(o) = recorded.get(test) else {
+        let Some(o) = recorded.get(&test) else {
             continue;
         };
         let Some(&v) = o.properties.get(property) else {
@@ -346,7 +355,7 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
     }
     let mut curves = Vec::new();
     for (name, test, kind, unit) in CURVES {
-        let Some(pts) = recorded.get(test).and_then(|r| r.series.get(kind)) else {
+        let Some(pts) = recorded.get(&test).and_then(|r| r.series.get(kind)) else {
             continue;
         };
         let xs = if kind.starts_with("drained") || kind.starts_with("undrained") {
@@ -381,10 +390,10 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
             );
         }
     }
-    let tests: BTreeMap<&String, TestSpec> = recipe
+    let tests: BTreeMap<TestKind, TestSpec> = recipe
         .tests
         .iter()
-        .map(|t| (t, spec(t, &recipe.envelope)))
+        .map(|&t| (t, spec(t, &recipe.envelope)))
         .collect();
     let file = json!({
         "material": "Synthetic recordings",

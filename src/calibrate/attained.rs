@@ -215,12 +215,13 @@ mod tests {
     use super::*;
     use crate::calibrate::cache_key::CacheKey;
     use crate::calibrate::job::TestRecord;
+    use crate::lab::TestKind;
     use crate::targets::Targets;
 
-    fn record(t: &Targets, params: &[f64], test: &str, props: &[(&str, f64)]) -> TestRecord {
+    fn record(t: &Targets, params: &[f64], test: TestKind, props: &[(&str, f64)]) -> TestRecord {
         TestRecord {
             key: CacheKey::new(&t.parameters, params, test, t.seed),
-            test: test.into(),
+            test,
             params: params.to_vec(),
             properties: props.iter().map(|&(k, v)| (k.to_string(), v)).collect(),
             wall_s: 0.0,
@@ -247,17 +248,17 @@ mod tests {
             (3.0, 200.0, 13.0),
         ];
         for (x, u, ti) in points {
-            log.push(record(&t, &p(x), "ucs", &ucs(u)));
-            log.push(record(&t, &p(x), "brazilian", &[("Ti_MPa", ti)]));
+            log.push(record(&t, &p(x), TestKind::Ucs, &ucs(u)));
+            log.push(record(&t, &p(x), TestKind::Brazilian, &[("Ti_MPa", ti)]));
         }
         // A point on another seed is another specimen, not a point of the search.
-        let mut other = record(&t, &p(4.0), "brazilian", &[("Ti_MPa", 9.3)]);
+        let mut other = record(&t, &p(4.0), TestKind::Brazilian, &[("Ti_MPa", 9.3)]);
         other.key.seed = 2;
         log.push(other);
         // A point in the log that this run has not asked for (yet) is not in its record.
-        log.push(record(&t, &p(5.0), "brazilian", &[("Ti_MPa", 9.3)]));
+        log.push(record(&t, &p(5.0), TestKind::Brazilian, &[("Ti_MPa", 9.3)]));
         let eval = Evaluator::new(&t, None, log).expect("evaluator");
-        let both = ["ucs".to_string(), "brazilian".to_string()];
+        let both = [TestKind::Ucs, TestKind::Brazilian];
         for (x, ..) in points {
             eval.properties(&p(x), &both);
         }

@@ -2,6 +2,7 @@
 //! and the simulator's version. The evaluation log writes it as one string,
 //! `bits,bits,…|test|seed|version`, with a mechanism switched on as `id=bits`.
 
+use crate::lab::TestKind;
 use crate::targets::Parameter;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::fmt;
@@ -28,13 +29,13 @@ pub struct CacheKey {
     /// model has one key whichever mechanisms a space lists (the diagnosis extends the
     /// calibration's space and reuses its simulations).
     point: Vec<Coordinate>,
-    pub test: String,
+    pub test: TestKind,
     pub seed: u64,
     version: String,
 }
 
 impl CacheKey {
-    pub fn new(space: &[Parameter], params: &[f64], test: &str, seed: u64) -> Self {
+    pub fn new(space: &[Parameter], params: &[f64], test: TestKind, seed: u64) -> Self {
         let point = space
             .iter()
             .zip(params)
@@ -46,7 +47,7 @@ impl CacheKey {
             .collect();
         CacheKey {
             point,
-            test: test.into(),
+            test,
             seed,
             version: SIMULATOR_VERSION.into(),
         }
@@ -99,7 +100,7 @@ impl FromStr for CacheKey {
             .collect::<Result<_, String>>()?;
         Ok(CacheKey {
             point,
-            test: test.into(),
+            test: test.parse()?,
             seed: seed.parse().map_err(|_| bad())?,
             version: version.into(),
         })
@@ -123,7 +124,7 @@ impl<'de> Deserialize<'de> for CacheKey {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lab::{run, Conditions, LabSetup, TestKind};
+    use crate::lab::{run, Conditions, LabSetup};
 
     fn space() -> Vec<Parameter> {
         [
@@ -144,7 +145,7 @@ mod tests {
 
     #[test]
     fn a_key_reads_back_from_its_string_and_a_mechanism_off_is_not_in_it() {
-        let key = CacheKey::new(&space(), &[18.0, 0.0, 0.3], "ucs", 2);
+        let key = CacheKey::new(&space(), &[18.0, 0.0, 0.3], TestKind::Ucs, 2);
         let text = key.to_string();
         assert_eq!(
             text,
@@ -156,7 +157,7 @@ mod tests {
         );
         assert_eq!(text.parse::<CacheKey>(), Ok(key.clone()));
         assert_eq!(key.base_point(), None);
-        let base = CacheKey::new(&space(), &[18.0, 0.0, 0.0], "ucs", 2);
+        let base = CacheKey::new(&space(), &[18.0, 0.0, 0.0], TestKind::Ucs, 2);
         assert_eq!(base.base_point(), Some(vec![18f64.to_bits()]));
         assert!("12|ucs".parse::<CacheKey>().is_err());
         assert!("zz|ucs|1|0.6.0".parse::<CacheKey>().is_err());

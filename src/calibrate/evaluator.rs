@@ -5,6 +5,7 @@
 use super::cache_key::CacheKey;
 use super::job::{Job, TestRecord, Tests};
 use crate::farm;
+use crate::lab::TestKind;
 use crate::targets::misfit::{residual, Residual, TestProperties};
 use crate::targets::{tests_of, Target, Targets};
 use indicatif::ProgressBar;
@@ -113,27 +114,28 @@ impl<'a> Evaluator<'a> {
 
     /// Properties of `tests` at full parameter vector `params`, simulating what the cache
     /// lacks (side by side).
-    pub fn properties(&self, params: &[f64], tests: &[String]) -> TestProperties {
+    pub fn properties(&self, params: &[f64], tests: &[TestKind]) -> TestProperties {
         self.properties_on(params, tests, self.targets.seed)
     }
 
     /// [`Evaluator::properties`] on the specimens of another `seed`.
-    pub fn properties_on(&self, params: &[f64], tests: &[String], seed: u64) -> TestProperties {
+    pub fn properties_on(&self, params: &[f64], tests: &[TestKind], seed: u64) -> TestProperties {
         let params = &canonical(params);
-        let missing: Vec<&String> = {
+        let missing: Vec<TestKind> = {
             let cache = self.cache.lock().expect("cache lock");
             tests
                 .iter()
                 .filter(|t| {
-                    !cache.contains_key(&CacheKey::new(&self.targets.parameters, params, t, seed))
+                    !cache.contains_key(&CacheKey::new(&self.targets.parameters, params, **t, seed))
                 })
+                .copied()
                 .collect()
         };
         let wholes: Vec<Job> = missing
             .into_iter()
-            .map(|t| Job {
+            .map(|test| Job {
                 params: params.clone(),
-                test: t.clone(),
+                test,
                 seed,
                 part: None,
             })
@@ -172,11 +174,11 @@ impl<'a> Evaluator<'a> {
         let mut served = self.served.lock().expect("served lock");
         tests
             .iter()
-            .map(|t| {
+            .map(|&t| {
                 let k = CacheKey::new(&self.targets.parameters, params, t, seed);
                 let props = cache[&k].properties.clone();
                 served.insert(k);
-                (t.clone(), props)
+                (t, props)
             })
             .collect()
     }
@@ -210,7 +212,7 @@ impl<'a> Evaluator<'a> {
                     .entry(base)
                     .or_insert_with(|| (r.params.clone(), TestProperties::new()))
                     .1
-                    .insert(r.test.clone(), r.properties.clone());
+                    .insert(r.test, r.properties.clone());
             }
         }
         points.into_values().collect()
@@ -321,8 +323,11 @@ mod tests {
         let targets = Targets::from_file(Path::new("tests/data/synthetic-ucs.json")).unwrap();
         let eval = Evaluator::new(&targets, Some(Path::new("/dev/full")), vec![]).unwrap();
         let params: Vec<f64> = targets.parameters.iter().map(|p| p.initial).collect();
-        let props = eval.properties(&params, &["brazilian".to_string()]);
-        assert!(props["brazilian"].contains_key("Ti_MPa"), "the run goes on");
+        let props = eval.properties(&params, &[TestKind::Brazilian]);
+        assert!(
+            props[&TestKind::Brazilian].contains_key("Ti_MPa"),
+            "the run goes on"
+        );
         let e = eval.checkpoint_error().expect("the failure is kept");
         assert!(e.to_string().starts_with("/dev/full: "), "{e}");
         assert!(eval.checkpoint_error().is_none(), "reported once");
@@ -339,8 +344,8 @@ mod tests {
             .map(|i| (format!("p{i}"), rng.random_range(1e-3..1e3)))
             .collect();
         let record = TestRecord {
-            key: CacheKey::new(&[], &[], "ucs", 1),
-            test: "ucs".into(),
+            key: CacheKey::new(&[], &[], TestKind::Ucs, 1),
+            test: TestKind::Ucs,
             params: vec![],
             properties: properties.clone(),
             wall_s: 0.0,

@@ -3,6 +3,7 @@
 //! every free parameter (which parameters the data pin down, which trade off).
 
 use super::evaluator::Evaluator;
+use crate::lab::TestKind;
 use crate::model::physics::{hydraulic_test, mechanism};
 use crate::output::json::non_finite;
 use crate::targets::misfit::{from_unit, residual, to_unit, Residual, TestProperties};
@@ -54,7 +55,7 @@ pub struct Sensitivity {
 
 /// Is `test` one that parameter `name` can change? Apertures only matter where fluid is;
 /// each mechanism says where it acts.
-pub fn affects(name: &str, test: &str) -> bool {
+pub fn affects(name: &str, test: TestKind) -> bool {
     if name.starts_with("hydraulics.") {
         return hydraulic_test(test);
     }
@@ -139,10 +140,10 @@ pub fn jacobian_of(
             let h = if u + step > 1.0 { -step } else { step };
             let mut moved = params.to_vec();
             moved[i] = from_unit(p, u + h);
-            let touched: Vec<String> = tests
+            let touched: Vec<TestKind> = tests
                 .iter()
-                .filter(|t| affects(&p.name, t))
-                .cloned()
+                .copied()
+                .filter(|t| affects(&p.name, *t))
                 .collect();
             let mut props = base_props.clone();
             props.extend(eval.properties(&moved, &touched));

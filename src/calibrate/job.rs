@@ -4,7 +4,7 @@
 
 use super::cache_key::CacheKey;
 use crate::farm::Work;
-use crate::lab::LabSetup;
+use crate::lab::{LabSetup, TestKind};
 use crate::targets::curves::CurvePoint;
 use crate::targets::misfit::{join_parts, parts, run_part, run_test, setup_for};
 use crate::targets::{Parameter, Targets};
@@ -52,7 +52,7 @@ pub struct Job {
     /// (JSON has no NaN).
     #[serde(with = "bits")]
     pub params: Vec<f64>,
-    pub test: String,
+    pub test: TestKind,
     pub seed: u64,
     /// One independent part of the test ([`crate::targets::misfit::parts`]), or the whole.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -86,8 +86,8 @@ impl Job {
         };
         let start = std::time::Instant::now();
         let result = match self.part {
-            Some(k) => run_part(targets, &setup, &self.test, k),
-            None => run_test(targets, &setup, &self.test),
+            Some(k) => run_part(targets, &setup, self.test, k),
+            None => run_test(targets, &setup, self.test),
         };
         let (properties, failure) = match result {
             Ok(p) => (p, None),
@@ -95,7 +95,7 @@ impl Job {
         };
         TestRecord {
             key: self.key(&targets.parameters),
-            test: self.test.clone(),
+            test: self.test,
             params: self.params.clone(),
             properties,
             wall_s: start.elapsed().as_secs_f64(),
@@ -105,7 +105,7 @@ impl Job {
 
     /// The jobs the test runs as: its independent parts, or itself.
     pub fn split(self, targets: &Targets) -> Vec<Job> {
-        match parts(targets, &self.test) {
+        match parts(targets, self.test) {
             n if n > 1 => (0..n)
                 .map(|k| Job {
                     part: Some(k),
@@ -124,12 +124,12 @@ impl Job {
             None => {
                 let props: Vec<BTreeMap<String, f64>> =
                     parts.iter().map(|r| r.properties.clone()).collect();
-                join_parts(targets, &self.test, &props)
+                join_parts(targets, self.test, &props)
             }
         };
         TestRecord {
             key: self.key(&targets.parameters),
-            test: self.test.clone(),
+            test: self.test,
             params: self.params.clone(),
             properties,
             wall_s: parts.iter().map(|r| r.wall_s).sum(),
@@ -139,7 +139,7 @@ impl Job {
 
     /// The job's cache key in parameter space `space`.
     pub fn key(&self, space: &[Parameter]) -> CacheKey {
-        CacheKey::new(space, &self.params, &self.test, self.seed)
+        CacheKey::new(space, &self.params, self.test, self.seed)
     }
 }
 
@@ -147,7 +147,7 @@ impl Job {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct TestRecord {
     pub key: CacheKey,
-    pub test: String,
+    pub test: TestKind,
     pub params: Vec<f64>,
     /// A property the test could not measure (CI without enough tensile cracks) is NaN,
     /// which JSON writes as null: it is read back as NaN, or a resumed log would end there.
@@ -177,7 +177,7 @@ mod tests {
         .unwrap();
         let job = Job {
             params: vec![18.0],
-            test: "envelope".into(),
+            test: TestKind::Envelope,
             seed: 1,
             part: None,
         };
@@ -194,7 +194,7 @@ mod tests {
     fn a_job_travels_exactly_even_with_a_nan() {
         let job = Job {
             params: vec![0.1 + 0.2, f64::MIN_POSITIVE / 3.0, f64::NAN, -0.0],
-            test: "ucs".into(),
+            test: TestKind::Ucs,
             seed: 7,
             part: None,
         };

@@ -25,6 +25,7 @@ pub mod report;
 pub mod run;
 mod simplex;
 
+use crate::lab::TestKind;
 use crate::targets::misfit::{from_unit, to_unit};
 use crate::targets::reach::{is_set_aside, OutOfReach};
 use crate::targets::{contact_field, Target, Targets};
@@ -36,17 +37,47 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
 /// How to search.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
-    /// Elastic, strength, hydraulic stages, then all together.
     Staged,
-    /// One Levenberg–Marquardt over everything.
     Lm,
-    /// One Nelder–Mead over everything.
     Nm,
-    /// One particle swarm over everything (global, needs more evaluations).
     Pso,
+}
+
+impl Method {
+    pub const ALL: [Method; 4] = [Method::Staged, Method::Lm, Method::Nm, Method::Pso];
+
+    /// Its name in the manifest and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Staged => "staged",
+            Method::Lm => "lm",
+            Method::Nm => "nm",
+            Method::Pso => "pso",
+        }
+    }
+
+    pub fn what(self) -> &'static str {
+        match self {
+            Method::Staged => "Elastic, strength, hydraulic stages, then all together",
+            Method::Lm => "One Levenberg–Marquardt over everything",
+            Method::Nm => "One Nelder–Mead over everything",
+            Method::Pso => "One particle swarm over everything (global, needs more evaluations)",
+        }
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| format!("unknown method {s:?}; expected staged, lm, nm or pso"))
+    }
 }
 
 /// One stage: which free parameters move against which targets, with an evaluation budget.
@@ -59,9 +90,10 @@ pub struct Stage<'a> {
 
 /// The stage a target belongs to (by what it measures).
 fn target_stage(t: &Target) -> &'static str {
-    match t.test.as_str() {
-        "ucs" if t.over.is_none() && (t.property == "E_GPa" || t.property == "nu") => "elastic",
-        "permeability" | "undrained" | "drained" | "unjacketed" | "poroelastic" => "hydraulic",
+    let elastic = t.over.is_none() && (t.property == "E_GPa" || t.property == "nu");
+    match t.test {
+        TestKind::Ucs if elastic => "elastic",
+        test if crate::model::physics::hydraulic_test(test) => "hydraulic",
         _ => "strength",
     }
 }

@@ -3,13 +3,13 @@
 
 use super::job::Tests;
 use crate::farm::Work;
-use crate::lab::Outcome;
+use crate::lab::{Outcome, TestKind};
 use crate::output::plot::{LinePlot, RatioBars, Series};
 use crate::targets::misfit::{achieved, run_outcome, setup_for, TestProperties};
 use crate::targets::{Target, Targets};
 
 /// The target on `test`'s `property` (not a ratio), if the file has one.
-fn target<'a>(targets: &'a Targets, test: &str, property: &str) -> Option<&'a Target> {
+fn target<'a>(targets: &'a Targets, test: TestKind, property: &str) -> Option<&'a Target> {
     targets
         .targets
         .iter()
@@ -19,11 +19,11 @@ fn target<'a>(targets: &'a Targets, test: &str, property: &str) -> Option<&'a Ta
 /// The laboratory value of a stress target in MPa, resolving "fraction of UCS" targets with
 /// the UCS target.
 fn stress_target(targets: &Targets, property: &str) -> Option<f64> {
-    let t = target(targets, "ucs", property)?;
+    let t = target(targets, TestKind::Ucs, property)?;
     let v = t.value?;
     match t.over.as_deref() {
         None => Some(v),
-        Some(over) => Some(v * target(targets, "ucs", over)?.value?),
+        Some(over) => Some(v * target(targets, TestKind::Ucs, over)?.value?),
     }
 }
 
@@ -55,7 +55,7 @@ pub fn ucs_curves(ucs: &Outcome, targets: &Targets) -> String {
         Series::line("model: volumetric", pts(&|s| s.volumetric_strain)),
     ];
     if let (Some(e), Some(ucs_t)) = (
-        target(targets, "ucs", "E_GPa").and_then(|t| t.value),
+        target(targets, TestKind::Ucs, "E_GPa").and_then(|t| t.value),
         stress_target(targets, "UCS_MPa"),
     ) {
         series.push(Series::dashed(
@@ -129,12 +129,12 @@ pub fn crack_counts(ucs: &Outcome, targets: &Targets) -> String {
 pub fn envelope(props: &TestProperties, targets: &Targets) -> String {
     const KEY: &str = "peak_MPa_at_sigma3_";
     let mut model: Vec<(f64, f64)> = props
-        .get("ucs")
+        .get(&TestKind::Ucs)
         .and_then(|p| p.get("UCS_MPa"))
         .map(|&v| (0.0, v))
         .into_iter()
         .collect();
-    if let Some(p) = props.get("envelope") {
+    if let Some(p) = props.get(&TestKind::Envelope) {
         for (k, &v) in p {
             if let Some(s3) = k.strip_prefix(KEY).and_then(|s| s.parse::<f64>().ok()) {
                 model.push((s3, v));
@@ -145,9 +145,9 @@ pub fn envelope(props: &TestProperties, targets: &Targets) -> String {
     let mut lab = Vec::new();
     let mut bars = Vec::new();
     for t in &targets.targets {
-        let s3 = match (t.test.as_str(), t.property.as_str()) {
-            ("ucs", "UCS_MPa") => Some(0.0),
-            ("envelope", p) => p.strip_prefix(KEY).and_then(|s| s.parse::<f64>().ok()),
+        let s3 = match (t.test, t.property.as_str()) {
+            (TestKind::Ucs, "UCS_MPa") => Some(0.0),
+            (TestKind::Envelope, p) => p.strip_prefix(KEY).and_then(|s| s.parse::<f64>().ok()),
             _ => None,
         };
         if let (Some(s3), Some(v), Some(tol), None) = (s3, t.value, t.tol, &t.over) {
@@ -180,14 +180,12 @@ pub fn permeability(perm: &Outcome, targets: &Targets) -> String {
         .iter()
         .fold((0.0f64, 0.0f64), |(lo, hi), p| (lo.min(p.0), hi.max(p.0)));
     let mut series = vec![Series::line("model k (steady flow)", pts)];
-    let k0 = target(targets, "permeability", "k0_m2").and_then(|t| t.value);
+    let k0 = target(targets, TestKind::Permeability, "k0_m2").and_then(|t| t.value);
     if let Some(k0) = k0 {
         series.push(horizontal(&format!("target k0 = 1e{k0}"), k0, span));
-        for t in targets
-            .targets
-            .iter()
-            .filter(|t| t.test == "permeability" && t.over.as_deref() == Some("k0_m2") && t.log10)
-        {
+        for t in targets.targets.iter().filter(|t| {
+            t.test == TestKind::Permeability && t.over.as_deref() == Some("k0_m2") && t.log10
+        }) {
             if let Some(v) = t.value {
                 series.push(horizontal(&format!("target {}", t.name), k0 + v, span));
             }
@@ -204,11 +202,10 @@ pub fn permeability(perm: &Outcome, targets: &Targets) -> String {
 
 /// Hydro-mechanical constants (B, K, Ks, α, …) as model ÷ laboratory bars.
 pub fn poroelastic(props: &TestProperties, targets: &Targets) -> String {
-    let hydraulic = ["undrained", "drained", "unjacketed", "poroelastic"];
     let bars = targets
         .targets
         .iter()
-        .filter(|t| hydraulic.contains(&t.test.as_str()))
+        .filter(|t| t.test.is_hydrostatic())
         .filter_map(|t| {
             let a = achieved(t, props);
             let (mid, lo, hi) = match (t.value, t.tol, t.bounds) {
@@ -253,7 +250,7 @@ impl Work for Figures {
     const KIND: u8 = 2;
     /// The targets file and the parameters to draw at.
     type File = (Targets, Vec<f64>);
-    type Job = String;
+    type Job = TestKind;
     type Answer = Vec<(String, String)>;
 
     fn write_file((targets, params): &(Targets, Vec<f64>)) -> Vec<u8> {
@@ -269,16 +266,18 @@ impl Work for Figures {
         Ok((targets, bits.into_iter().map(f64::from_bits).collect()))
     }
 
-    fn run((targets, params): &(Targets, Vec<f64>), test: &String) -> Vec<(String, String)> {
-        let Ok(o) = run_outcome(targets, &setup_for(targets, params), test) else {
+    fn run((targets, params): &(Targets, Vec<f64>), test: &TestKind) -> Vec<(String, String)> {
+        let Ok(o) = run_outcome(targets, &setup_for(targets, params), *test) else {
             return Vec::new();
         };
-        let figures = match test.as_str() {
-            "ucs" => vec![
+        let figures = match test {
+            TestKind::Ucs => vec![
                 ("ucs-stress-strain.svg", ucs_curves(&o, targets)),
                 ("ucs-crack-counts.svg", crack_counts(&o, targets)),
             ],
-            "permeability" => vec![("permeability-k-stress.svg", permeability(&o, targets))],
+            TestKind::Permeability => {
+                vec![("permeability-k-stress.svg", permeability(&o, targets))]
+            }
             _ => Vec::new(),
         };
         figures
@@ -287,7 +286,7 @@ impl Work for Figures {
             .collect()
     }
 
-    fn describe(test: &String) -> String {
+    fn describe(test: &TestKind) -> String {
         format!("the {test} figures")
     }
 }

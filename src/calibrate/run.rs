@@ -12,6 +12,7 @@ use super::record::{read_json, Best, LeastSquares, Manifest};
 use super::report::report_md;
 use super::{calibrate, plots, stages, Fit, Method};
 use crate::error::{Error, Result};
+use crate::lab::TestKind;
 use crate::output::write_atomic;
 use crate::targets::misfit::{misfit, Residual};
 use crate::targets::reach::{is_set_aside, out_of_reach, OutOfReach};
@@ -312,17 +313,16 @@ fn write_plots(
 ) -> Result<()> {
     let plots_dir = dir.join("plots");
     std::fs::create_dir_all(&plots_dir).map_err(io(&plots_dir))?;
-    let drawn: Vec<String> = ["ucs", "permeability"]
+    let drawn: Vec<TestKind> = [TestKind::Ucs, TestKind::Permeability]
         .into_iter()
-        .filter(|t| targets.tests.contains_key(*t))
-        .map(String::from)
+        .filter(|t| targets.tests.contains_key(t))
         .collect();
     let file = (targets.clone(), params.to_vec());
     let mut files: Vec<(String, String)> = crate::farm::run::<plots::Figures>(&file, &drawn)
         .into_iter()
         .flatten()
         .collect();
-    if targets.tests.contains_key("envelope") {
+    if targets.tests.contains_key(&TestKind::Envelope) {
         files.push(("envelope.svg".into(), plots::envelope(props, targets)));
     }
     files.push(("poroelastic.svg".into(), plots::poroelastic(props, targets)));

@@ -3,13 +3,14 @@
 //! a z-score of its standardised residuals, the longest run of one sign, and what the sign
 //! means in words.
 
+use crate::lab::TestKind;
 use crate::targets::Target;
 use serde::{Deserialize, Serialize};
 
 /// One located mismatch.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Mismatch {
-    pub test: String,
+    pub test: TestKind,
     pub quantity: String,
     /// The part of the curve ("all" for a scalar target).
     pub range: String,
@@ -67,7 +68,7 @@ pub fn locate(targets: &[Target], e: &[f64], ci_cd: Option<(f64, f64)>) -> Vec<M
             None => {
                 let (z, positive) = (e[j], e[j] > 0.0);
                 out.push(Mismatch {
-                    test: t.test.clone(),
+                    test: t.test,
                     quantity: t.name.clone(),
                     range: "all".into(),
                     z,
@@ -94,8 +95,8 @@ pub fn locate(targets: &[Target], e: &[f64], ci_cd: Option<(f64, f64)>) -> Vec<M
         let first = &targets[idx[0]];
         let kind = first.curve.as_ref().map_or("", |c| c.kind.as_str());
         let (lo, hi) = (x(idx[0]), x(*idx.last().expect("a curve has points")));
-        let cuts: Vec<(String, f64, f64)> = match (first.test.as_str(), ci_cd) {
-            ("ucs" | "biaxial", Some((ci, cd))) => vec![
+        let cuts: Vec<(String, f64, f64)> = match (first.test, ci_cd) {
+            (TestKind::Ucs | TestKind::Biaxial, Some((ci, cd))) => vec![
                 (format!("below CI ({ci:.0} MPa)"), f64::MIN, ci),
                 (format!("CI–CD ({ci:.0}–{cd:.0} MPa)"), ci, cd),
                 (format!("above CD ({cd:.0} MPa)"), cd, f64::MAX),
@@ -122,7 +123,7 @@ pub fn locate(targets: &[Target], e: &[f64], ci_cd: Option<(f64, f64)>) -> Vec<M
             let z = seg.iter().sum::<f64>() / (n as f64).sqrt();
             let run = longest_run(&seg);
             out.push(Mismatch {
-                test: first.test.clone(),
+                test: first.test,
                 quantity: name.to_string(),
                 range: label,
                 z,

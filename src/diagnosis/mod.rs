@@ -19,6 +19,7 @@ use crate::calibrate::evidence::{affects, jacobian, jacobian_with_steps};
 use crate::calibrate::record::Best;
 use crate::calibrate::{calibrate, Method, Stage};
 use crate::error::{Error, Result};
+use crate::lab::TestKind;
 use crate::model::physics::{mechanism, MECHANISMS};
 use crate::targets::misfit::{from_unit, misfit, residual, to_unit, Residual, FAILED_Z};
 use crate::targets::{tests_of, Parameter, Scale, Target, Targets};
@@ -79,7 +80,7 @@ pub struct Candidate {
     /// Share of the remaining χ² it explains.
     pub explained: f64,
     /// Tests whose residuals carry its evidence, largest share first.
-    pub evidence: Vec<(String, f64)>,
+    pub evidence: Vec<(TestKind, f64)>,
     pub words: String,
     /// The smallest magnitude (its own unit) that could score enough to be tried, had it made
     /// these recordings alone, to first order: a lower bound on what they can show (another
@@ -294,7 +295,7 @@ impl Context<'_> {
         let (ra, rb) = (self.residuals_on(a, seed), self.residuals_on(b, seed));
         let (ea, eb) = (self.scales.e(&ra), self.scales.e(&rb));
         let both = |j: &usize| {
-            affects(name, &self.targets.targets[*j].test)
+            affects(name, self.targets.targets[*j].test)
                 && ra[*j].z.abs() < FAILED_Z
                 && rb[*j].z.abs() < FAILED_Z
         };
@@ -309,7 +310,7 @@ fn lab_ci_cd(targets: &Targets) -> Option<(f64, f64)> {
         targets
             .targets
             .iter()
-            .find(|t| t.test == "ucs" && t.property == p && t.curve.is_none())
+            .find(|t| t.test == TestKind::Ucs && t.property == p && t.curve.is_none())
     };
     let ucs = find("UCS_MPa")?.value?;
     let level = |p: &str| -> Option<f64> {
@@ -323,7 +324,7 @@ fn lab_ci_cd(targets: &Targets) -> Option<(f64, f64)> {
     Some((level("CI_MPa")?, level("CD_MPa")?))
 }
 
-fn candidate_words(id: &str, s: &score::Score, evidence: &[(String, f64)]) -> String {
+fn candidate_words(id: &str, s: &score::Score, evidence: &[(TestKind, f64)]) -> String {
     let m = mechanism(id).expect("catalogue ids");
     let tests: Vec<String> = evidence
         .iter()
@@ -532,11 +533,11 @@ pub fn diagnose(
                 let p = &targets.parameters[i];
                 let detectable =
                     score::detectable(&jac, &room, &g, lm_needed).map(|u| from_unit(p, u));
-                let mut evidence: Vec<(String, f64)> = Vec::new();
+                let mut evidence: Vec<(TestKind, f64)> = Vec::new();
                 for (share, t) in s.shares.iter().zip(&targets.targets) {
                     match evidence.iter_mut().find(|(n, _)| *n == t.test) {
                         Some(entry) => entry.1 += share,
-                        None => evidence.push((t.test.clone(), *share)),
+                        None => evidence.push((t.test, *share)),
                     }
                 }
                 evidence.retain(|(_, f)| *f > 0.0);

@@ -1,6 +1,6 @@
 //! Throughput of the simulator on the default UCS test, for `calibrate bench` and `cargo bench`.
 
-use super::{ucs, LabSetup};
+use super::{ucs, LabSetup, TestKind};
 use crate::targets::{misfit, Targets};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -32,7 +32,7 @@ pub struct EvaluationCost {
     pub threads: usize,
     pub wall_s: f64,
     /// Each test's own wall time (they overlap).
-    pub tests: BTreeMap<String, f64>,
+    pub tests: BTreeMap<TestKind, f64>,
 }
 
 pub fn evaluation_cost(targets: &Targets) -> EvaluationCost {
@@ -45,8 +45,8 @@ pub fn evaluation_cost(targets: &Targets) -> EvaluationCost {
         .map(|(name, _)| {
             let t = Instant::now();
             // A failed test costs what it took; its reason is the evaluator's business.
-            let _ = misfit::run_test(targets, &setup, name);
-            (name.clone(), t.elapsed().as_secs_f64())
+            let _ = misfit::run_test(targets, &setup, *name);
+            (*name, t.elapsed().as_secs_f64())
         })
         .collect();
     EvaluationCost {

@@ -21,20 +21,16 @@ use loading::{Loading, Record};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
-/// The tests `simulate` knows.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
-#[serde(rename_all = "kebab-case")]
+/// The laboratory tests. Written in files and on the command line by [`TestKind::name`],
+/// and ordered by it (a targets file's tests run and print in that order).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum TestKind {
     Brazilian,
     Ucs,
     Biaxial,
     /// Biaxial tests at several σ3 and the strength envelope through their peaks.
     Envelope,
-    #[value(name = "cscbd-i")]
-    #[serde(rename = "cscbd-i")]
     CscbdI,
-    #[value(name = "cscbd-ii")]
-    #[serde(rename = "cscbd-ii")]
     CscbdII,
     /// Biaxial test with axial steady flow measured along the way.
     Permeability,
@@ -46,6 +42,20 @@ pub enum TestKind {
 }
 
 impl TestKind {
+    pub const ALL: [TestKind; 11] = [
+        TestKind::Brazilian,
+        TestKind::Ucs,
+        TestKind::Biaxial,
+        TestKind::Envelope,
+        TestKind::CscbdI,
+        TestKind::CscbdII,
+        TestKind::Permeability,
+        TestKind::Undrained,
+        TestKind::Drained,
+        TestKind::Unjacketed,
+        TestKind::Poroelastic,
+    ];
+
     pub fn name(self) -> &'static str {
         match self {
             TestKind::Brazilian => "brazilian",
@@ -60,6 +70,75 @@ impl TestKind {
             TestKind::Unjacketed => "unjacketed",
             TestKind::Poroelastic => "poroelastic",
         }
+    }
+
+    /// The hydrostatic tests: no platens, no loading curve.
+    pub fn is_hydrostatic(self) -> bool {
+        matches!(
+            self,
+            TestKind::Undrained | TestKind::Drained | TestKind::Unjacketed | TestKind::Poroelastic
+        )
+    }
+
+    /// Tests on a rectangular specimen between platens (the others are discs or hydrostatic).
+    pub fn is_rectangle(self) -> bool {
+        matches!(
+            self,
+            TestKind::Ucs | TestKind::Biaxial | TestKind::Envelope | TestKind::Permeability
+        )
+    }
+
+    /// Tests on a disc.
+    pub fn is_disc(self) -> bool {
+        matches!(
+            self,
+            TestKind::Brazilian | TestKind::CscbdI | TestKind::CscbdII
+        )
+    }
+}
+
+impl std::fmt::Display for TestKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for TestKind {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        TestKind::ALL
+            .into_iter()
+            .find(|t| t.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<&str> = TestKind::ALL.iter().map(|t| t.name()).collect();
+                format!("unknown test {s:?}; expected one of {}", names.join(", "))
+            })
+    }
+}
+
+impl PartialOrd for TestKind {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for TestKind {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.name().cmp(other.name())
+    }
+}
+
+impl Serialize for TestKind {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for TestKind {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = std::borrow::Cow::<str>::deserialize(d)?;
+        name.parse().map_err(serde::de::Error::custom)
     }
 }
 

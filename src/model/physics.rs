@@ -3,6 +3,7 @@
 //! diagnosis's catalogue, architecture.md §6).
 
 use crate::error::{Error, Result};
+use crate::lab::TestKind;
 use serde::{Deserialize, Serialize};
 
 /// Normal stress above which the bilinear envelope takes its second friction angle (the
@@ -85,27 +86,24 @@ pub struct Mechanism {
     pub probe: f64,
     pub field: fn(&mut Physics) -> &mut f64,
     /// The tests it can change (the others give exactly the base model's results).
-    pub acts_on: fn(&str) -> bool,
+    pub acts_on: fn(TestKind) -> bool,
 }
 
-fn any_test(_: &str) -> bool {
+fn any_test(_: TestKind) -> bool {
     true
 }
 
 /// Tests whose results depend on the joints' fluid.
-pub fn hydraulic_test(test: &str) -> bool {
-    matches!(
-        test,
-        "permeability" | "undrained" | "drained" | "unjacketed" | "poroelastic"
-    )
+pub fn hydraulic_test(test: TestKind) -> bool {
+    test == TestKind::Permeability || test.is_hydrostatic()
 }
 
-fn undrained_test(test: &str) -> bool {
-    matches!(test, "undrained" | "poroelastic")
+fn undrained_test(test: TestKind) -> bool {
+    matches!(test, TestKind::Undrained | TestKind::Poroelastic)
 }
 
-fn platen_test(test: &str) -> bool {
-    !matches!(test, "undrained" | "drained" | "unjacketed" | "poroelastic")
+fn platen_test(test: TestKind) -> bool {
+    !test.is_hydrostatic()
 }
 
 /// The catalogue.

@@ -6,7 +6,7 @@
 
 use super::Target;
 use crate::error::{Error, Result};
-use crate::lab::Outcome;
+use crate::lab::{Outcome, TestKind};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -16,7 +16,7 @@ use std::path::Path;
 #[serde(deny_unknown_fields)]
 pub struct CurveTarget {
     pub name: String,
-    pub test: String,
+    pub test: TestKind,
     /// Which curve of the test: see [`KINDS`].
     pub curve: String,
     /// (x, y) points in the curve's units.
@@ -47,46 +47,46 @@ pub struct CurvePoint {
 }
 
 /// The curves the model records: (tests, name, x and its unit, y unit).
-pub const KINDS: [(&[&str], &str, &str, &str); 7] = [
+pub const KINDS: [(&[TestKind], &str, &str, &str); 7] = [
     (
-        &["ucs", "biaxial"],
+        &[TestKind::Ucs, TestKind::Biaxial],
         "axial_strain",
         "axial stress (MPa)",
         "1e-3",
     ),
     (
-        &["ucs", "biaxial"],
+        &[TestKind::Ucs, TestKind::Biaxial],
         "lateral_strain",
         "axial stress (MPa)",
         "1e-3",
     ),
     (
-        &["ucs", "biaxial"],
+        &[TestKind::Ucs, TestKind::Biaxial],
         "volumetric_strain",
         "axial stress (MPa)",
         "1e-3",
     ),
     (
-        &["permeability"],
+        &[TestKind::Permeability],
         "log10_k",
         "deviatoric stress (MPa)",
         "log10",
     ),
     // Cumulative cracks (acoustic emission events) over their number at the peak.
     (
-        &["ucs", "biaxial"],
+        &[TestKind::Ucs, TestKind::Biaxial],
         "crack_fraction",
         "axial stress (MPa)",
         "-",
     ),
     (
-        &["drained", "poroelastic"],
+        &[TestKind::Drained, TestKind::Poroelastic],
         "drained_volumetric_strain",
         "confining stress (MPa)",
         "1e-3",
     ),
     (
-        &["undrained", "poroelastic"],
+        &[TestKind::Undrained, TestKind::Poroelastic],
         "undrained_pore_pressure",
         "confining stress (MPa)",
         "MPa",
@@ -148,7 +148,7 @@ fn read_points(c: &CurveTarget, dir: &Path, src: &str, field: &str) -> Result<Ve
 /// The point targets of the file's curves, checked (test, kind, unit, tolerance, points).
 pub fn expand(
     curves: &[CurveTarget],
-    tests: &BTreeMap<String, super::TestSpec>,
+    tests: &BTreeMap<TestKind, super::TestSpec>,
     dir: &Path,
     src: &str,
 ) -> Result<Vec<Target>> {
@@ -173,14 +173,18 @@ pub fn expand(
                 ),
             );
         };
-        if !kind.0.contains(&c.test.as_str()) {
+        if !kind.0.contains(&c.test) {
             return bad(
                 "curve",
                 format!(
                     "the {} test does not record {}; tests that do: {}",
                     c.test,
                     c.curve,
-                    kind.0.join(", ")
+                    kind.0
+                        .iter()
+                        .map(|t| t.name())
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ),
             );
         }
@@ -221,7 +225,7 @@ pub fn expand(
         for p in points {
             out.push(Target {
                 name: format!("{} @ {}", c.name, p[0]),
-                test: c.test.clone(),
+                test: c.test,
                 property: key(&c.curve, p[0]),
                 over: None,
                 log10: false,

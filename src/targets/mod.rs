@@ -31,7 +31,7 @@ pub struct Targets {
     #[serde(default = "default_zone_divisions")]
     pub zones_per_side: usize,
     /// The tests to run, by name, with their conditions.
-    pub tests: BTreeMap<String, TestSpec>,
+    pub tests: BTreeMap<TestKind, TestSpec>,
     pub targets: Vec<Target>,
     /// Laboratory curves; on reading, each becomes point targets appended to `targets`.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -75,9 +75,6 @@ pub struct TestSpec {
     pub diameter_mm: Option<f64>,
 }
 
-/// Tests on a rectangular specimen and on a disc: which size fields they take.
-const RECTANGLE_TESTS: [&str; 4] = ["ucs", "biaxial", "envelope", "permeability"];
-const DISC_TESTS: [&str; 3] = ["brazilian", "cscbd-i", "cscbd-ii"];
 /// Fewest mean grain sizes across a specimen: fewer, and the grains are the specimen.
 const MIN_GRAINS_ACROSS: f64 = 8.0;
 
@@ -101,25 +98,32 @@ impl TestSpec {
         s
     }
 
-    /// Checks the size fields of test `name` against its specimen's shape and the grains.
+    /// Checks the size fields of `test` against its specimen's shape and the grains.
     fn validate_size(
         &self,
-        name: &str,
+        test: TestKind,
         grain_mm: f64,
     ) -> std::result::Result<(), (String, String)> {
+        let rectangle: fn(TestKind) -> bool = TestKind::is_rectangle;
+        let disc: fn(TestKind) -> bool = TestKind::is_disc;
         let fields = [
-            ("width_mm", self.width_mm, RECTANGLE_TESTS.as_slice()),
-            ("height_mm", self.height_mm, RECTANGLE_TESTS.as_slice()),
-            ("diameter_mm", self.diameter_mm, DISC_TESTS.as_slice()),
+            ("width_mm", self.width_mm, rectangle),
+            ("height_mm", self.height_mm, rectangle),
+            ("diameter_mm", self.diameter_mm, disc),
         ];
-        for (field, value, tests) in fields {
+        for (field, value, takes) in fields {
             let Some(v) = value else { continue };
-            if !tests.contains(&name) {
+            if !takes(test) {
+                let those: Vec<&str> = TestKind::ALL
+                    .iter()
+                    .filter(|t| takes(**t))
+                    .map(|t| t.name())
+                    .collect();
                 return Err((
                     field.into(),
                     format!(
-                        "a size the {name} test does not take; expected it only for {}",
-                        tests.join(", ")
+                        "a size the {test} test does not take; expected it only for {}",
+                        those.join(", ")
                     ),
                 ));
             }
@@ -141,7 +145,7 @@ impl TestSpec {
 #[serde(deny_unknown_fields)]
 pub struct Target {
     pub name: String,
-    pub test: String,
+    pub test: TestKind,
     /// A property key of the test, as `simulate --json` prints it (e.g. `UCS_MPa`).
     pub property: String,
     /// Divide by this property of the same test (e.g. CI over UCS).
@@ -227,8 +231,8 @@ impl Target {
 }
 
 /// The tests `targets` need, each once, in name order.
-pub fn tests_of<'a>(targets: impl IntoIterator<Item = &'a Target>) -> Vec<String> {
-    let mut tests: Vec<String> = targets.into_iter().map(|t| t.test.clone()).collect();
+pub fn tests_of<'a>(targets: impl IntoIterator<Item = &'a Target>) -> Vec<TestKind> {
+    let mut tests: Vec<TestKind> = targets.into_iter().map(|t| t.test).collect();
     tests.sort();
     tests.dedup();
     tests
@@ -304,12 +308,6 @@ fn admissible(name: &str) -> Option<(f64, f64)> {
         .map(|&(_, lo, hi)| (lo, hi))
 }
 
-/// The tests a targets file may name, by the `simulate` names.
-fn test_kind(name: &str) -> Option<TestKind> {
-    use clap::ValueEnum;
-    TestKind::from_str(name, false).ok()
-}
-
 /// The unit a property key carries as one of its `_`-separated words (`MPa`, `GPa`, `m2`,
 /// `deg`, `MPa_m05`); a key with none is dimensionless, "-".
 fn unit_of(property: &str) -> &'static str {
@@ -376,9 +374,6 @@ impl Targets {
         }
         for (name, spec) in &self.tests {
             let field = |f: &str| format!("tests.{name}.{f}");
-            if test_kind(name).is_none() {
-                return bad(format!("tests.{name}"), "unknown test; expected one of brazilian, ucs, biaxial, envelope, cscbd-i, cscbd-ii, permeability, undrained, drained, unjacketed, poroelastic".into());
-            }
             for (k, &s) in spec.sigma3_mpa.iter().enumerate() {
                 if !(s.is_finite() && (0.0..=200.0).contains(&s)) {
                     return bad(
@@ -387,10 +382,10 @@ impl Targets {
                     );
                 }
             }
-            if let Err((f, msg)) = spec.validate_size(name, self.grain_size_mm) {
+            if let Err((f, msg)) = spec.validate_size(*name, self.grain_size_mm) {
                 return bad(field(&f), msg);
             }
-            if name == "envelope" && spec.sigma3_mpa.len() == 1 {
+            if *name == TestKind::Envelope && spec.sigma3_mpa.len() == 1 {
                 return bad(
                     field("sigma3_mpa"),
                     "expected at least two values for envelope".into(),
@@ -425,11 +420,15 @@ impl Targets {
                     format!(
                         "`{}` is not among the file's tests ({})",
                         t.test,
-                        self.tests.keys().cloned().collect::<Vec<_>>().join(", ")
+                        self.tests
+                            .keys()
+                            .map(|t| t.name())
+                            .collect::<Vec<_>>()
+                            .join(", ")
                     ),
                 );
             }
-            if t.test == "undrained" && t.key() == "B" {
+            if t.test == TestKind::Undrained && t.key() == "B" {
                 return bad(
                     field("property"),
                     "the 3-D B needs the drained and unjacketed moduli as well: use the poroelastic test, or \"basis\": \"plane\" for the undrained test's in-plane ΔP/Δσ".into(),

@@ -11,6 +11,7 @@
 //! away; the diagnosis takes them up.
 
 use super::{Target, Targets};
+use crate::lab::TestKind;
 use serde::{Deserialize, Serialize};
 
 /// A target set aside from the base fit, and why.
@@ -47,13 +48,13 @@ fn interval(t: &Target) -> Option<[f64; 2]> {
 
 fn find<'a>(
     targets: &'a Targets,
-    tests: &[&str],
+    tests: &[TestKind],
     property: &str,
 ) -> Option<(&'a Target, [f64; 2])> {
     targets
         .targets
         .iter()
-        .filter(|t| tests.contains(&t.test.as_str()) && t.key() == property)
+        .filter(|t| tests.contains(&t.test) && t.key() == property)
         .find_map(|t| interval(t).map(|r| (t, r)))
 }
 
@@ -77,8 +78,8 @@ pub fn out_of_reach(targets: &Targets) -> Vec<OutOfReach> {
         return out;
     }
     let (Some((_, e)), Some((_, nu))) = (
-        find(targets, &["ucs"], "E_GPa"),
-        find(targets, &["ucs"], "nu"),
+        find(targets, &[TestKind::Ucs], "E_GPa"),
+        find(targets, &[TestKind::Ucs], "nu"),
     ) else {
         return out;
     };
@@ -93,7 +94,11 @@ pub fn out_of_reach(targets: &Targets) -> Vec<OutOfReach> {
     let why = format!(
         "without crack closure the model's hydrostatic K is near E/(3(1 − 2ν)), at least {k_min:.1} GPa for E and ν within tolerance"
     );
-    if let Some((t, k)) = find(targets, &["poroelastic", "drained"], "K_GPa") {
+    if let Some((t, k)) = find(
+        targets,
+        &[TestKind::Poroelastic, TestKind::Drained],
+        "K_GPa",
+    ) {
         if k[1] < k_min {
             out.push(OutOfReach {
                 target: t.name.clone(),
@@ -101,8 +106,12 @@ pub fn out_of_reach(targets: &Targets) -> Vec<OutOfReach> {
             });
         }
     }
-    let ks = find(targets, &["poroelastic", "unjacketed"], "Ks_GPa");
-    if let (Some((t, a)), Some((_, ks))) = (find(targets, &["poroelastic"], "alpha"), ks) {
+    let ks = find(
+        targets,
+        &[TestKind::Poroelastic, TestKind::Unjacketed],
+        "Ks_GPa",
+    );
+    if let (Some((t, a)), Some((_, ks))) = (find(targets, &[TestKind::Poroelastic], "alpha"), ks) {
         let alpha_max = 1.0 - k_min / ks[1];
         if a[0] > alpha_max {
             out.push(OutOfReach {
