@@ -515,14 +515,14 @@ fn report(dir: &std::path::Path, json: bool) -> Result<()> {
             .params
             .iter()
             .filter(|(_, v)| *v != 0.0)
-            .filter_map(|(n, _)| n.strip_prefix("physics."))
+            .filter_map(|(n, _)| n.mechanism().map(|m| m.name()))
             .collect();
         let diagnosis = std::fs::read_to_string(dir.join("diagnosis.json"))
             .ok()
             .and_then(|t| serde_json::from_str::<diagnosis::Diagnosis>(&t).ok())
             .map(|d| diagnosis::report::contract_json(&d));
         let v = serde_json::json!({
-            "params": best.params.iter().cloned().collect::<std::collections::BTreeMap<_, _>>(),
+            "params": best.params.iter().map(|(n, v)| (n.to_string(), *v)).collect::<std::collections::BTreeMap<_, _>>(),
             "physics": physics,
             "targets": best.targets,
             "misfit": best.misfit,
@@ -633,7 +633,7 @@ fn evaluate(path: &std::path::Path, threads: Option<usize>, json: bool) -> Resul
     let wall = start.elapsed().as_secs_f64();
     if json {
         let v = serde_json::json!({
-            "params": targets.parameters.iter().map(|p| (p.name.clone(), p.initial)).collect::<std::collections::BTreeMap<_, _>>(),
+            "params": targets.parameters.iter().map(|p| (p.name.to_string(), p.initial)).collect::<std::collections::BTreeMap<_, _>>(),
             "targets": residuals,
             "misfit": m,
             "evaluations": 1,

@@ -25,7 +25,7 @@ fn shipped_targets_are_valid() {
     assert!(elastic
         .parameters
         .iter()
-        .any(|p| p.name == "physics.crack_closure" && p.free));
+        .any(|p| p.name.to_string() == "physics.crack_closure" && p.free));
 }
 
 #[test]

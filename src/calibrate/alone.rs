@@ -13,7 +13,9 @@ use super::conflict::at_bounds;
 use super::evaluator::Evaluator;
 use super::levenberg::minimise;
 use super::{Stage, StageProblem};
-use crate::targets::misfit::{to_unit, Residual};
+use crate::targets::misfit::Residual;
+use crate::targets::space::to_unit;
+use crate::targets::ParamName;
 use crate::targets::{tests_of, Target};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -29,9 +31,9 @@ pub struct Alone {
     /// Its residual where the search on it alone ended.
     pub residual: Residual,
     /// Every parameter's value there.
-    pub params: Vec<(String, f64)>,
+    pub params: Vec<(ParamName, f64)>,
     /// Free parameters on a bound of the targets file there.
-    pub at_bounds: Vec<(String, f64)>,
+    pub at_bounds: Vec<(ParamName, f64)>,
 }
 
 /// Searches for each of `targets` alone from `best` (every parameter's value).
@@ -41,9 +43,7 @@ pub fn alone(
     targets: &[&Target],
 ) -> Result<Vec<Alone>, argmin::core::Error> {
     let file = eval.targets;
-    let free: Vec<usize> = (0..file.parameters.len())
-        .filter(|&i| file.parameters[i].free)
-        .collect();
+    let free: Vec<usize> = file.free();
     // The start, the Jacobian's columns, then the steps' trials.
     let budget = 1 + free.len() + 2 * STEPS;
     let found: Vec<Alone> = targets

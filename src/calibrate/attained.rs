@@ -11,6 +11,7 @@
 
 use super::evaluator::Evaluator;
 use crate::targets::misfit::{misfit, residual, Residual};
+use crate::targets::ParamName;
 use crate::targets::{Target, Targets};
 use serde::{Deserialize, Serialize};
 
@@ -77,7 +78,7 @@ impl<'t> Record<'t> {
 pub struct MostWithin {
     /// Every parameter's value there.
     #[serde(default)]
-    pub params: Vec<(String, f64)>,
+    pub params: Vec<(ParamName, f64)>,
     pub within: usize,
     /// Its misfit over the fitted targets.
     pub misfit: f64,

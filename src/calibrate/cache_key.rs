@@ -3,6 +3,7 @@
 //! `bits,bits,…|test|seed|version`, with a mechanism switched on as `id=bits`.
 
 use crate::lab::TestKind;
+use crate::model::physics::MechanismId;
 use crate::targets::Parameter;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::fmt;
@@ -20,7 +21,7 @@ enum Coordinate {
     /// A base-model parameter's bits.
     Base(u64),
     /// A mechanism switched on: its id and magnitude's bits.
-    Mechanism(String, u64),
+    Mechanism(MechanismId, u64),
 }
 
 #[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -39,9 +40,9 @@ impl CacheKey {
         let point = space
             .iter()
             .zip(params)
-            .filter_map(|(p, v)| match p.name.strip_prefix("physics.") {
+            .filter_map(|(p, v)| match p.name.mechanism() {
                 Some(_) if *v == 0.0 => None,
-                Some(m) => Some(Coordinate::Mechanism(m.into(), v.to_bits())),
+                Some(m) => Some(Coordinate::Mechanism(m, v.to_bits())),
                 None => Some(Coordinate::Base(v.to_bits())),
             })
             .collect();
@@ -94,7 +95,7 @@ impl FromStr for CacheKey {
             .split(',')
             .filter(|c| !c.is_empty())
             .map(|c| match c.split_once('=') {
-                Some((m, b)) => Ok(Coordinate::Mechanism(m.into(), hex(b)?)),
+                Some((m, b)) => Ok(Coordinate::Mechanism(m.parse()?, hex(b)?)),
                 None => Ok(Coordinate::Base(hex(c)?)),
             })
             .collect::<Result<_, String>>()?;
@@ -134,7 +135,7 @@ mod tests {
         ]
         .iter()
         .map(|n| Parameter {
-            name: n.to_string(),
+            name: n.parse().expect("a parameter name"),
             initial: 0.0,
             bounds: [0.0, 1.0],
             scale: Default::default(),

@@ -10,8 +10,10 @@
 
 use super::evaluator::Evaluator;
 use super::evidence::Sensitivity;
-use crate::targets::misfit::{from_unit, misfit, residual, to_unit, Residual};
+use crate::targets::misfit::{misfit, residual, Residual};
 use crate::targets::reach::{is_set_aside, OutOfReach};
+use crate::targets::space::{from_unit, to_unit};
+use crate::targets::ParamName;
 use crate::targets::{tests_of, Targets};
 use serde::{Deserialize, Serialize};
 
@@ -55,9 +57,9 @@ impl Row {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Conflict {
     /// Every parameter's value at the least-excess point.
-    pub params: Vec<(String, f64)>,
+    pub params: Vec<(ParamName, f64)>,
     /// Free parameters that end on a bound of the targets file there, with the bound.
-    pub at_bounds: Vec<(String, f64)>,
+    pub at_bounds: Vec<(ParamName, f64)>,
     /// The fitted targets (those not set aside), in file order.
     pub rows: Vec<Row>,
     /// Misfit and targets within tolerance simulated at the least-excess point.
@@ -77,7 +79,7 @@ impl Conflict {
 }
 
 /// The free parameters of `file` that sit on one of their bounds at `params`, with the bound.
-pub(super) fn at_bounds(file: &Targets, params: &[f64]) -> Vec<(String, f64)> {
+pub(super) fn at_bounds(file: &Targets, params: &[f64]) -> Vec<(ParamName, f64)> {
     file.parameters
         .iter()
         .zip(params)
@@ -87,7 +89,7 @@ pub(super) fn at_bounds(file: &Targets, params: &[f64]) -> Vec<(String, f64)> {
             [(0.0, p.bounds[0]), (1.0, p.bounds[1])]
                 .into_iter()
                 .find(|(edge, _)| (u - edge).abs() < 1e-6)
-                .map(|(_, bound)| (p.name.clone(), bound))
+                .map(|(_, bound)| (p.name, bound))
         })
         .collect()
 }
@@ -164,9 +166,7 @@ pub fn analyse(
     if fitted.iter().all(|&j| best[j].within) {
         return None;
     }
-    let free: Vec<usize> = (0..file.parameters.len())
-        .filter(|&i| file.parameters[i].free)
-        .collect();
+    let free: Vec<usize> = file.free();
     // Rows a failed simulation left without a slope cannot be moved; they are left as found.
     let slope = |j: usize| {
         let row = &sens.jacobian[j];

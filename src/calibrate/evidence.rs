@@ -4,10 +4,11 @@
 
 use super::evaluator::Evaluator;
 use crate::lab::TestKind;
-use crate::model::physics::{hydraulic_test, mechanism};
+use crate::model::physics::hydraulic_test;
 use crate::output::json::non_finite;
-use crate::targets::misfit::{from_unit, residual, to_unit, Residual, TestProperties};
-use crate::targets::{tests_of, Target};
+use crate::targets::misfit::{residual, Residual, TestProperties};
+use crate::targets::space::{from_unit, to_unit};
+use crate::targets::{tests_of, ParamName, Target};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -37,7 +38,7 @@ pub struct Spread {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Sensitivity {
     /// The free parameters (columns).
-    pub params: Vec<String>,
+    pub params: Vec<ParamName>,
     /// The targets (rows).
     pub targets: Vec<String>,
     /// dz / dx: change of each standardised residual per unit of each parameter's range
@@ -55,12 +56,12 @@ pub struct Sensitivity {
 
 /// Is `test` one that parameter `name` can change? Apertures only matter where fluid is;
 /// each mechanism says where it acts.
-pub fn affects(name: &str, test: TestKind) -> bool {
-    if name.starts_with("hydraulics.") {
+pub fn affects(name: ParamName, test: TestKind) -> bool {
+    if name.is_hydraulic() {
         return hydraulic_test(test);
     }
-    match name.strip_prefix("physics.").and_then(mechanism) {
-        Some(m) => (m.acts_on)(test),
+    match name.mechanism() {
+        Some(m) => (m.mechanism().acts_on)(test),
         None => true,
     }
 }
@@ -143,7 +144,7 @@ pub fn jacobian_of(
             let touched: Vec<TestKind> = tests
                 .iter()
                 .copied()
-                .filter(|t| affects(&p.name, *t))
+                .filter(|t| affects(p.name, *t))
                 .collect();
             let mut props = base_props.clone();
             props.extend(eval.properties(&moved, &touched));
@@ -161,9 +162,7 @@ pub fn jacobian_of(
 /// Sensitivity and identifiability of the free parameters at `params`.
 pub fn sensitivity(eval: &Evaluator, params: &[f64]) -> Sensitivity {
     let file = eval.targets;
-    let free: Vec<usize> = (0..file.parameters.len())
-        .filter(|&i| file.parameters[i].free)
-        .collect();
+    let free: Vec<usize> = file.free();
     let jacobian = jacobian(eval, params, &free);
     let n = free.len();
     let weighted: Vec<Vec<f64>> = jacobian
@@ -186,10 +185,7 @@ pub fn sensitivity(eval: &Evaluator, params: &[f64]) -> Sensitivity {
         })
         .collect();
     Sensitivity {
-        params: free
-            .iter()
-            .map(|&i| file.parameters[i].name.clone())
-            .collect(),
+        params: free.iter().map(|&i| file.parameters[i].name).collect(),
         targets: file.targets.iter().map(|t| t.name.clone()).collect(),
         jacobian,
         std_unit,
@@ -255,9 +251,7 @@ pub struct BatchCost {
 pub fn jacobian_cost(targets: &crate::targets::Targets) -> crate::error::Result<BatchCost> {
     let eval = Evaluator::new(targets, None, Vec::new())?;
     let initial: Vec<f64> = targets.parameters.iter().map(|p| p.initial).collect();
-    let columns: Vec<usize> = (0..targets.parameters.len())
-        .filter(|&i| targets.parameters[i].free)
-        .collect();
+    let columns: Vec<usize> = targets.free();
     let start = std::time::Instant::now();
     jacobian(&eval, &initial, &columns);
     let simulations = eval.simulations_run();

@@ -6,7 +6,8 @@ use super::cache_key::CacheKey;
 use crate::farm::Work;
 use crate::lab::{LabSetup, TestKind};
 use crate::targets::curves::CurvePoint;
-use crate::targets::misfit::{join_parts, parts, run_part, run_test, setup_for};
+use crate::targets::simulate::{join_parts, parts, run_part, run_test};
+use crate::targets::space::setup_for;
 use crate::targets::{Parameter, Targets};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -54,7 +55,7 @@ pub struct Job {
     pub params: Vec<f64>,
     pub test: TestKind,
     pub seed: u64,
-    /// One independent part of the test ([`crate::targets::misfit::parts`]), or the whole.
+    /// One independent part of the test ([`crate::targets::simulate::parts`]), or the whole.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub part: Option<usize>,
 }

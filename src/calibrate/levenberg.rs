@@ -207,7 +207,7 @@ fn best_moved(
         .map(|(c, ((p, r), &i))| {
             let cost = record(problem.stage, problem.eval, r);
             let mut at = x.to_vec();
-            at[c] = crate::targets::misfit::to_unit(&targets[i], p[i]);
+            at[c] = crate::targets::space::to_unit(&targets[i], p[i]);
             (at, r.clone(), cost)
         })
         .min_by(|a, b| a.2.total_cmp(&b.2))

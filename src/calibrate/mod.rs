@@ -26,9 +26,9 @@ pub mod run;
 mod simplex;
 
 use crate::lab::TestKind;
-use crate::targets::misfit::{from_unit, to_unit};
 use crate::targets::reach::{is_set_aside, OutOfReach};
-use crate::targets::{contact_field, Target, Targets};
+use crate::targets::space::{from_unit, to_unit};
+use crate::targets::{ParamName, Target, Targets};
 use argmin::core::{CostFunction, Error as ArgminError, Executor, State};
 use argmin::solver::particleswarm::ParticleSwarm;
 use evaluator::Evaluator;
@@ -99,10 +99,10 @@ fn target_stage(t: &Target) -> &'static str {
 }
 
 /// The stage a parameter belongs to.
-fn param_stage(name: &str) -> &'static str {
-    match contact_field(name) {
-        Some((_, "stiffness_n" | "ks_kn")) => "elastic",
-        _ if name.starts_with("hydraulics.") => "hydraulic",
+fn param_stage(name: ParamName) -> &'static str {
+    match name.contact_field() {
+        Some("stiffness_n" | "ks_kn") => "elastic",
+        _ if name.is_hydraulic() => "hydraulic",
         _ => "strength",
     }
 }
@@ -115,9 +115,7 @@ pub fn stages<'a>(
     max_evals: usize,
     aside: &[OutOfReach],
 ) -> Vec<Stage<'a>> {
-    let free: Vec<usize> = (0..targets.parameters.len())
-        .filter(|&i| targets.parameters[i].free)
-        .collect();
+    let free: Vec<usize> = targets.free();
     let all: Vec<&Target> = targets
         .targets
         .iter()
@@ -136,7 +134,7 @@ pub fn stages<'a>(
         let params: Vec<usize> = free
             .iter()
             .copied()
-            .filter(|&i| param_stage(&targets.parameters[i].name) == name)
+            .filter(|&i| param_stage(targets.parameters[i].name) == name)
             .collect();
         let ts: Vec<&Target> = all
             .iter()

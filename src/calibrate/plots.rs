@@ -5,7 +5,9 @@ use super::job::Tests;
 use crate::farm::Work;
 use crate::lab::{Outcome, TestKind};
 use crate::output::plot::{LinePlot, RatioBars, Series};
-use crate::targets::misfit::{achieved, run_outcome, setup_for, TestProperties};
+use crate::targets::misfit::{achieved, TestProperties};
+use crate::targets::simulate::run_outcome;
+use crate::targets::space::setup_for;
 use crate::targets::{Target, Targets};
 
 /// The target on `test`'s `property` (not a ratio), if the file has one.

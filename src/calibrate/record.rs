@@ -9,6 +9,7 @@ use super::Method;
 use crate::error::{parse_json, Error, Result};
 use crate::targets::misfit::Residual;
 use crate::targets::reach::OutOfReach;
+use crate::targets::ParamName;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -46,7 +47,7 @@ fn command_budget() -> f64 {
 pub struct Best {
     /// The fit: the least-squares minimum, or the point of the run that keeps every target
     /// within there and brings more inside (`least_squares` then holds the minimum).
-    pub params: Vec<(String, f64)>,
+    pub params: Vec<(ParamName, f64)>,
     pub misfit: f64,
     pub stages: Vec<(String, f64)>,
     pub targets: Vec<Residual>,
@@ -85,7 +86,7 @@ pub struct Best {
 /// The least-squares minimum of a run whose fit is a point that brings more targets inside.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct LeastSquares {
-    pub params: Vec<(String, f64)>,
+    pub params: Vec<(ParamName, f64)>,
     pub misfit: f64,
     pub targets: Vec<Residual>,
     /// The targets within at the fit and outside here.
@@ -95,7 +96,7 @@ pub struct LeastSquares {
 impl Best {
     /// The least-squares minimum's parameters, misfit and every target's residual: the fit's,
     /// unless the fit is another point.
-    pub fn minimum(&self) -> (&[(String, f64)], f64, &[Residual]) {
+    pub fn minimum(&self) -> (&[(ParamName, f64)], f64, &[Residual]) {
         self.least_squares
             .as_ref()
             .map_or((&self.params, self.misfit, &self.targets), |l| {

@@ -8,8 +8,9 @@ use super::conflict;
 use super::evidence::Sensitivity;
 use super::record::Best;
 use crate::specimen::mineral::{contact_type_name, CONTACT_TYPES};
-use crate::targets::misfit::{setup_for, Residual};
+use crate::targets::misfit::Residual;
 use crate::targets::reach::is_set_aside;
+use crate::targets::space::setup_for;
 use crate::targets::Targets;
 use std::fmt::Write as _;
 
@@ -81,7 +82,7 @@ fn sensitivity_table(s: &mut String, sens: &Sensitivity) {
     let _ = writeln!(
         s,
         "\n### Sensitivity: change of each standardised residual for 10 % of a parameter's range\n\n| target | {} |\n|---|{}",
-        sens.params.join(" | "),
+        sens.params.iter().map(|p| p.to_string()).collect::<Vec<_>>().join(" | "),
         "---|".repeat(sens.params.len())
     );
     for (row, t) in sens.jacobian.iter().zip(&sens.targets) {
@@ -405,10 +406,10 @@ fn most_within_line(s: &mut String, best: &Best) {
 }
 
 /// `pairs` written one by one with `each`, comma-separated.
-fn listed(pairs: &[(String, f64)], each: impl Fn(&str, f64) -> String) -> String {
+fn listed<N: std::fmt::Display>(pairs: &[(N, f64)], each: impl Fn(&str, f64) -> String) -> String {
     pairs
         .iter()
-        .map(|(n, v)| each(n, *v))
+        .map(|(n, v)| each(&n.to_string(), *v))
         .collect::<Vec<_>>()
         .join(", ")
 }

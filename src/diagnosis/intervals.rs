@@ -4,7 +4,9 @@
 use super::{three_figures, Context, FRESH_SEEDS, FRESH_SEED_OFFSET};
 use crate::calibrate::evidence::{covariance, jacobian};
 use crate::diagnosis::score;
-use crate::targets::misfit::{from_unit, to_unit, FAILED_Z};
+use crate::model::physics::MechanismId;
+use crate::targets::misfit::FAILED_Z;
+use crate::targets::space::{from_unit, to_unit};
 use crate::targets::Targets;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -23,7 +25,7 @@ use serde::{Deserialize, Serialize};
 /// It is local: it cannot know of a better minimum the refit did not reach.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Interval {
-    pub mechanism: String,
+    pub mechanism: MechanismId,
     pub value: f64,
     /// The interval's ends, within the parameter's bounds.
     pub low: f64,
@@ -71,7 +73,7 @@ pub(super) fn magnitude_intervals(
             let (down, up) = reach(&jac, &room, k, needed);
             let widen = |d: f64| (d * d + (T95_SPECIMENS * spread[k]).powi(2)).sqrt();
             Some(Interval {
-                mechanism: p.name.trim_start_matches("physics.").to_string(),
+                mechanism: p.name.mechanism().expect("an interval is of a mechanism"),
                 value: x[m],
                 low: from_unit(p, (u - widen(down)).max(0.0)),
                 high: from_unit(p, (u + widen(up)).min(1.0)),

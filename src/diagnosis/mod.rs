@@ -20,9 +20,10 @@ use crate::calibrate::record::Best;
 use crate::calibrate::{calibrate, Method, Stage};
 use crate::error::{Error, Result};
 use crate::lab::TestKind;
-use crate::model::physics::{mechanism, MECHANISMS};
-use crate::targets::misfit::{from_unit, misfit, residual, to_unit, Residual, FAILED_Z};
-use crate::targets::{tests_of, Parameter, Scale, Target, Targets};
+use crate::model::physics::{MechanismId, MECHANISMS};
+use crate::targets::misfit::{misfit, residual, Residual, FAILED_Z};
+use crate::targets::space::{from_unit, to_unit};
+use crate::targets::{tests_of, ParamName, Parameter, Scale, Target, Targets};
 use intervals::{magnitude_intervals, room, Interval};
 use locate::Mismatch;
 use rayon::prelude::*;
@@ -73,7 +74,7 @@ pub struct TimeBudget {
 /// One mechanism's standing in a round.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Candidate {
-    pub mechanism: String,
+    pub mechanism: MechanismId,
     /// The LM statistic: first-order fall of χ².
     pub score: f64,
     pub p_value: f64,
@@ -116,7 +117,7 @@ pub struct HeldOut {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Round {
     pub candidates: Vec<Candidate>,
-    pub tried: Option<String>,
+    pub tried: Option<MechanismId>,
     pub before: Standing,
     pub after: Option<Standing>,
     pub held_out: Option<HeldOut>,
@@ -149,16 +150,16 @@ pub struct Diagnosis {
     /// The first round's ranking.
     pub candidates: Vec<Candidate>,
     /// The first mechanism accepted, if any.
-    pub chosen: Option<String>,
+    pub chosen: Option<MechanismId>,
     /// Every mechanism accepted, in order.
-    pub accepted: Vec<String>,
+    pub accepted: Vec<MechanismId>,
     pub misfit_before: f64,
     pub misfit_after: f64,
     pub bic_before: f64,
     pub bic_after: f64,
     pub rounds: Vec<Round>,
     /// All parameters (mechanisms included) of the final model.
-    pub params: Vec<(String, f64)>,
+    pub params: Vec<(ParamName, f64)>,
     /// How closely the recordings fix each accepted mechanism's magnitude (empty where the
     /// time budget left no room for the Jacobian it needs).
     #[serde(default)]
@@ -176,7 +177,7 @@ pub struct Diagnosis {
 fn extended(targets: &Targets) -> Targets {
     let mut ext = targets.clone();
     for m in &MECHANISMS {
-        let name = format!("physics.{}", m.id);
+        let name = ParamName::Physics(m.id);
         if !ext.parameters.iter().any(|p| p.name == name) {
             ext.parameters.push(Parameter {
                 name,
@@ -278,7 +279,7 @@ impl Context<'_> {
 
     /// χ² at `a` and at `b` summed over the [`FRESH_SEEDS`] unseen specimens from `first`
     /// (simulated side by side).
-    fn chi2_pair_unseen(&self, a: &[f64], b: &[f64], first: u64, name: &str) -> (f64, f64) {
+    fn chi2_pair_unseen(&self, a: &[f64], b: &[f64], first: u64, name: ParamName) -> (f64, f64) {
         let pairs: Vec<(f64, f64)> = (first..first + FRESH_SEEDS)
             .into_par_iter()
             .map(|seed| self.chi2_pair_on(a, b, seed, name))
@@ -291,7 +292,7 @@ impl Context<'_> {
     /// χ² at `a` and at `b` on the specimens of `seed`, over the targets of the tests that
     /// parameter `name` acts on and that both produced: a simulation that fails on one
     /// specimen says nothing about the physics.
-    fn chi2_pair_on(&self, a: &[f64], b: &[f64], seed: u64, name: &str) -> (f64, f64) {
+    fn chi2_pair_on(&self, a: &[f64], b: &[f64], seed: u64, name: ParamName) -> (f64, f64) {
         let (ra, rb) = (self.residuals_on(a, seed), self.residuals_on(b, seed));
         let (ea, eb) = (self.scales.e(&ra), self.scales.e(&rb));
         let both = |j: &usize| {
@@ -324,8 +325,8 @@ fn lab_ci_cd(targets: &Targets) -> Option<(f64, f64)> {
     Some((level("CI_MPa")?, level("CD_MPa")?))
 }
 
-fn candidate_words(id: &str, s: &score::Score, evidence: &[(TestKind, f64)]) -> String {
-    let m = mechanism(id).expect("catalogue ids");
+fn candidate_words(id: MechanismId, s: &score::Score, evidence: &[(TestKind, f64)]) -> String {
+    let m = id.mechanism();
     let tests: Vec<String> = evidence
         .iter()
         .take(3)
@@ -378,7 +379,7 @@ fn unexplained(mismatches: &[locate::Mismatch]) -> Option<String> {
 
 fn detection_limits(candidates: &[Candidate]) -> String {
     let limit = |c: &Candidate| {
-        let unit = match mechanism(&c.mechanism).map_or("-", |m| m.unit) {
+        let unit = match c.mechanism.mechanism().unit {
             "deg" => "°",
             "-" => "",
             u => u,
@@ -390,7 +391,7 @@ fn detection_limits(candidates: &[Candidate]) -> String {
     let beyond: Vec<&str> = candidates
         .iter()
         .filter(|c| c.detectable.is_none())
-        .map(|c| c.mechanism.as_str())
+        .map(|c| c.mechanism.name())
         .collect();
     if !beyond.is_empty() {
         hidden.push(format!("{} anywhere in its range", beyond.join(" or ")));
@@ -429,9 +430,7 @@ pub fn diagnose(
             weight: targets.targets.iter().map(|t| t.weight).collect(),
             noise,
         },
-        base_free: (0..base_targets.parameters.len())
-            .filter(|&i| base_targets.parameters[i].free)
-            .collect(),
+        base_free: base_targets.free(),
         budget: opts.budget,
     };
     // From the least-squares minimum: the score test and BIC compare likelihoods, which are
@@ -510,9 +509,8 @@ pub fn diagnose(
                 let p = &targets.parameters[i];
                 let probe = p
                     .name
-                    .strip_prefix("physics.")
-                    .and_then(mechanism)
-                    .map_or(p.bounds[1] * 0.1, |m| m.probe);
+                    .mechanism()
+                    .map_or(p.bounds[1] * 0.1, |m| m.mechanism().probe);
                 to_unit(p, probe).clamp(0.01, 1.0)
             })
             .collect();
@@ -542,8 +540,11 @@ pub fn diagnose(
                 }
                 evidence.retain(|(_, f)| *f > 0.0);
                 evidence.sort_by(|a, b| b.1.total_cmp(&a.1));
-                let id = p.name.trim_start_matches("physics.").to_string();
-                let words = candidate_words(&id, &s, &evidence);
+                let id = p
+                    .name
+                    .mechanism()
+                    .expect("an idle parameter is a mechanism's");
+                let words = candidate_words(id, &s, &evidence);
                 let cand = Candidate {
                     mechanism: id,
                     score: s.lm,
@@ -624,7 +625,7 @@ pub fn diagnose(
             let refitted = refit(&ctx, [&x, &unpolished], &free, *m_idx, top_score, full)?;
             trials.push(Trial {
                 index: *m_idx,
-                mechanism: top.mechanism.clone(),
+                mechanism: top.mechanism,
                 passes: refitted.after.bic < current.bic && refitted.held_out.passed,
                 refit: refitted,
             });
@@ -666,7 +667,7 @@ pub fn diagnose(
             say(&verdict);
             rounds.push(Round {
                 candidates: listed.clone(),
-                tried: Some(t.mechanism.clone()),
+                tried: Some(t.mechanism),
                 before: current.clone(),
                 after: Some(after.clone()),
                 held_out: Some(held_out.clone()),
@@ -691,14 +692,9 @@ pub fn diagnose(
             break;
         }
     }
-    let accepted: Vec<String> = active
+    let accepted: Vec<MechanismId> = active
         .iter()
-        .map(|&i| {
-            targets.parameters[i]
-                .name
-                .trim_start_matches("physics.")
-                .to_string()
-        })
+        .filter_map(|&i| targets.parameters[i].name.mechanism())
         .collect();
     let mismatches_after = locate::locate(
         &targets.targets,
@@ -718,7 +714,7 @@ pub fn diagnose(
         .iter()
         .map(|id| match intervals.iter().find(|i| &i.mechanism == id) {
             Some(i) => format!("{id} ({})", i.words()),
-            None => id.clone(),
+            None => id.to_string(),
         })
         .collect();
     let verdict = match found.as_slice() {
@@ -772,11 +768,11 @@ pub fn diagnose(
 
 /// The first round's ranking after confirmation by refitting: the accepted mechanisms first
 /// (in the order found), then the untried ones by score, then those a refit rejected.
-fn confirmed_ranking(rounds: &[Round], accepted: &[String]) -> Vec<Candidate> {
+fn confirmed_ranking(rounds: &[Round], accepted: &[MechanismId]) -> Vec<Candidate> {
     let Some(first) = rounds.first() else {
         return Vec::new();
     };
-    let rejected: Vec<&String> = rounds
+    let rejected: Vec<&MechanismId> = rounds
         .iter()
         .filter(|r| !r.accepted)
         .filter_map(|r| r.tried.as_ref())
@@ -872,7 +868,7 @@ fn polish(ctx: &Context, x: Vec<f64>, free: &[usize], opts: Options) -> Result<V
 /// whether it passed both BIC and the held-out check.
 struct Trial {
     index: usize,
-    mechanism: String,
+    mechanism: MechanismId,
     refit: Refit,
     passes: bool,
 }
@@ -952,7 +948,7 @@ fn refit(
     // most: a mechanism that resolves a conflict between two tests (closure: the UCS test's
     // E against the hydrostatic K) has no evidence left in either alone.
     let fresh = targets.seed + FRESH_SEED_OFFSET;
-    let (before, after) = ctx.chi2_pair_unseen(x, &polished, fresh, &p.name);
+    let (before, after) = ctx.chi2_pair_unseen(x, &polished, fresh, p.name);
     let held_out = HeldOut {
         test: format!(
             "the tests it acts on, on {FRESH_SEEDS} unseen specimens (seeds {fresh}–{})",

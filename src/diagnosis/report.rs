@@ -25,7 +25,7 @@ pub fn contract_json(d: &Diagnosis) -> Value {
         "bic_before": d.bic_before,
         "bic_after": d.bic_after,
         "rounds": d.rounds,
-        "params": d.params.iter().cloned().collect::<std::collections::BTreeMap<_, _>>(),
+        "params": d.params.iter().map(|(n, v)| (n.to_string(), *v)).collect::<std::collections::BTreeMap<_, _>>(),
         "intervals": d.intervals,
         "verdict": d.verdict,
         "wall_s": d.wall_s,
@@ -172,7 +172,14 @@ pub fn plots(d: &Diagnosis, targets: &Targets) -> Vec<(String, String)> {
             .into_iter()
             .chain(extended.then(|| {
                 Series::line(
-                    format!("extended: {}", d.accepted.join(" + ")),
+                    format!(
+                        "extended: {}",
+                        d.accepted
+                            .iter()
+                            .map(|m| m.name())
+                            .collect::<Vec<_>>()
+                            .join(" + ")
+                    ),
                     pick(&d.targets_after, false),
                 )
             }))
@@ -200,7 +207,14 @@ pub fn plots(d: &Diagnosis, targets: &Targets) -> Vec<(String, String)> {
     let before = Series::markers("base model (calibrated)", z(&d.targets_before));
     let after = extended.then(|| {
         Series::markers(
-            format!("extended: {}", d.accepted.join(" + ")),
+            format!(
+                "extended: {}",
+                d.accepted
+                    .iter()
+                    .map(|m| m.name())
+                    .collect::<Vec<_>>()
+                    .join(" + ")
+            ),
             z(&d.targets_after),
         )
     });

@@ -1,7 +1,7 @@
 //! Throughput of the simulator on the default UCS test, for `calibrate bench` and `cargo bench`.
 
 use super::{ucs, LabSetup, TestKind};
-use crate::targets::{misfit, Targets};
+use crate::targets::{simulate, space, Targets};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -37,7 +37,7 @@ pub struct EvaluationCost {
 
 pub fn evaluation_cost(targets: &Targets) -> EvaluationCost {
     let initial: Vec<f64> = targets.parameters.iter().map(|p| p.initial).collect();
-    let setup = misfit::setup_for(targets, &initial);
+    let setup = space::setup_for(targets, &initial);
     let start = Instant::now();
     let tests = targets
         .tests
@@ -45,7 +45,7 @@ pub fn evaluation_cost(targets: &Targets) -> EvaluationCost {
         .map(|(name, _)| {
             let t = Instant::now();
             // A failed test costs what it took; its reason is the evaluator's business.
-            let _ = misfit::run_test(targets, &setup, *name);
+            let _ = simulate::run_test(targets, &setup, *name);
             (*name, t.elapsed().as_secs_f64())
         })
         .collect();

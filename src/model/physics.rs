@@ -68,10 +68,80 @@ impl Physics {
     }
 }
 
+/// Which mechanism of the catalogue: written by [`MechanismId::name`] in files, reports and
+/// on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum MechanismId {
+    CrackClosure,
+    BilinearEnvelope,
+    ShearDilation,
+    MatrixStorage,
+    Heterogeneity,
+    PlatenFriction,
+}
+
+impl MechanismId {
+    pub fn name(self) -> &'static str {
+        match self {
+            MechanismId::CrackClosure => "crack_closure",
+            MechanismId::BilinearEnvelope => "bilinear_envelope",
+            MechanismId::ShearDilation => "shear_dilation",
+            MechanismId::MatrixStorage => "matrix_storage",
+            MechanismId::Heterogeneity => "heterogeneity",
+            MechanismId::PlatenFriction => "platen_friction",
+        }
+    }
+
+    /// Its entry in the catalogue.
+    pub fn mechanism(self) -> &'static Mechanism {
+        MECHANISMS
+            .iter()
+            .find(|m| m.id == self)
+            .expect("every id is in the catalogue")
+    }
+}
+
+impl std::fmt::Display for MechanismId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for MechanismId {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        MECHANISMS
+            .iter()
+            .map(|m| m.id)
+            .find(|id| id.name() == s)
+            .ok_or_else(|| {
+                let ids: Vec<&str> = MECHANISMS.iter().map(|m| m.id.name()).collect();
+                format!(
+                    "unknown mechanism {s:?}; expected one of {}",
+                    ids.join(", ")
+                )
+            })
+    }
+}
+
+impl Serialize for MechanismId {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for MechanismId {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        let name = std::borrow::Cow::<str>::deserialize(d)?;
+        name.parse().map_err(serde::de::Error::custom)
+    }
+}
+
 /// One mechanism of the catalogue: its parameter (`physics.<id>` in a targets file), the
 /// range a refit searches, the value `--physics <id>` switches on, and what it looks like.
 pub struct Mechanism {
-    pub id: &'static str,
+    pub id: MechanismId,
     /// What it is, in a rock engineer's words.
     pub what: &'static str,
     /// Where in the recordings it shows.
@@ -109,7 +179,7 @@ fn platen_test(test: TestKind) -> bool {
 /// The catalogue.
 pub const MECHANISMS: [Mechanism; 6] = [
     Mechanism {
-        id: "crack_closure",
+        id: MechanismId::CrackClosure,
         what: "pre-existing microcrack closure (open microcracks in series with the grain boundaries, closing along a Bandis hyperbola)",
         signature: "low-stress compliance: concave-up start of the UCS curves, low hydrostatic K and high α against the uniaxial E",
         unit: "-",
@@ -121,7 +191,7 @@ pub const MECHANISMS: [Mechanism; 6] = [
         acts_on: any_test,
     },
     Mechanism {
-        id: "bilinear_envelope",
+        id: MechanismId::BilinearEnvelope,
         what: "bilinear peak-strength envelope (a friction angle φc/ratio above a transition normal stress of 30 MPa; the magnitude is 1 − 1/ratio)",
         signature: "strength rising less with confinement than the linear envelope allows; UCS matched but high-σ3 peaks too high",
         unit: "-",
@@ -133,7 +203,7 @@ pub const MECHANISMS: [Mechanism; 6] = [
         acts_on: any_test,
     },
     Mechanism {
-        id: "shear_dilation",
+        id: MechanismId::ShearDilation,
         what: "shear dilation of cracked grain boundaries (they open as they slide, against the confinement)",
         signature: "UCS too low for the bonds that give Ti; axial and lateral strains too small past CI; cracking too late against the peak (CI/UCS high)",
         unit: "deg",
@@ -147,7 +217,7 @@ pub const MECHANISMS: [Mechanism; 6] = [
         acts_on: any_test,
     },
     Mechanism {
-        id: "matrix_storage",
+        id: MechanismId::MatrixStorage,
         what: "fluid storage in the grains' own pores (matrix porosity)",
         signature: "Skempton B too high; undrained pore pressure rising too fast",
         unit: "-",
@@ -159,7 +229,7 @@ pub const MECHANISMS: [Mechanism; 6] = [
         acts_on: undrained_test,
     },
     Mechanism {
-        id: "heterogeneity",
+        id: MechanismId::Heterogeneity,
         what: "scatter of grain-boundary strengths within each contact type",
         signature: "cracking starting earlier (low CI/UCS) and more gradually than the model's; Ti and UCS not both met",
         unit: "-",
@@ -171,7 +241,7 @@ pub const MECHANISMS: [Mechanism; 6] = [
         acts_on: any_test,
     },
     Mechanism {
-        id: "platen_friction",
+        id: MechanismId::PlatenFriction,
         what: "end friction between the loading platens and the specimen",
         signature: "lateral strain held back (ν low for the contacts' stiffness ratio); cracking from the gripped ends (CI early); failed specimens still carrying load",
         unit: "-",
@@ -184,9 +254,9 @@ pub const MECHANISMS: [Mechanism; 6] = [
     },
 ];
 
-/// The mechanism of `id`.
+/// The mechanism named `id`.
 pub fn mechanism(id: &str) -> Option<&'static Mechanism> {
-    MECHANISMS.iter().find(|m| m.id == id)
+    id.parse::<MechanismId>().ok().map(MechanismId::mechanism)
 }
 
 /// Switches on the mechanisms of a `--physics` list: `id` at its typical value, or
@@ -198,7 +268,7 @@ pub fn parse_list(list: &[String], physics: &mut Physics) -> Result<()> {
             None => (item.as_str(), None),
         };
         let Some(m) = mechanism(id) else {
-            let ids: Vec<&str> = MECHANISMS.iter().map(|m| m.id).collect();
+            let ids: Vec<&str> = MECHANISMS.iter().map(|m| m.id.name()).collect();
             return Err(Error::bad(
                 "command line",
                 "--physics",

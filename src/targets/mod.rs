@@ -5,12 +5,13 @@
 pub mod curves;
 pub mod misfit;
 pub mod reach;
+pub mod simulate;
+pub mod space;
+
+pub use space::{ParamName, Parameter, Scale};
 
 use crate::error::{parse_json, Error, Result};
 use crate::lab::TestKind;
-use crate::model::params::CONTACT_FIELDS;
-use crate::model::physics::{mechanism, MECHANISMS};
-use crate::specimen::mineral::{contact_type_name, CONTACT_TYPES};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -238,76 +239,6 @@ pub fn tests_of<'a>(targets: impl IntoIterator<Item = &'a Target>) -> Vec<TestKi
     tests
 }
 
-/// A calibratable micro-parameter.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Parameter {
-    /// `contact.<field>` of the params file (every contact type), `types.<type>.<field>`
-    /// (one contact type), `hydraulics.a0_um` / `hydraulics.ares_um`, or `physics.<id>`.
-    pub name: String,
-    pub initial: f64,
-    pub bounds: [f64; 2],
-    #[serde(default)]
-    pub scale: Scale,
-    #[serde(default = "yes")]
-    pub free: bool,
-}
-
-fn yes() -> bool {
-    true
-}
-
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Scale {
-    #[default]
-    Linear,
-    Log,
-}
-
-/// Names of the calibratable micro-parameters and their physically admissible ranges. The
-/// mechanisms of the diagnosis's catalogue are calibratable too, as `physics.<id>` within
-/// [0, limit] (0 = off): see [`admissible`].
-pub const PARAMETERS: [(&str, f64, f64); 10] = [
-    ("contact.stiffness_n", 0.1, 1e4),
-    ("contact.ks_kn", 0.01, 2.0),
-    ("contact.tensile_mpa", 0.1, 500.0),
-    ("contact.cc_tc", 0.1, 20.0),
-    ("contact.phi_c_deg", 0.0, 89.0),
-    ("contact.phi_res_deg", 0.0, 89.0),
-    ("contact.kic_scale", 0.01, 20.0),
-    ("contact.closure_stress_mpa", 0.5, 200.0),
-    ("hydraulics.a0_um", 1e-3, 100.0),
-    ("hydraulics.ares_um", 1e-4, 100.0),
-];
-
-/// The contact field a parameter sets, and the one contact type it sets it for:
-/// `contact.<field>` (every type) or `types.<type>.<field>`; None for other names.
-pub fn contact_field(name: &str) -> Option<(Option<&str>, &str)> {
-    if let Some(field) = name.strip_prefix("contact.") {
-        return CONTACT_FIELDS.contains(&field).then_some((None, field));
-    }
-    let (ty, field) = name.strip_prefix("types.")?.split_once('.')?;
-    let known = (0..CONTACT_TYPES).any(|t| contact_type_name(t) == ty);
-    (known && CONTACT_FIELDS.contains(&field)).then_some((Some(ty), field))
-}
-
-/// The admissible range of the calibratable parameter `name`; None for an unknown name. One
-/// contact type's field has the range of the field for all of them.
-fn admissible(name: &str) -> Option<(f64, f64)> {
-    if let Some(m) = name.strip_prefix("physics.").and_then(mechanism) {
-        return Some((0.0, m.limit));
-    }
-    let name = match contact_field(name) {
-        Some((_, field)) => format!("contact.{field}"),
-        None => name.to_string(),
-    };
-    PARAMETERS
-        .iter()
-        .find(|(n, _, _)| *n == name)
-        .map(|&(_, lo, hi)| (lo, hi))
-}
-
 /// The unit a property key carries as one of its `_`-separated words (`MPa`, `GPa`, `m2`,
 /// `deg`, `MPa_m05`); a key with none is dimensionless, "-".
 fn unit_of(property: &str) -> &'static str {
@@ -330,10 +261,17 @@ fn unit_of(property: &str) -> &'static str {
 
 impl Targets {
     /// Every parameter by name, with its value in `values` (in the file's order).
-    pub fn named(&self, values: &[f64]) -> Vec<(String, f64)> {
+    /// The indices of the free parameters, in the file's order.
+    pub fn free(&self) -> Vec<usize> {
+        (0..self.parameters.len())
+            .filter(|&i| self.parameters[i].free)
+            .collect()
+    }
+
+    pub fn named(&self, values: &[f64]) -> Vec<(ParamName, f64)> {
         self.parameters
             .iter()
-            .map(|p| p.name.clone())
+            .map(|p| p.name)
             .zip(values.iter().copied())
             .collect()
     }
@@ -487,24 +425,7 @@ impl Targets {
         }
         for (i, p) in self.parameters.iter().enumerate() {
             let field = |f: &str| format!("parameters[{i}].{f}");
-            let Some((lo_ok, hi_ok)) = admissible(&p.name) else {
-                let names: Vec<String> = PARAMETERS
-                    .iter()
-                    .map(|p| p.0.to_string())
-                    .chain(MECHANISMS.iter().map(|m| format!("physics.{}", m.id)))
-                    .collect();
-                let types: Vec<String> = (0..CONTACT_TYPES).map(contact_type_name).collect();
-                return bad(
-                    field("name"),
-                    format!(
-                        "unknown parameter `{}`; expected one of {}, or types.<type>.<field> for one contact type, with a type of {} and a field of {}",
-                        p.name,
-                        names.join(", "),
-                        types.join(", "),
-                        CONTACT_FIELDS.join(", ")
-                    ),
-                );
-            };
+            let (lo_ok, hi_ok) = p.name.admissible();
             let [lo, hi] = p.bounds;
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
                 return bad(

@@ -10,8 +10,9 @@
 //! (ldb-granite.md §3.2). The fit sets those targets aside so that they do not drag E and ν
 //! away; the diagnosis takes them up.
 
-use super::{Target, Targets};
+use super::{ParamName, Target, Targets};
 use crate::lab::TestKind;
+use crate::model::physics::MechanismId;
 use serde::{Deserialize, Serialize};
 
 /// A target set aside from the base fit, and why.
@@ -65,10 +66,9 @@ pub fn is_set_aside(aside: &[OutOfReach], name: &str) -> bool {
 
 /// Whether the fit may switch crack closure on, so that the base model's relation no longer binds.
 fn closure_possible(targets: &Targets) -> bool {
-    targets
-        .parameters
-        .iter()
-        .any(|p| p.name == "physics.crack_closure" && (p.free || p.initial > 0.0))
+    targets.parameters.iter().any(|p| {
+        p.name == ParamName::Physics(MechanismId::CrackClosure) && (p.free || p.initial > 0.0)
+    })
 }
 
 /// The targets of `targets` that the base model cannot reach together with the uniaxial E and ν.
@@ -166,7 +166,7 @@ mod tests {
     fn nothing_is_out_of_reach_when_closure_may_switch_on() {
         let mut t = ldb();
         let mut p = t.parameters[0].clone();
-        p.name = "physics.crack_closure".into();
+        p.name = ParamName::Physics(MechanismId::CrackClosure);
         p.initial = 0.0;
         p.bounds = [0.0, 0.5];
         p.scale = crate::targets::Scale::Linear;
