@@ -141,6 +141,17 @@ pub fn locate(targets: &[Target], e: &[f64], ci_cd: Option<(f64, f64)>) -> Vec<M
     out
 }
 
+/// The systematic mismatches of `mismatches` in words ("ucs CD/UCS (all, z −4.2), …"), or
+/// None where there are none.
+pub fn unexplained(mismatches: &[Mismatch]) -> Option<String> {
+    let list: Vec<String> = mismatches
+        .iter()
+        .filter(|m| m.systematic)
+        .map(|m| format!("{} {} ({}, z {:+.1})", m.test, m.quantity, m.range, m.z))
+        .collect();
+    (!list.is_empty()).then(|| list.join(", "))
+}
+
 #[cfg(test)]
 mod tests {
     use super::longest_run;

@@ -9,24 +9,28 @@
 //! grain pattern makes uncertain counts for less. Every simulation goes through the run's
 //! evaluator and log: re-running a diagnosis is free.
 
+mod budget;
+mod confirm;
 pub mod intervals;
 pub mod locate;
+mod rank;
+mod refit;
 pub mod report;
 pub mod score;
 
 use crate::calibrate::evaluator::{log_path, read_log, Evaluator};
-use crate::calibrate::evidence::{affects, jacobian, jacobian_with_steps};
+use crate::calibrate::evidence::affects;
 use crate::calibrate::record::Best;
-use crate::calibrate::{calibrate, Method, Stage};
 use crate::error::{Error, Result};
 use crate::lab::TestKind;
 use crate::model::physics::{MechanismId, MECHANISMS};
 use crate::targets::misfit::{misfit, residual, Residual, FAILED_Z};
-use crate::targets::space::{from_unit, to_unit};
-use crate::targets::{tests_of, ParamName, Parameter, Scale, Target, Targets};
-use intervals::{magnitude_intervals, room, Interval};
+use crate::targets::{tests_of, ParamName, Parameter, Scale, Targets};
+use budget::{polish_and_rank_evals, RANK_EVALS};
+use intervals::{magnitude_intervals, Interval};
 use locate::Mismatch;
 use rayon::prelude::*;
+use refit::{polish, Trial};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -229,6 +233,10 @@ struct Context<'a> {
     targets: &'a Targets,
     scales: Scales,
     base_free: Vec<usize>,
+    /// The mechanisms' parameters, appended to the base model's.
+    mechanisms: std::ops::Range<usize>,
+    /// The laboratory CI and CD (MPa), where the UCS curves are cut.
+    ci_cd: Option<(f64, f64)>,
     budget: Option<TimeBudget>,
 }
 
@@ -325,24 +333,6 @@ fn lab_ci_cd(targets: &Targets) -> Option<(f64, f64)> {
     Some((level("CI_MPa")?, level("CD_MPa")?))
 }
 
-fn candidate_words(id: MechanismId, s: &score::Score, evidence: &[(TestKind, f64)]) -> String {
-    let m = id.mechanism();
-    let tests: Vec<String> = evidence
-        .iter()
-        .take(3)
-        .map(|(t, f)| format!("{t} {:.0} %", 100.0 * f))
-        .collect();
-    format!(
-        "{}: explains {:.0} % of the remaining misfit (LM = {:.1}, p = {:.2e}); signature: {}; evidence from {}",
-        m.what,
-        100.0 * s.explained,
-        s.lm,
-        s.p_value,
-        m.signature,
-        if tests.is_empty() { "none".into() } else { tests.join(", ") }
-    )
-}
-
 /// `v` to three significant figures.
 pub(crate) fn three_figures(v: f64) -> String {
     let decimals = if v == 0.0 || !v.is_finite() {
@@ -351,55 +341,6 @@ pub(crate) fn three_figures(v: f64) -> String {
         (2 - v.abs().log10().floor() as i32).max(0) as usize
     };
     format!("{v:.decimals$}")
-}
-
-/// Holm's step-down at `alpha` over one round's p values, sorted ascending: how many lead
-/// the list significantly (the j-th smallest of m passes below alpha/(m − j), and the first
-/// that fails stops the list).
-fn holm_significant(p_sorted: &[f64], alpha: f64) -> usize {
-    let m = p_sorted.len();
-    p_sorted
-        .iter()
-        .enumerate()
-        .take_while(|(j, p)| **p < alpha / (m - j) as f64)
-        .count()
-}
-
-/// What the recordings could have shown: each mechanism's smallest detectable magnitude.
-/// The systematic mismatches of `mismatches` in words ("ucs CD/UCS (all, z −4.2), …"), or
-/// None where there are none.
-fn unexplained(mismatches: &[locate::Mismatch]) -> Option<String> {
-    let list: Vec<String> = mismatches
-        .iter()
-        .filter(|m| m.systematic)
-        .map(|m| format!("{} {} ({}, z {:+.1})", m.test, m.quantity, m.range, m.z))
-        .collect();
-    (!list.is_empty()).then(|| list.join(", "))
-}
-
-fn detection_limits(candidates: &[Candidate]) -> String {
-    let limit = |c: &Candidate| {
-        let unit = match c.mechanism.mechanism().unit {
-            "deg" => "°",
-            "-" => "",
-            u => u,
-        };
-        c.detectable
-            .map(|v| format!("{} below {}{unit}", c.mechanism, three_figures(v)))
-    };
-    let mut hidden: Vec<String> = candidates.iter().filter_map(limit).collect();
-    let beyond: Vec<&str> = candidates
-        .iter()
-        .filter(|c| c.detectable.is_none())
-        .map(|c| c.mechanism.name())
-        .collect();
-    if !beyond.is_empty() {
-        hidden.push(format!("{} anywhere in its range", beyond.join(" or ")));
-    }
-    format!(
-        "to first order these recordings could not have shown {} (lower bounds: another specimen and the free parameters may hide more)",
-        hidden.join(", ")
-    )
 }
 
 /// Diagnoses the finished run in `dir` (its targets and best fit), writing `diagnosis.json`.
@@ -412,30 +353,10 @@ pub fn diagnose(
 ) -> Result<Diagnosis> {
     let start = Instant::now();
     let targets = extended(base_targets);
-    let (previous, torn) = read_log(&log_path(dir));
-    if let Some(msg) = torn {
-        say(&format!("warning: {msg}"));
-    }
-    let eval = Evaluator::new(&targets, Some(&log_path(dir)), previous)?;
-    let noise: Vec<f64> = (0..targets.targets.len())
-        .map(|j| {
-            let s = best.spread.get(j).map_or(0.0, |r| r.std_over_tol);
-            (1.0 + if s.is_finite() { s * s } else { 0.0 }).sqrt()
-        })
-        .collect();
-    let ctx = Context {
-        eval,
-        targets: &targets,
-        scales: Scales {
-            weight: targets.targets.iter().map(|t| t.weight).collect(),
-            noise,
-        },
-        base_free: base_targets.free(),
-        budget: opts.budget,
-    };
+    let ctx = context(dir, base_targets, &targets, best, opts, &mut say)?;
     // From the least-squares minimum: the score test and BIC compare likelihoods, which are
     // greatest there, whichever point the calibration reports as its fit.
-    let mut x: Vec<f64> = targets
+    let calibrated_x: Vec<f64> = targets
         .parameters
         .iter()
         .map(|p| {
@@ -446,34 +367,127 @@ pub fn diagnose(
                 .map_or(p.initial, |(_, v)| *v)
         })
         .collect();
-    let ci_cd = lab_ci_cd(&targets);
-    let (calibrated, _) = ctx.standing(&x, ctx.base_free.len());
-    // What each round's polish started from: a refit may start there as well.
-    let mut unpolished = x.clone();
-    // The extended model's refit gets a fresh budget; the base model gets the same first, so
-    // what the comparison credits to a mechanism is not simply more optimisation.
-    if ctx.in_time(polish_and_rank_evals(ctx.base_free.len(), opts)) {
-        x = polish(&ctx, x, &ctx.base_free, opts)?;
-    } else {
-        say("no time left to polish the base model first: diagnosing at the calibrated fit");
+    let x = polish_first(&ctx, calibrated_x.clone(), opts, &mut say)?;
+    let (standing, residuals) = ctx.standing(&x, ctx.base_free.len());
+    let mismatches = locate::locate(
+        &targets.targets,
+        &ctx.scales.unweighted(&residuals),
+        ctx.ci_cd,
+    );
+    let systematic = mismatches.iter().filter(|m| m.systematic).count();
+    say(&format!(
+        "diagnosis: χ² {:.1}, {systematic} systematic mismatches",
+        standing.chi2
+    ));
+    let base = Baseline {
+        standing,
+        residuals,
+        mismatches,
+    };
+    // What the first round's polish started from: a refit may start there as well.
+    let search = search(&ctx, x, calibrated_x, &base, opts, &mut say)?;
+    let d = conclude(&ctx, search, base, start, &mut say);
+    let json = serde_json::to_string_pretty(&d).map_err(|e| Error::Internal(e.to_string()))?;
+    crate::output::write_atomic(&dir.join("diagnosis.json"), json.as_bytes())?;
+    // Written; a log that could not keep its simulations is still the user's to know.
+    if let Some(e) = ctx.eval.checkpoint_error() {
+        return Err(e);
     }
-    let (first, res0) = ctx.standing(&x, ctx.base_free.len());
+    Ok(d)
+}
+
+/// The diagnosis's context: the extended `targets`' evaluator on the run's log in `dir`
+/// and the noise scale of the calibration's evidence in `best`.
+fn context<'a>(
+    dir: &Path,
+    base_targets: &Targets,
+    targets: &'a Targets,
+    best: &Best,
+    opts: Options,
+    say: &mut dyn FnMut(&str),
+) -> Result<Context<'a>> {
+    let (previous, torn) = read_log(&log_path(dir));
+    if let Some(msg) = torn {
+        say(&format!("warning: {msg}"));
+    }
+    let eval = Evaluator::new(targets, Some(&log_path(dir)), previous)?;
+    let noise: Vec<f64> = (0..targets.targets.len())
+        .map(|j| {
+            let s = best.spread.get(j).map_or(0.0, |r| r.std_over_tol);
+            (1.0 + if s.is_finite() { s * s } else { 0.0 }).sqrt()
+        })
+        .collect();
+    Ok(Context {
+        eval,
+        targets,
+        scales: Scales {
+            weight: targets.targets.iter().map(|t| t.weight).collect(),
+            noise,
+        },
+        base_free: base_targets.free(),
+        mechanisms: base_targets.parameters.len()..targets.parameters.len(),
+        ci_cd: lab_ci_cd(targets),
+        budget: opts.budget,
+    })
+}
+
+/// The base model polished at the calibrated point `x` before anything is scored: the
+/// extended model's refit gets a fresh budget, and the base model the same first, so what
+/// the comparison credits to a mechanism is not simply more optimisation.
+fn polish_first(
+    ctx: &Context,
+    x: Vec<f64>,
+    opts: Options,
+    say: &mut dyn FnMut(&str),
+) -> Result<Vec<f64>> {
+    let free = ctx.base_free.len();
+    if !ctx.in_time(polish_and_rank_evals(free, opts)) {
+        say("no time left to polish the base model first: diagnosing at the calibrated fit");
+        return Ok(x);
+    }
+    let (calibrated, _) = ctx.standing(&x, free);
+    let polished = polish(ctx, x, &ctx.base_free, opts)?;
+    let (first, _) = ctx.standing(&polished, free);
     if first.chi2 < calibrated.chi2 {
         say(&format!(
             "base model polished first: χ² {:.1} → {:.1}",
             calibrated.chi2, first.chi2
         ));
     }
-    let mismatches = locate::locate(&targets.targets, &ctx.scales.unweighted(&res0), ci_cd);
-    let systematic = mismatches.iter().filter(|m| m.systematic).count();
-    say(&format!(
-        "diagnosis: χ² {:.1}, {systematic} systematic mismatches",
-        first.chi2
-    ));
+    Ok(polished)
+}
+
+/// The base model where the diagnosis starts: its standing, residuals and mismatches.
+struct Baseline {
+    standing: Standing,
+    residuals: Vec<Residual>,
+    mismatches: Vec<Mismatch>,
+}
+
+/// Where the rounds ended: the final point, the mechanisms switched on (their parameters'
+/// indices) and each round's record.
+struct Search {
+    x: Vec<f64>,
+    active: Vec<usize>,
+    current: Standing,
+    current_res: Vec<Residual>,
+    rounds: Vec<Round>,
+}
+
+/// Up to `opts.max_mechanisms` rounds from the polished `x` (`unpolished` the point before
+/// the polish): polish, rank, confirm; each accepted mechanism stays on.
+fn search(
+    ctx: &Context,
+    mut x: Vec<f64>,
+    mut unpolished: Vec<f64>,
+    base: &Baseline,
+    opts: Options,
+    say: &mut dyn FnMut(&str),
+) -> Result<Search> {
     let mut active: Vec<usize> = Vec::new();
     let mut rounds: Vec<Round> = Vec::new();
-    let mut current = first.clone();
-    let mut current_res = res0.clone();
+    let mut current = base.standing.clone();
+    let mut current_res = base.residuals.clone();
     for _ in 0..opts.max_mechanisms {
         let free: Vec<usize> = ctx.base_free.iter().chain(&active).copied().collect();
         if !active.is_empty() {
@@ -483,7 +497,7 @@ pub fn diagnose(
                 break;
             }
             unpolished = x.clone();
-            x = polish(&ctx, x, &free, opts)?;
+            x = polish(ctx, x, &free, opts)?;
             (current, current_res) = ctx.standing(&x, free.len());
         }
         // The whole command keeps to its budget: short of time for the ranking, the
@@ -494,193 +508,38 @@ pub fn diagnose(
             rounds.push(Round::untried(Vec::new(), &current, verdict));
             break;
         }
-        let idle: Vec<usize> = (base_targets.parameters.len()..targets.parameters.len())
+        let idle: Vec<usize> = ctx
+            .mechanisms
+            .clone()
             .filter(|i| !active.contains(i))
             .collect();
-        let e = ctx.scales.e(&current_res);
-        let jac = ctx.scales.rows(jacobian(&ctx.eval, &x, &free));
-        let room = room(&targets, &x, &free);
-        // Each mechanism's signature is the secant to its probe magnitude: several of them
-        // (friction, scatter, dilation) act only past a threshold, so a small step can miss
-        // them.
-        let steps: Vec<f64> = idle
-            .iter()
-            .map(|&i| {
-                let p = &targets.parameters[i];
-                let probe = p
-                    .name
-                    .mechanism()
-                    .map_or(p.bounds[1] * 0.1, |m| m.mechanism().probe);
-                to_unit(p, probe).clamp(0.01, 1.0)
-            })
-            .collect();
-        let sens = ctx
-            .scales
-            .rows(jacobian_with_steps(&ctx.eval, &x, &idle, &steps));
-        // What a mechanism must score to be tried had it made the recordings alone on top of
-        // what is left: significant at Holm's first (strictest) threshold, and its share of
-        // the grown misfit large enough.
-        let lm_needed = score::lm_for_p(ALPHA / idle.len().max(1) as f64)
-            .max(score::sq(&e) * MIN_EXPLAINED / (1.0 - MIN_EXPLAINED));
-        let mut candidates: Vec<(usize, Candidate, score::Score)> = idle
-            .iter()
-            .enumerate()
-            .map(|(c, &i)| {
-                let g: Vec<f64> = sens.iter().map(|row| row[c]).collect();
-                let s = score::score(&e, &jac, &room, &g);
-                let p = &targets.parameters[i];
-                let detectable =
-                    score::detectable(&jac, &room, &g, lm_needed).map(|u| from_unit(p, u));
-                let mut evidence: Vec<(TestKind, f64)> = Vec::new();
-                for (share, t) in s.shares.iter().zip(&targets.targets) {
-                    match evidence.iter_mut().find(|(n, _)| *n == t.test) {
-                        Some(entry) => entry.1 += share,
-                        None => evidence.push((t.test, *share)),
-                    }
-                }
-                evidence.retain(|(_, f)| *f > 0.0);
-                evidence.sort_by(|a, b| b.1.total_cmp(&a.1));
-                let id = p
-                    .name
-                    .mechanism()
-                    .expect("an idle parameter is a mechanism's");
-                let words = candidate_words(id, &s, &evidence);
-                let cand = Candidate {
-                    mechanism: id,
-                    score: s.lm,
-                    p_value: s.p_value,
-                    explained: s.explained,
-                    evidence,
-                    words,
-                    detectable,
-                    status: "untried".into(),
-                };
-                (i, cand, s)
-            })
-            .collect();
-        candidates.sort_by(|a, b| b.1.score.total_cmp(&a.1.score));
-        let listed: Vec<Candidate> = candidates.iter().map(|c| c.1.clone()).collect();
-        // The scores have one degree of freedom each: best score first is smallest p first.
-        let p_sorted: Vec<f64> = candidates.iter().map(|c| c.2.p_value).collect();
-        let significant: Vec<&(usize, Candidate, score::Score)> = candidates
-            .iter()
-            .take(holm_significant(&p_sorted, ALPHA))
-            .filter(|c| c.2.explained >= MIN_EXPLAINED)
-            .take(TRIES_PER_ROUND)
-            .collect();
+        let ranked = rank::rank(ctx, &x, &free, &idle, &current_res);
+        let listed: Vec<Candidate> = ranked.iter().map(|c| c.1.clone()).collect();
+        let significant = rank::significant(&ranked);
         if significant.is_empty() {
-            // Systematic mismatches with nothing in the catalogue to explain them are physics
-            // outside it, never "nothing missing".
-            let systematic = locate::locate(
-                &targets.targets,
+            let left = locate::locate(
+                &ctx.targets.targets,
                 &ctx.scales.unweighted(&current_res),
-                ci_cd,
+                ctx.ci_cd,
             );
-            let head = match unexplained(&systematic) {
-                Some(list) => format!(
-                    "the misfit in {list} is not explained by any mechanism of the catalogue: none explains"
-                ),
-                None => "nothing missing: no mechanism explains".to_string(),
-            };
-            let verdict = format!(
-                "{head} at least {:.0} % of the remaining misfit at p < {} (familywise {ALPHA}: Holm over {} mechanisms); {}",
-                100.0 * MIN_EXPLAINED,
-                three_figures(ALPHA / p_sorted.len().max(1) as f64),
-                p_sorted.len(),
-                detection_limits(&listed)
-            );
+            let verdict = rank::none_significant(&ranked, &left);
             rounds.push(Round::untried(listed, &current, verdict));
             break;
         }
-        // Confirm the candidates by refitting each (best score first) and take, of those that
-        // pass, the one that fits best: the score is first order, and two mechanisms with
-        // alike signatures (closure's and dilation's compliance) are told apart by their fits.
-        let mut trials: Vec<Trial> = Vec::new();
-        // Each refit frees one parameter more than this round fits: every search has one budget.
-        let full = refit_budget(free.len() + 1, opts);
-        for (m_idx, top, top_score) in significant {
-            // Every candidate adds one parameter, so none can beat a passing refit's BIC by
-            // more than the χ² that refit leaves.
-            if trials
-                .iter()
-                .any(|t| t.passes && t.refit.after.chi2 < DECISIVE_BIC)
-            {
-                break;
-            }
-            // Short of time a refit searches with what its starts and held-out check leave
-            // (see `refit`): a first confirmation now beats none, and `calibrate diagnose`
-            // goes on from the cached simulations.
-            if !ctx.in_time(REFIT_OVERHEAD) {
-                let verdict = format!(
-                    "time budget spent before {} could be refitted: `calibrate diagnose` on this run confirms it (the simulations so far are cached)",
-                    top.mechanism
-                );
-                say(&verdict);
-                if trials.is_empty() {
-                    rounds.push(Round::untried(listed.clone(), &current, verdict));
-                }
-                break;
-            }
-            say(&format!("trying {}", top.words));
-            let refitted = refit(&ctx, [&x, &unpolished], &free, *m_idx, top_score, full)?;
-            trials.push(Trial {
-                index: *m_idx,
-                mechanism: top.mechanism,
-                passes: refitted.after.bic < current.bic && refitted.held_out.passed,
-                refit: refitted,
-            });
-        }
-        let best = trials
-            .iter()
-            .enumerate()
-            .filter(|(_, t)| t.passes)
-            .min_by(|a, b| a.1.refit.after.bic.total_cmp(&b.1.refit.after.bic))
-            .map(|(k, _)| k);
-        for (k, t) in trials.iter().enumerate() {
-            let (after, held_out) = (&t.refit.after, &t.refit.held_out);
-            let accepted = best == Some(k);
-            let outcome = match (accepted, t.passes, best) {
-                (true, ..) => "accepted".to_string(),
-                (false, true, Some(b)) => {
-                    format!("passes, but {} fits better", trials[b].mechanism)
-                }
-                _ => "rejected".to_string(),
-            };
-            let mut verdict = format!(
-                "{} {outcome}: BIC {:.1} → {:.1}, held-out {} χ² {:.1} → {:.1}",
-                t.mechanism,
-                current.bic,
-                after.bic,
-                held_out.test,
-                held_out.chi2_before,
-                held_out.chi2_after
-            );
-            if t.refit.searched < full {
-                let search = match t.refit.searched {
-                    0 => format!("its best start, without the search's {full} evaluations"),
-                    had => format!("{had} of its search's {full} evaluations"),
-                };
-                verdict += &format!(
-                    " (a short refit, what the time budget left: {search}; `calibrate diagnose` on this run refits in full from the cached simulations)"
-                );
-            }
-            say(&verdict);
-            rounds.push(Round {
-                candidates: listed.clone(),
-                tried: Some(t.mechanism),
-                before: current.clone(),
-                after: Some(after.clone()),
-                held_out: Some(held_out.clone()),
-                value: Some(t.refit.value),
-                accepted,
-                verdict,
-            });
-        }
+        let at = confirm::RoundAt {
+            x: &x,
+            unpolished: &unpolished,
+            free: &free,
+            current: &current,
+            listed: &listed,
+        };
+        let (tried, accepted) = confirm::confirm(ctx, at, &significant, opts, say)?;
+        rounds.extend(tried);
         let Some(Trial {
             index,
             refit: refitted,
             ..
-        }) = best.map(|k| trials.swap_remove(k))
+        }) = accepted
         else {
             break;
         };
@@ -692,6 +551,33 @@ pub fn diagnose(
             break;
         }
     }
+    Ok(Search {
+        x,
+        active,
+        current,
+        current_res,
+        rounds,
+    })
+}
+
+/// The diagnosis from where the rounds ended: the mechanisms accepted with their intervals,
+/// what is left unexplained, and the verdict in words.
+fn conclude(
+    ctx: &Context,
+    search: Search,
+    base: Baseline,
+    start: Instant,
+    say: &mut dyn FnMut(&str),
+) -> Diagnosis {
+    let targets = ctx.targets;
+    let Search {
+        x,
+        active,
+        current,
+        current_res,
+        rounds,
+    } = search;
+    let first = base.standing;
     let accepted: Vec<MechanismId> = active
         .iter()
         .filter_map(|&i| targets.parameters[i].name.mechanism())
@@ -699,13 +585,13 @@ pub fn diagnose(
     let mismatches_after = locate::locate(
         &targets.targets,
         &ctx.scales.unweighted(&current_res),
-        ci_cd,
+        ctx.ci_cd,
     );
     let free: Vec<usize> = ctx.base_free.iter().chain(&active).copied().collect();
     let intervals = if active.is_empty() {
         Vec::new()
     } else if ctx.in_time(free.len() + FRESH_SEEDS as usize) {
-        magnitude_intervals(&ctx, &x, &free, &active, current.chi2)
+        magnitude_intervals(ctx, &x, &free, &active, current.chi2)
     } else {
         say("no time left for the recovered magnitudes' intervals");
         Vec::new()
@@ -730,7 +616,7 @@ pub fn diagnose(
                 first.bic,
                 current.bic
             );
-            if let Some(list) = unexplained(&mismatches_after) {
+            if let Some(list) = locate::unexplained(&mismatches_after) {
                 v += &format!(
                     "; the misfit left in {list} is not explained by any mechanism of the catalogue"
                 );
@@ -738,8 +624,8 @@ pub fn diagnose(
             v
         }
     };
-    let d = Diagnosis {
-        mismatches,
+    Diagnosis {
+        mismatches: base.mismatches,
         candidates: confirmed_ranking(&rounds, &accepted),
         chosen: accepted.first().cloned(),
         accepted,
@@ -750,20 +636,13 @@ pub fn diagnose(
         rounds,
         params: targets.named(&x),
         intervals,
-        targets_before: res0,
+        targets_before: base.residuals,
         targets_after: current_res,
         mismatches_after,
         verdict,
         simulations_run: ctx.eval.simulations_run(),
         wall_s: start.elapsed().as_secs_f64(),
-    };
-    let json = serde_json::to_string_pretty(&d).map_err(|e| Error::Internal(e.to_string()))?;
-    crate::output::write_atomic(&dir.join("diagnosis.json"), json.as_bytes())?;
-    // Written; a log that could not keep its simulations is still the user's to know.
-    if let Some(e) = ctx.eval.checkpoint_error() {
-        return Err(e);
     }
-    Ok(d)
 }
 
 /// The first round's ranking after confirmation by refitting: the accepted mechanisms first
@@ -803,202 +682,4 @@ fn confirmed_ranking(rounds: &[Round], accepted: &[MechanismId]) -> Vec<Candidat
     // Stable: within a class the score order stays.
     out.sort_by_key(order);
     out
-}
-
-/// Evaluations of a polish of `free` parameters.
-fn polish_budget(free: usize, opts: Options) -> usize {
-    (opts.refit_evals / 2).max(3 * (free + 1))
-}
-
-/// Evaluations a polish takes with the ranking that must follow it: at the polished point
-/// the ranking needs a fresh Jacobian and every mechanism's secant, so a polish is only
-/// started when both fit in the time left.
-fn polish_and_rank_evals(free: usize, opts: Options) -> usize {
-    polish_budget(free, opts) + free + RANK_EVALS
-}
-
-/// Evaluations, at the calibration's pace, that the ranking's mechanism columns take: one per
-/// mechanism and half as much again, since the probes run slower than the base model (on LdB
-/// the six took 8.1 of the calibration's evaluations, shear dilation's 4× the others).
-const RANK_EVALS: usize = MECHANISMS.len() * 3 / 2;
-
-/// Evaluations of a refit of `free` parameters (the mechanism's among them) before its
-/// polish.
-fn refit_budget(free: usize, opts: Options) -> usize {
-    // A Jacobian and a step or two at the least.
-    opts.refit_evals.max(3 * (free + 1))
-}
-
-/// Evaluations of a refit's held-out check: both models on each unseen specimen.
-const HELD_OUT_EVALS: usize = 2 * FRESH_SEEDS as usize;
-/// Evaluations a refit takes besides its search: its three starts and the held-out check.
-const REFIT_OVERHEAD: usize = 3 + HELD_OUT_EVALS;
-
-/// The search a refit of `free` parameters gets, its starts done, out of the `left`
-/// evaluations the deadline allows (None: no deadline): its `full` budget, or what the
-/// held-out check leaves, down to one Levenberg–Marquardt iteration (its start, a Jacobian
-/// and two trial steps); 0 when not even that fits, and the best start stands.
-fn refit_share(full: usize, free: usize, left: Option<usize>) -> usize {
-    let share = left.map_or(full, |l| full.min(l.saturating_sub(HELD_OUT_EVALS)));
-    if share >= free + 3 {
-        share
-    } else {
-        0
-    }
-}
-
-fn polish(ctx: &Context, x: Vec<f64>, free: &[usize], opts: Options) -> Result<Vec<f64>> {
-    let stage = Stage {
-        name: "polish before scoring",
-        params: free.to_vec(),
-        targets: ctx.targets.targets.iter().collect(),
-        budget: polish_budget(free.len(), opts),
-    };
-    let fit = calibrate(&ctx.eval, &[stage], Method::Lm, x.clone(), |_| {})
-        .map_err(|e| Error::Internal(e.to_string()))?;
-    let chi2 = |p: &[f64]| ctx.standing(p, free.len()).0.chi2;
-    Ok(if chi2(&fit.params) < chi2(&x) {
-        fit.params
-    } else {
-        x
-    })
-}
-
-/// A candidate refitted in a round: its parameter's index, its id, what the refit gave and
-/// whether it passed both BIC and the held-out check.
-struct Trial {
-    index: usize,
-    mechanism: MechanismId,
-    refit: Refit,
-    passes: bool,
-}
-
-/// What a refit with a mechanism gave.
-struct Refit {
-    /// The mechanism's fitted value.
-    value: f64,
-    after: Standing,
-    held_out: HeldOut,
-    params: Vec<f64>,
-    residuals: Vec<Residual>,
-    /// Evaluations its search had: fewer than its full budget where the time budget cut it
-    /// short.
-    searched: usize,
-}
-
-/// Refits with mechanism `m` free on every target and checks it on unseen specimens. It
-/// warm-starts at the best of three: the score's first-order step of the mechanism alone and
-/// its Gauss–Newton step with the fitted parameters' moves, both from the polished fit `x`,
-/// and the step alone from the fit before that polish. The polish fits the base model to
-/// every target, so it gives up the targets the mechanism is needed for (on LdB it trades E
-/// for the hydrostatic K); the unpolished fit kept them, and the mechanism may reconcile both.
-fn refit(
-    ctx: &Context,
-    [x, unpolished]: [&[f64]; 2],
-    free: &[usize],
-    m: usize,
-    s: &score::Score,
-    full: usize,
-) -> Result<Refit> {
-    let targets = ctx.targets;
-    let p = &targets.parameters[m];
-    let step = from_unit(p, s.step.clamp(0.05, 1.0));
-    let mut alone = x.to_vec();
-    alone[m] = step;
-    let mut kept = unpolished.to_vec();
-    kept[m] = step;
-    let mut joint = alone.clone();
-    for (&i, d) in free.iter().zip(&s.shift) {
-        let q = &targets.parameters[i];
-        joint[i] = from_unit(q, (to_unit(q, x[i]) + d).clamp(0.0, 1.0));
-    }
-    let mut all_free: Vec<usize> = free.to_vec();
-    all_free.push(m);
-    let all: Vec<&Target> = targets.targets.iter().collect();
-    let mut starts = vec![alone, joint];
-    if kept != starts[0] {
-        starts.push(kept);
-    }
-    let started = Instant::now();
-    let costs = ctx.eval.misfits(&starts, &all, "refit");
-    // The extended model's evaluations may be slower than the calibration's (crack closure's
-    // compliant contacts take more steps): the starts measure them.
-    let pace = started.elapsed() / starts.len() as u32;
-    let budget = refit_share(full, all_free.len(), ctx.evals_left(Some(pace)));
-    let (start, _) = starts
-        .into_iter()
-        .zip(costs)
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .expect("at least two starts");
-    let stage = Stage {
-        name: "refit",
-        params: all_free.clone(),
-        targets: all,
-        budget,
-    };
-    let polished = if budget == 0 {
-        start
-    } else {
-        calibrate(&ctx.eval, &[stage], Method::Lm, start, |_| {})
-            .map(|f| f.params)
-            .map_err(|e| Error::Internal(e.to_string()))?
-    };
-    // The held-out check: the extended model's prediction on specimens neither fit has seen,
-    // over the tests the mechanism acts on. Leaving a test out instead fails where it matters
-    // most: a mechanism that resolves a conflict between two tests (closure: the UCS test's
-    // E against the hydrostatic K) has no evidence left in either alone.
-    let fresh = targets.seed + FRESH_SEED_OFFSET;
-    let (before, after) = ctx.chi2_pair_unseen(x, &polished, fresh, p.name);
-    let held_out = HeldOut {
-        test: format!(
-            "the tests it acts on, on {FRESH_SEEDS} unseen specimens (seeds {fresh}–{})",
-            fresh + FRESH_SEEDS - 1
-        ),
-        chi2_before: before,
-        chi2_after: after,
-        passed: after < before,
-    };
-    let (after, res) = ctx.standing(&polished, all_free.len());
-    Ok(Refit {
-        value: polished[m],
-        after,
-        held_out,
-        params: polished,
-        residuals: res,
-        searched: budget,
-    })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn holm_steps_down_and_stops_at_the_first_failure() {
-        // Six mechanisms at 1 %: thresholds 0.00167, 0.002, 0.0025, 0.00333, 0.005, 0.01.
-        assert_eq!(
-            holm_significant(&[1e-4, 1.9e-3, 3e-3, 0.2, 0.3, 0.4], 0.01),
-            2
-        );
-        // The fourth would pass its own threshold, but the third failed first.
-        assert_eq!(
-            holm_significant(&[1e-4, 1e-4, 0.003, 0.003, 0.3, 0.4], 0.01),
-            2
-        );
-        assert_eq!(holm_significant(&[0.004, 0.009], 0.01), 2);
-        assert_eq!(holm_significant(&[0.006, 0.009], 0.01), 0);
-        assert_eq!(holm_significant(&[], 0.01), 0);
-    }
-
-    #[test]
-    fn a_refit_short_of_time_searches_with_what_is_left_down_to_one_iteration() {
-        // Ten parameters: one iteration is its start, ten Jacobian columns and two steps.
-        assert_eq!(refit_share(33, 10, None), 33);
-        assert_eq!(refit_share(33, 10, Some(100)), 33);
-        assert_eq!(refit_share(33, 10, Some(HELD_OUT_EVALS + 20)), 20);
-        assert_eq!(refit_share(33, 10, Some(HELD_OUT_EVALS + 13)), 13);
-        // Short of one iteration the best start stands.
-        assert_eq!(refit_share(33, 10, Some(HELD_OUT_EVALS + 12)), 0);
-        assert_eq!(refit_share(33, 10, Some(0)), 0);
-    }
 }

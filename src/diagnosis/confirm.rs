@@ -1,0 +1,119 @@
+//! A round's confirmation: its significant candidates refitted (best score first), each
+//! judged by BIC and the held-out check, and the one that passes and fits best accepted.
+
+use super::budget::{refit_budget, REFIT_OVERHEAD};
+use super::rank::Ranked;
+use super::refit::{refit, Trial};
+use super::{Candidate, Context, Options, Round, Standing, DECISIVE_BIC};
+use crate::error::Result;
+
+/// Where a round stands when its candidates are confirmed.
+pub(super) struct RoundAt<'a> {
+    /// The polished fit, and the fit before that polish (a refit may start from either).
+    pub x: &'a [f64],
+    pub unpolished: &'a [f64],
+    /// The parameters this round fits.
+    pub free: &'a [usize],
+    pub current: &'a Standing,
+    /// The round's whole ranking, as its records list it.
+    pub listed: &'a [Candidate],
+}
+
+/// Refits each of `significant` in turn and records every refit as a round; the accepted
+/// trial, if any passes. The score is first order, and two mechanisms with alike signatures
+/// (closure's and dilation's compliance) are told apart by their fits.
+pub(super) fn confirm(
+    ctx: &Context,
+    at: RoundAt,
+    significant: &[&Ranked],
+    opts: Options,
+    say: &mut dyn FnMut(&str),
+) -> Result<(Vec<Round>, Option<Trial>)> {
+    let mut rounds = Vec::new();
+    let mut trials: Vec<Trial> = Vec::new();
+    // Each refit frees one parameter more than this round fits: every search has one budget.
+    let full = refit_budget(at.free.len() + 1, opts);
+    for (m_idx, top, top_score) in significant.iter().copied() {
+        // Every candidate adds one parameter, so none can beat a passing refit's BIC by
+        // more than the χ² that refit leaves.
+        if trials
+            .iter()
+            .any(|t| t.passes && t.refit.after.chi2 < DECISIVE_BIC)
+        {
+            break;
+        }
+        // Short of time a refit searches with what its starts and held-out check leave
+        // (see `refit`): a first confirmation now beats none, and `calibrate diagnose`
+        // goes on from the cached simulations.
+        if !ctx.in_time(REFIT_OVERHEAD) {
+            let verdict = format!(
+                "time budget spent before {} could be refitted: `calibrate diagnose` on this run confirms it (the simulations so far are cached)",
+                top.mechanism
+            );
+            say(&verdict);
+            if trials.is_empty() {
+                rounds.push(Round::untried(at.listed.to_vec(), at.current, verdict));
+            }
+            break;
+        }
+        say(&format!("trying {}", top.words));
+        let refitted = refit(ctx, [at.x, at.unpolished], at.free, *m_idx, top_score, full)?;
+        trials.push(Trial {
+            index: *m_idx,
+            mechanism: top.mechanism,
+            passes: refitted.after.bic < at.current.bic && refitted.held_out.passed,
+            refit: refitted,
+        });
+    }
+    let best = trials
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| t.passes)
+        .min_by(|a, b| a.1.refit.after.bic.total_cmp(&b.1.refit.after.bic))
+        .map(|(k, _)| k);
+    for (k, t) in trials.iter().enumerate() {
+        let verdict = verdict(t, best.map(|b| (b == k, &trials[b])), at.current, full);
+        say(&verdict);
+        rounds.push(Round {
+            candidates: at.listed.to_vec(),
+            tried: Some(t.mechanism),
+            before: at.current.clone(),
+            after: Some(t.refit.after.clone()),
+            held_out: Some(t.refit.held_out.clone()),
+            value: Some(t.refit.value),
+            accepted: best == Some(k),
+            verdict,
+        });
+    }
+    Ok((rounds, best.map(|k| trials.swap_remove(k))))
+}
+
+/// What the refit of trial `t` says, given the round's best passing trial (and whether it
+/// is `t`), the standing before and the search's full budget.
+fn verdict(t: &Trial, best: Option<(bool, &Trial)>, current: &Standing, full: usize) -> String {
+    let (after, held_out) = (&t.refit.after, &t.refit.held_out);
+    let outcome = match (best, t.passes) {
+        (Some((true, _)), _) => "accepted".to_string(),
+        (Some((false, b)), true) => format!("passes, but {} fits better", b.mechanism),
+        _ => "rejected".to_string(),
+    };
+    let mut verdict = format!(
+        "{} {outcome}: BIC {:.1} → {:.1}, held-out {} χ² {:.1} → {:.1}",
+        t.mechanism,
+        current.bic,
+        after.bic,
+        held_out.test,
+        held_out.chi2_before,
+        held_out.chi2_after
+    );
+    if t.refit.searched < full {
+        let search = match t.refit.searched {
+            0 => format!("its best start, without the search's {full} evaluations"),
+            had => format!("{had} of its search's {full} evaluations"),
+        };
+        verdict += &format!(
+            " (a short refit, what the time budget left: {search}; `calibrate diagnose` on this run refits in full from the cached simulations)"
+        );
+    }
+    verdict
+}

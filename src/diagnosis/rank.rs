@@ -1,0 +1,200 @@
+//! A round's ranking: every idle mechanism scored at the current fit by what it explains
+//! beyond the fitted parameters, the detection limits that follow, and which candidates
+//! are significant over the catalogue (Holm).
+
+use super::{
+    locate, score, three_figures, Candidate, Context, ALPHA, MIN_EXPLAINED, TRIES_PER_ROUND,
+};
+use crate::calibrate::evidence::{jacobian, jacobian_with_steps};
+use crate::lab::TestKind;
+use crate::model::physics::MechanismId;
+use crate::targets::misfit::Residual;
+use crate::targets::space::{from_unit, to_unit};
+
+/// A candidate of the ranking: its parameter's index, what it says, and its score.
+pub(super) type Ranked = (usize, Candidate, score::Score);
+
+/// The idle mechanisms' candidates at `x` (fitted parameters `free`, residuals `res`), best
+/// score first.
+pub(super) fn rank(
+    ctx: &Context,
+    x: &[f64],
+    free: &[usize],
+    idle: &[usize],
+    res: &[Residual],
+) -> Vec<Ranked> {
+    let targets = ctx.targets;
+    let e = ctx.scales.e(res);
+    let jac = ctx.scales.rows(jacobian(&ctx.eval, x, free));
+    let room = super::intervals::room(targets, x, free);
+    // Each mechanism's signature is the secant to its probe magnitude: several of them
+    // (friction, scatter, dilation) act only past a threshold, so a small step can miss
+    // them.
+    let steps: Vec<f64> = idle
+        .iter()
+        .map(|&i| {
+            let p = &targets.parameters[i];
+            let probe = p
+                .name
+                .mechanism()
+                .map_or(p.bounds[1] * 0.1, |m| m.mechanism().probe);
+            to_unit(p, probe).clamp(0.01, 1.0)
+        })
+        .collect();
+    let sens = ctx
+        .scales
+        .rows(jacobian_with_steps(&ctx.eval, x, idle, &steps));
+    // What a mechanism must score to be tried had it made the recordings alone on top of
+    // what is left: significant at Holm's first (strictest) threshold, and its share of
+    // the grown misfit large enough.
+    let lm_needed = score::lm_for_p(ALPHA / idle.len().max(1) as f64)
+        .max(score::sq(&e) * MIN_EXPLAINED / (1.0 - MIN_EXPLAINED));
+    let mut candidates: Vec<Ranked> = idle
+        .iter()
+        .enumerate()
+        .map(|(c, &i)| {
+            let g: Vec<f64> = sens.iter().map(|row| row[c]).collect();
+            let s = score::score(&e, &jac, &room, &g);
+            let p = &targets.parameters[i];
+            let detectable = score::detectable(&jac, &room, &g, lm_needed).map(|u| from_unit(p, u));
+            let mut evidence: Vec<(TestKind, f64)> = Vec::new();
+            for (share, t) in s.shares.iter().zip(&targets.targets) {
+                match evidence.iter_mut().find(|(n, _)| *n == t.test) {
+                    Some(entry) => entry.1 += share,
+                    None => evidence.push((t.test, *share)),
+                }
+            }
+            evidence.retain(|(_, f)| *f > 0.0);
+            evidence.sort_by(|a, b| b.1.total_cmp(&a.1));
+            let id = p
+                .name
+                .mechanism()
+                .expect("an idle parameter is a mechanism's");
+            let words = candidate_words(id, &s, &evidence);
+            let cand = Candidate {
+                mechanism: id,
+                score: s.lm,
+                p_value: s.p_value,
+                explained: s.explained,
+                evidence,
+                words,
+                detectable,
+                status: "untried".into(),
+            };
+            (i, cand, s)
+        })
+        .collect();
+    candidates.sort_by(|a, b| b.1.score.total_cmp(&a.1.score));
+    candidates
+}
+
+/// The candidates to try, in order: those Holm's step-down over the ranking finds
+/// significant that explain enough, at most [`TRIES_PER_ROUND`]. The scores have one degree
+/// of freedom each, so best score first is smallest p first.
+pub(super) fn significant(ranked: &[Ranked]) -> Vec<&Ranked> {
+    let p_sorted: Vec<f64> = ranked.iter().map(|c| c.2.p_value).collect();
+    ranked
+        .iter()
+        .take(holm_significant(&p_sorted, ALPHA))
+        .filter(|c| c.2.explained >= MIN_EXPLAINED)
+        .take(TRIES_PER_ROUND)
+        .collect()
+}
+
+/// The verdict of a round where no candidate is significant. Systematic mismatches left
+/// (`mismatches`) with nothing in the catalogue to explain them are physics outside it,
+/// never "nothing missing".
+pub(super) fn none_significant(ranked: &[Ranked], mismatches: &[locate::Mismatch]) -> String {
+    let head = match locate::unexplained(mismatches) {
+        Some(list) => format!(
+            "the misfit in {list} is not explained by any mechanism of the catalogue: none explains"
+        ),
+        None => "nothing missing: no mechanism explains".to_string(),
+    };
+    let listed: Vec<Candidate> = ranked.iter().map(|c| c.1.clone()).collect();
+    format!(
+        "{head} at least {:.0} % of the remaining misfit at p < {} (familywise {ALPHA}: Holm over {} mechanisms); {}",
+        100.0 * MIN_EXPLAINED,
+        three_figures(ALPHA / ranked.len().max(1) as f64),
+        ranked.len(),
+        detection_limits(&listed)
+    )
+}
+
+fn candidate_words(id: MechanismId, s: &score::Score, evidence: &[(TestKind, f64)]) -> String {
+    let m = id.mechanism();
+    let tests: Vec<String> = evidence
+        .iter()
+        .take(3)
+        .map(|(t, f)| format!("{t} {:.0} %", 100.0 * f))
+        .collect();
+    format!(
+        "{}: explains {:.0} % of the remaining misfit (LM = {:.1}, p = {:.2e}); signature: {}; evidence from {}",
+        m.what,
+        100.0 * s.explained,
+        s.lm,
+        s.p_value,
+        m.signature,
+        if tests.is_empty() { "none".into() } else { tests.join(", ") }
+    )
+}
+
+/// Holm's step-down at `alpha` over one round's p values, sorted ascending: how many lead
+/// the list significantly (the j-th smallest of m passes below alpha/(m − j), and the first
+/// that fails stops the list).
+fn holm_significant(p_sorted: &[f64], alpha: f64) -> usize {
+    let m = p_sorted.len();
+    p_sorted
+        .iter()
+        .enumerate()
+        .take_while(|(j, p)| **p < alpha / (m - j) as f64)
+        .count()
+}
+
+/// What the recordings could have shown: each mechanism's smallest detectable magnitude.
+fn detection_limits(candidates: &[Candidate]) -> String {
+    let limit = |c: &Candidate| {
+        let unit = match c.mechanism.mechanism().unit {
+            "deg" => "°",
+            "-" => "",
+            u => u,
+        };
+        c.detectable
+            .map(|v| format!("{} below {}{unit}", c.mechanism, three_figures(v)))
+    };
+    let mut hidden: Vec<String> = candidates.iter().filter_map(limit).collect();
+    let beyond: Vec<&str> = candidates
+        .iter()
+        .filter(|c| c.detectable.is_none())
+        .map(|c| c.mechanism.name())
+        .collect();
+    if !beyond.is_empty() {
+        hidden.push(format!("{} anywhere in its range", beyond.join(" or ")));
+    }
+    format!(
+        "to first order these recordings could not have shown {} (lower bounds: another specimen and the free parameters may hide more)",
+        hidden.join(", ")
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn holm_steps_down_and_stops_at_the_first_failure() {
+        // Six mechanisms at 1 %: thresholds 0.00167, 0.002, 0.0025, 0.00333, 0.005, 0.01.
+        assert_eq!(
+            holm_significant(&[1e-4, 1.9e-3, 3e-3, 0.2, 0.3, 0.4], 0.01),
+            2
+        );
+        // The fourth would pass its own threshold, but the third failed first.
+        assert_eq!(
+            holm_significant(&[1e-4, 1e-4, 0.003, 0.003, 0.3, 0.4], 0.01),
+            2
+        );
+        assert_eq!(holm_significant(&[0.004, 0.009], 0.01), 2);
+        assert_eq!(holm_significant(&[0.006, 0.009], 0.01), 0);
+        assert_eq!(holm_significant(&[], 0.01), 0);
+    }
+}

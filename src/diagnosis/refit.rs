@@ -1,0 +1,141 @@
+//! Refitting: the polish of a model before it is scored, and the refit of a candidate with
+//! its mechanism free, checked on specimens neither fit has seen.
+
+use super::budget::{polish_budget, refit_share};
+use super::{score, Context, HeldOut, Options, Standing, FRESH_SEEDS, FRESH_SEED_OFFSET};
+use crate::calibrate::{calibrate, Method, Stage};
+use crate::error::{Error, Result};
+use crate::model::physics::MechanismId;
+use crate::targets::misfit::Residual;
+use crate::targets::space::{from_unit, to_unit};
+use crate::targets::Target;
+use std::time::Instant;
+
+/// The model fitted again over its `free` parameters from `x`, on every target; `x` itself
+/// where that does not lower χ².
+pub(super) fn polish(
+    ctx: &Context,
+    x: Vec<f64>,
+    free: &[usize],
+    opts: Options,
+) -> Result<Vec<f64>> {
+    let stage = Stage {
+        name: "polish before scoring",
+        params: free.to_vec(),
+        targets: ctx.targets.targets.iter().collect(),
+        budget: polish_budget(free.len(), opts),
+    };
+    let fit = calibrate(&ctx.eval, &[stage], Method::Lm, x.clone(), |_| {})
+        .map_err(|e| Error::Internal(e.to_string()))?;
+    let chi2 = |p: &[f64]| ctx.standing(p, free.len()).0.chi2;
+    Ok(if chi2(&fit.params) < chi2(&x) {
+        fit.params
+    } else {
+        x
+    })
+}
+
+/// A candidate refitted in a round: its parameter's index, its id, what the refit gave and
+/// whether it passed both BIC and the held-out check.
+pub(super) struct Trial {
+    pub index: usize,
+    pub mechanism: MechanismId,
+    pub refit: Refit,
+    pub passes: bool,
+}
+
+/// What a refit with a mechanism gave.
+pub(super) struct Refit {
+    /// The mechanism's fitted value.
+    pub value: f64,
+    pub after: Standing,
+    pub held_out: HeldOut,
+    pub params: Vec<f64>,
+    pub residuals: Vec<Residual>,
+    /// Evaluations its search had: fewer than its full budget where the time budget cut it
+    /// short.
+    pub searched: usize,
+}
+
+/// Refits with mechanism `m` free on every target and checks it on unseen specimens. It
+/// warm-starts at the best of three: the score's first-order step of the mechanism alone and
+/// its Gauss–Newton step with the fitted parameters' moves, both from the polished fit `x`,
+/// and the step alone from the fit before that polish. The polish fits the base model to
+/// every target, so it gives up the targets the mechanism is needed for (on LdB it trades E
+/// for the hydrostatic K); the unpolished fit kept them, and the mechanism may reconcile both.
+pub(super) fn refit(
+    ctx: &Context,
+    [x, unpolished]: [&[f64]; 2],
+    free: &[usize],
+    m: usize,
+    s: &score::Score,
+    full: usize,
+) -> Result<Refit> {
+    let targets = ctx.targets;
+    let p = &targets.parameters[m];
+    let step = from_unit(p, s.step.clamp(0.05, 1.0));
+    let mut alone = x.to_vec();
+    alone[m] = step;
+    let mut kept = unpolished.to_vec();
+    kept[m] = step;
+    let mut joint = alone.clone();
+    for (&i, d) in free.iter().zip(&s.shift) {
+        let q = &targets.parameters[i];
+        joint[i] = from_unit(q, (to_unit(q, x[i]) + d).clamp(0.0, 1.0));
+    }
+    let mut all_free: Vec<usize> = free.to_vec();
+    all_free.push(m);
+    let all: Vec<&Target> = targets.targets.iter().collect();
+    let mut starts = vec![alone, joint];
+    if kept != starts[0] {
+        starts.push(kept);
+    }
+    let started = Instant::now();
+    let costs = ctx.eval.misfits(&starts, &all, "refit");
+    // The extended model's evaluations may be slower than the calibration's (crack closure's
+    // compliant contacts take more steps): the starts measure them.
+    let pace = started.elapsed() / starts.len() as u32;
+    let budget = refit_share(full, all_free.len(), ctx.evals_left(Some(pace)));
+    let (start, _) = starts
+        .into_iter()
+        .zip(costs)
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .expect("at least two starts");
+    let stage = Stage {
+        name: "refit",
+        params: all_free.clone(),
+        targets: all,
+        budget,
+    };
+    let polished = if budget == 0 {
+        start
+    } else {
+        calibrate(&ctx.eval, &[stage], Method::Lm, start, |_| {})
+            .map(|f| f.params)
+            .map_err(|e| Error::Internal(e.to_string()))?
+    };
+    // The held-out check: the extended model's prediction on specimens neither fit has seen,
+    // over the tests the mechanism acts on. Leaving a test out instead fails where it matters
+    // most: a mechanism that resolves a conflict between two tests (closure: the UCS test's
+    // E against the hydrostatic K) has no evidence left in either alone.
+    let fresh = targets.seed + FRESH_SEED_OFFSET;
+    let (before, after) = ctx.chi2_pair_unseen(x, &polished, fresh, p.name);
+    let held_out = HeldOut {
+        test: format!(
+            "the tests it acts on, on {FRESH_SEEDS} unseen specimens (seeds {fresh}–{})",
+            fresh + FRESH_SEEDS - 1
+        ),
+        chi2_before: before,
+        chi2_after: after,
+        passed: after < before,
+    };
+    let (after, res) = ctx.standing(&polished, all_free.len());
+    Ok(Refit {
+        value: polished[m],
+        after,
+        held_out,
+        params: polished,
+        residuals: res,
+        searched: budget,
+    })
+}
