@@ -76,6 +76,9 @@ pub struct TestSpec {
     pub diameter_mm: Option<f64>,
 }
 
+/// A field of an item of the targets file that is wrong, and what was expected there.
+type Invalid = (String, String);
+
 /// Fewest mean grain sizes across a specimen: fewer, and the grains are the specimen.
 const MIN_GRAINS_ACROSS: f64 = 8.0;
 
@@ -99,12 +102,44 @@ impl TestSpec {
         s
     }
 
+    /// Checks the conditions and the size of `test` on grains of `grain_mm`: the field that
+    /// is wrong, and what was expected.
+    fn validate(&self, test: TestKind, grain_mm: f64) -> std::result::Result<(), Invalid> {
+        let bad = |f: &str, msg: String| Err((f.to_string(), msg));
+        for (k, &s) in self.sigma3_mpa.iter().enumerate() {
+            if !(s.is_finite() && (0.0..=200.0).contains(&s)) {
+                return bad(
+                    &format!("sigma3_mpa[{k}]"),
+                    format!("expected 0..200 MPa, got {s}"),
+                );
+            }
+        }
+        self.validate_size(test, grain_mm)?;
+        if test == TestKind::Envelope && self.sigma3_mpa.len() == 1 {
+            return bad(
+                "sigma3_mpa",
+                "expected at least two values for envelope".into(),
+            );
+        }
+        if let Some(dp) = self.dp_mpa {
+            if !(dp.is_finite() && dp > 0.0) {
+                return bad("dp_mpa", format!("expected a pressure > 0 MPa, got {dp}"));
+            }
+        }
+        if let Some(p) = self.pore_pressure_mpa {
+            let s3 = self.sigma3_mpa.first().copied().unwrap_or(10.0);
+            if !(p.is_finite() && (0.0..=s3).contains(&p)) {
+                return bad(
+                    "pore_pressure_mpa",
+                    format!("expected 0..σ3 = {s3} MPa, got {p}"),
+                );
+            }
+        }
+        Ok(())
+    }
+
     /// Checks the size fields of `test` against its specimen's shape and the grains.
-    fn validate_size(
-        &self,
-        test: TestKind,
-        grain_mm: f64,
-    ) -> std::result::Result<(), (String, String)> {
+    fn validate_size(&self, test: TestKind, grain_mm: f64) -> std::result::Result<(), Invalid> {
         let rectangle: fn(TestKind) -> bool = TestKind::is_rectangle;
         let disc: fn(TestKind) -> bool = TestKind::is_disc;
         let fields = [
@@ -220,6 +255,78 @@ const PLANE_MODULI: [&str; 4] = ["E", "K", "Ku", "Ks"];
 const PLANE_RATIOS: [&str; 3] = ["nu", "alpha", "B"];
 
 impl Target {
+    /// Checks the target against the file's `tests`: the field that is wrong, and what was
+    /// expected.
+    fn validate(&self, tests: &BTreeMap<TestKind, TestSpec>) -> std::result::Result<(), Invalid> {
+        let bad = |f: &str, msg: String| Err((f.to_string(), msg));
+        if !tests.contains_key(&self.test) {
+            let names: Vec<&str> = tests.keys().map(|t| t.name()).collect();
+            return bad(
+                "test",
+                format!(
+                    "`{}` is not among the file's tests ({})",
+                    self.test,
+                    names.join(", ")
+                ),
+            );
+        }
+        if self.test == TestKind::Undrained && self.key() == "B" {
+            return bad(
+                "property",
+                "the 3-D B needs the drained and unjacketed moduli as well: use the poroelastic test, or \"basis\": \"plane\" for the undrained test's in-plane ΔP/Δσ".into(),
+            );
+        }
+        let own = match (&self.over, self.log10) {
+            (_, true) => "log10",
+            (Some(_), false) => "-",
+            (None, false) => unit_of(&self.property),
+        };
+        if self.unit != own {
+            return bad(
+                "unit",
+                format!(
+                    "expected \"{own}\" for {}{}{}, got \"{}\"",
+                    if self.log10 { "log10 " } else { "" },
+                    self.property,
+                    self.over
+                        .as_ref()
+                        .map_or(String::new(), |o| format!(" over {o}")),
+                    self.unit
+                ),
+            );
+        }
+        self.validate_value()?;
+        if !(self.weight.is_finite() && self.weight >= 0.0) {
+            return bad(
+                "weight",
+                format!("expected a weight >= 0, got {}", self.weight),
+            );
+        }
+        Ok(())
+    }
+
+    /// A value with its tolerance, or bounds.
+    fn validate_value(&self) -> std::result::Result<(), Invalid> {
+        let bad = |f: &str, msg: String| Err((f.to_string(), msg));
+        match (self.value, self.tol, self.bounds) {
+            (Some(v), Some(tol), None) => {
+                if !v.is_finite() {
+                    return bad("value", format!("expected a finite number, got {v}"));
+                }
+                if !(tol.is_finite() && tol > 0.0) {
+                    return bad("tol", format!("expected a tolerance > 0, got {tol}"));
+                }
+                Ok(())
+            }
+            (None, None, Some([lo, hi])) if !(lo.is_finite() && hi.is_finite() && lo < hi) => bad(
+                "bounds",
+                format!("expected [low, high] with low < high, got [{lo}, {hi}]"),
+            ),
+            (None, None, Some(_)) => Ok(()),
+            _ => bad("value", "expected either value and tol, or bounds".into()),
+        }
+    }
+
     /// The test's property key this target reads (on its basis).
     pub fn key(&self) -> String {
         self.basis.key(&self.property)
@@ -311,142 +418,21 @@ impl Targets {
             return bad("tests".into(), "expected at least one test".into());
         }
         for (name, spec) in &self.tests {
-            let field = |f: &str| format!("tests.{name}.{f}");
-            for (k, &s) in spec.sigma3_mpa.iter().enumerate() {
-                if !(s.is_finite() && (0.0..=200.0).contains(&s)) {
-                    return bad(
-                        field(&format!("sigma3_mpa[{k}]")),
-                        format!("expected 0..200 MPa, got {s}"),
-                    );
-                }
-            }
-            if let Err((f, msg)) = spec.validate_size(*name, self.grain_size_mm) {
-                return bad(field(&f), msg);
-            }
-            if *name == TestKind::Envelope && spec.sigma3_mpa.len() == 1 {
-                return bad(
-                    field("sigma3_mpa"),
-                    "expected at least two values for envelope".into(),
-                );
-            }
-            if let Some(dp) = spec.dp_mpa {
-                if !(dp.is_finite() && dp > 0.0) {
-                    return bad(
-                        field("dp_mpa"),
-                        format!("expected a pressure > 0 MPa, got {dp}"),
-                    );
-                }
-            }
-            if let Some(p) = spec.pore_pressure_mpa {
-                let s3 = spec.sigma3_mpa.first().copied().unwrap_or(10.0);
-                if !(p.is_finite() && (0.0..=s3).contains(&p)) {
-                    return bad(
-                        field("pore_pressure_mpa"),
-                        format!("expected 0..σ3 = {s3} MPa, got {p}"),
-                    );
-                }
+            if let Err((f, msg)) = spec.validate(*name, self.grain_size_mm) {
+                return bad(format!("tests.{name}.{f}"), msg);
             }
         }
         if self.targets.is_empty() {
             return bad("targets".into(), "expected at least one target".into());
         }
         for (i, t) in self.targets.iter().enumerate() {
-            let field = |f: &str| format!("targets[{i}].{f}");
-            if !self.tests.contains_key(&t.test) {
-                return bad(
-                    field("test"),
-                    format!(
-                        "`{}` is not among the file's tests ({})",
-                        t.test,
-                        self.tests
-                            .keys()
-                            .map(|t| t.name())
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    ),
-                );
-            }
-            if t.test == TestKind::Undrained && t.key() == "B" {
-                return bad(
-                    field("property"),
-                    "the 3-D B needs the drained and unjacketed moduli as well: use the poroelastic test, or \"basis\": \"plane\" for the undrained test's in-plane ΔP/Δσ".into(),
-                );
-            }
-            let own = match (&t.over, t.log10) {
-                (Some(_), true) => "log10",
-                (Some(_), false) => "-",
-                (None, true) => "log10",
-                (None, false) => unit_of(&t.property),
-            };
-            if t.unit != own {
-                return bad(
-                    field("unit"),
-                    format!(
-                        "expected \"{own}\" for {}{}{}, got \"{}\"",
-                        if t.log10 { "log10 " } else { "" },
-                        t.property,
-                        t.over
-                            .as_ref()
-                            .map_or(String::new(), |o| format!(" over {o}")),
-                        t.unit
-                    ),
-                );
-            }
-            match (t.value, t.tol, t.bounds) {
-                (Some(v), Some(tol), None) => {
-                    if !v.is_finite() {
-                        return bad(field("value"), format!("expected a finite number, got {v}"));
-                    }
-                    if !(tol.is_finite() && tol > 0.0) {
-                        return bad(field("tol"), format!("expected a tolerance > 0, got {tol}"));
-                    }
-                }
-                (None, None, Some([lo, hi])) => {
-                    if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                        return bad(
-                            field("bounds"),
-                            format!("expected [low, high] with low < high, got [{lo}, {hi}]"),
-                        );
-                    }
-                }
-                _ => {
-                    return bad(
-                        field("value"),
-                        "expected either value and tol, or bounds".into(),
-                    )
-                }
-            }
-            if !(t.weight.is_finite() && t.weight >= 0.0) {
-                return bad(
-                    field("weight"),
-                    format!("expected a weight >= 0, got {}", t.weight),
-                );
+            if let Err((f, msg)) = t.validate(&self.tests) {
+                return bad(format!("targets[{i}].{f}"), msg);
             }
         }
         for (i, p) in self.parameters.iter().enumerate() {
-            let field = |f: &str| format!("parameters[{i}].{f}");
-            let (lo_ok, hi_ok) = p.name.admissible();
-            let [lo, hi] = p.bounds;
-            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                return bad(
-                    field("bounds"),
-                    format!("expected [low, high] with low < high, got [{lo}, {hi}]"),
-                );
-            }
-            if lo < lo_ok || hi > hi_ok {
-                return bad(
-                    field("bounds"),
-                    format!("expected within the admissible [{lo_ok}, {hi_ok}], got [{lo}, {hi}]"),
-                );
-            }
-            if p.scale == Scale::Log && lo <= 0.0 {
-                return bad(field("bounds"), "expected low > 0 on a log scale".into());
-            }
-            if !(lo..=hi).contains(&p.initial) {
-                return bad(
-                    field("initial"),
-                    format!("expected within bounds [{lo}, {hi}], got {}", p.initial),
-                );
+            if let Err((f, msg)) = p.validate() {
+                return bad(format!("parameters[{i}].{f}"), msg);
             }
         }
         Ok(())

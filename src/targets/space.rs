@@ -162,6 +162,38 @@ pub struct Parameter {
     pub free: bool,
 }
 
+impl Parameter {
+    /// Checks the bounds and the initial value: the field that is wrong, and what was
+    /// expected.
+    pub(super) fn validate(&self) -> Result<(), (String, String)> {
+        let bad = |f: &str, msg: String| Err((f.to_string(), msg));
+        let (lo_ok, hi_ok) = self.name.admissible();
+        let [lo, hi] = self.bounds;
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            return bad(
+                "bounds",
+                format!("expected [low, high] with low < high, got [{lo}, {hi}]"),
+            );
+        }
+        if lo < lo_ok || hi > hi_ok {
+            return bad(
+                "bounds",
+                format!("expected within the admissible [{lo_ok}, {hi_ok}], got [{lo}, {hi}]"),
+            );
+        }
+        if self.scale == Scale::Log && lo <= 0.0 {
+            return bad("bounds", "expected low > 0 on a log scale".into());
+        }
+        if !(lo..=hi).contains(&self.initial) {
+            return bad(
+                "initial",
+                format!("expected within bounds [{lo}, {hi}], got {}", self.initial),
+            );
+        }
+        Ok(())
+    }
+}
+
 fn yes() -> bool {
     true
 }
