@@ -265,33 +265,77 @@ fn levels(pts: &[(f64, f64)]) -> Vec<f64> {
 
 /// Runs the recipe's tests and writes (targets file, truth file) as JSON.
 pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
-    recipe.params.validate("--params")?;
-    if !(recipe.noise.is_finite() && (0.0..=0.5).contains(&recipe.noise)) {
-        return Err(Error::bad(
-            "command line",
-            "--noise",
-            format!("expected 0..0.5, got {}", recipe.noise),
-        ));
-    }
-    if recipe.envelope.len() < 2
-        || recipe
-            .envelope
-            .iter()
-            .any(|s| !(s.is_finite() && (0.0..=200.0).contains(s)))
-    {
-        return Err(Error::bad(
-            "command line",
-            "--sigma3",
-            "expected at least two confining stresses of 0..200 MPa",
-        ));
-    }
+    recipe.validate()?;
     let recorded: BTreeMap<TestKind, Recorded> = recipe
         .tests
         .iter()
         .copied()
         .zip(farm::run::<Recordings>(recipe, &recipe.tests))
         .collect();
+    // One stream of noise: the scalars draw first, then the curves.
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(recipe.seed ^ 0x0005_1a7e_u64);
+    let targets = scalar_targets(recipe, &recorded, &mut rng);
+    let curves = curve_targets(recipe.noise, &recorded, &mut rng);
+    let tests: BTreeMap<TestKind, TestSpec> = recipe
+        .tests
+        .iter()
+        .map(|&t| (t, spec(t, &recipe.envelope)))
+        .collect();
+    let file = json!({
+        "material": "Synthetic recordings",
+        "seed": recipe.fit_seed,
+        "grain_size_mm": recipe.grain_size_mm,
+        "tests": tests,
+        "targets": targets,
+        "curves": curves,
+        "parameters": parameter_space(),
+    });
+    let truth = json!({
+        "params": recipe.params,
+        "physics": crate::model::physics::MECHANISMS.iter()
+            .filter(|m| *(m.field)(&mut recipe.params.physics.clone()) > 0.0)
+            .map(|m| m.id).collect::<Vec<_>>(),
+        "noise": recipe.noise,
+        "seed": recipe.seed,
+        "fit_seed": recipe.fit_seed,
+    });
+    Ok((file, truth))
+}
+
+impl Recipe {
+    /// Refuses a recipe that cannot make recordings, before anything runs.
+    fn validate(&self) -> Result<()> {
+        let recipe = self;
+        recipe.params.validate("--params")?;
+        if !(recipe.noise.is_finite() && (0.0..=0.5).contains(&recipe.noise)) {
+            return Err(Error::bad(
+                "command line",
+                "--noise",
+                format!("expected 0..0.5, got {}", recipe.noise),
+            ));
+        }
+        if recipe.envelope.len() < 2
+            || recipe
+                .envelope
+                .iter()
+                .any(|s| !(s.is_finite() && (0.0..=200.0).contains(s)))
+        {
+            return Err(Error::bad(
+                "command line",
+                "--sigma3",
+                "expected at least two confining stresses of 0..200 MPa",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The scalar targets of the recordings, each value with its noise drawn from `rng`.
+fn scalar_targets(
+    recipe: &Recipe,
+    recorded: &BTreeMap<TestKind, Recorded>,
+    rng: &mut Xoshiro256PlusPlus,
+) -> Vec<Value> {
     let noise = recipe.noise;
     let peaks: Vec<(String, String)> = recipe
         .envelope
@@ -336,10 +380,10 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
             continue;
         }
         let (value, tol) = if log10 {
-            (v + noise * normal(&mut rng), noise.max(MIN_TOL_DECADES))
+            (v + noise * normal(rng), noise.max(MIN_TOL_DECADES))
         } else {
             (
-                v * (1.0 + noise * normal(&mut rng)),
+                v * (1.0 + noise * normal(rng)),
                 noise.max(MIN_TOL) * v.abs(),
             )
         };
@@ -353,6 +397,15 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
         }
         targets.push(t);
     }
+    targets
+}
+
+/// The curve targets of the recordings, each point with its noise drawn from `rng`.
+fn curve_targets(
+    noise: f64,
+    recorded: &BTreeMap<TestKind, Recorded>,
+    rng: &mut Xoshiro256PlusPlus,
+) -> Vec<Value> {
     let mut curves = Vec::new();
     for (name, test, kind, unit) in CURVES {
         let Some(pts) = recorded.get(&test).and_then(|r| r.series.get(kind)) else {
@@ -374,7 +427,7 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
             .iter()
             .zip(&ys)
             .map(|(&x, &y)| {
-                let e = normal(&mut rng);
+                let e = normal(rng);
                 let y = if unit == "log10" {
                     y + noise * e
                 } else {
@@ -390,30 +443,7 @@ pub fn synthesise(recipe: &Recipe) -> Result<(Value, Value)> {
             );
         }
     }
-    let tests: BTreeMap<TestKind, TestSpec> = recipe
-        .tests
-        .iter()
-        .map(|&t| (t, spec(t, &recipe.envelope)))
-        .collect();
-    let file = json!({
-        "material": "Synthetic recordings",
-        "seed": recipe.fit_seed,
-        "grain_size_mm": recipe.grain_size_mm,
-        "tests": tests,
-        "targets": targets,
-        "curves": curves,
-        "parameters": parameter_space(),
-    });
-    let truth = json!({
-        "params": recipe.params,
-        "physics": crate::model::physics::MECHANISMS.iter()
-            .filter(|m| *(m.field)(&mut recipe.params.physics.clone()) > 0.0)
-            .map(|m| m.id).collect::<Vec<_>>(),
-        "noise": recipe.noise,
-        "seed": recipe.seed,
-        "fit_seed": recipe.fit_seed,
-    });
-    Ok((file, truth))
+    curves
 }
 
 /// Six significant digits: recordings, not bit patterns.
