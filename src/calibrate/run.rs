@@ -8,13 +8,14 @@ use super::attained::{attained, most_within, widest, Record};
 use super::conflict;
 use super::evaluator::{log_path, read_log, Evaluator};
 use super::evidence;
+use super::job::TestRecord;
 use super::record::{read_json, Best, LeastSquares, Manifest};
 use super::report::report_md;
 use super::{calibrate, plots, stages, Fit, Method};
 use crate::error::{Error, Result};
 use crate::lab::TestKind;
 use crate::output::write_atomic;
-use crate::targets::misfit::{misfit, Residual};
+use crate::targets::misfit::{misfit, Residual, TestProperties};
 use crate::targets::reach::{is_set_aside, out_of_reach, OutOfReach};
 use crate::targets::{tests_of, Target, Targets};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -125,22 +126,8 @@ fn self_contained(text: &str, targets: &Targets) -> Result<String> {
 /// and the plots.
 pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
     let (manifest, targets) = load_run(dir)?;
-
-    // The log is the checkpoint: keep its complete records, rewrite it without a torn tail.
     let log = log_path(dir);
-    let (previous, torn) = read_log(&log);
-    if let Some(msg) = &torn {
-        eprintln!("warning: {msg}");
-        let mut clean = String::new();
-        for r in &previous {
-            let _ = writeln!(
-                clean,
-                "{}",
-                serde_json::to_string(r).expect("records serialise")
-            );
-        }
-        write_atomic(&log, clean.as_bytes())?;
-    }
+    let previous = resume_log(&log)?;
     let resumed = previous.len();
     let mut eval = Evaluator::new(&targets, Some(&log), previous)?;
     let start = std::time::Instant::now();
@@ -174,11 +161,64 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
     bar.set_position(evaluations as u64);
     bar.set_message("evidence");
     say("evidence: the sensitivities at the least-squares minimum, and the fit on more specimen seeds");
-    let sensitivity = evidence::sensitivity(&eval, &fit.params);
+    let (mut best, props) = evidence_and_fit(&eval, fit, aside)?;
+    best.evaluations = evaluations;
+    best.wall_s = start.elapsed().as_secs_f64();
+    bar.finish_and_clear();
+    let params: Vec<f64> = best.params.iter().map(|p| p.1).collect();
+    write_plots(
+        dir,
+        &targets,
+        &params,
+        &props,
+        &eval.history.lock().expect("history"),
+    )?;
+    let json = serde_json::to_string_pretty(&best).map_err(|e| Error::Internal(e.to_string()))?;
+    write_atomic(&dir.join("best.json"), json.as_bytes())?;
+    write_atomic(
+        &dir.join("report.md"),
+        report_md(&targets, &best).as_bytes(),
+    )?;
+    // The results are written; a log that could not keep them is still the user's to know.
+    if let Some(e) = eval.checkpoint_error() {
+        return Err(e);
+    }
+    Ok(best)
+}
+
+/// The run's log, its complete records kept: the log is the checkpoint, and a torn tail
+/// (a run killed mid-write) is reported and the log rewritten without it.
+fn resume_log(log: &Path) -> Result<Vec<TestRecord>> {
+    let (previous, torn) = read_log(log);
+    if let Some(msg) = &torn {
+        eprintln!("warning: {msg}");
+        let mut clean = String::new();
+        for r in &previous {
+            let _ = writeln!(
+                clean,
+                "{}",
+                serde_json::to_string(r).expect("records serialise")
+            );
+        }
+        write_atomic(log, clean.as_bytes())?;
+    }
+    Ok(previous)
+}
+
+/// After the search: the evidence at the least-squares minimum (sensitivities, conflicts,
+/// the reach of each target), the choice of the fit, and the run's record of it with the
+/// properties of every test there. Its evaluation count and wall time are the caller's.
+fn evidence_and_fit(
+    eval: &Evaluator,
+    fit: Fit,
+    aside: Vec<OutOfReach>,
+) -> Result<(Best, TestProperties)> {
+    let targets = eval.targets;
+    let sensitivity = evidence::sensitivity(eval, &fit.params);
     let every: Vec<&Target> = targets.targets.iter().collect();
     let minimum = eval.residuals(&fit.params, &every);
-    let conflict = conflict::analyse(&eval, &fit.params, &sensitivity, &minimum, &aside);
-    let (alone, record) = reach_check(&eval, &fit.params, &minimum, &aside)?;
+    let conflict = conflict::analyse(eval, &fit.params, &sensitivity, &minimum, &aside);
+    let (alone, record) = reach_check(eval, &fit.params, &minimum, &aside)?;
     let fitted = |res: &[Residual]| -> Vec<Residual> {
         res.iter()
             .filter(|r| !is_set_aside(&aside, &r.name))
@@ -203,19 +243,18 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         }
         None => (fit.params.clone(), minimum, None),
     };
-    let spread = evidence::spread(&eval, &params);
-    let attained = attained(&record, &missed(&targets, &residuals, &aside));
+    let spread = evidence::spread(eval, &params);
+    let attained = attained(&record, &missed(targets, &residuals, &aside));
     let most_within = most_within(&record);
     let props = eval.properties(&params, &tests_of(&targets.targets));
-    bar.finish_and_clear();
     let best = Best {
         params: targets.named(&params),
         misfit: misfit(&fitted(&residuals)),
         stages: fit.stages,
         targets: residuals,
-        evaluations,
+        evaluations: 0,
         simulations_run: eval.simulations_run(),
-        wall_s: start.elapsed().as_secs_f64(),
+        wall_s: 0.0,
         spread,
         sensitivity,
         out_of_reach: aside,
@@ -225,24 +264,7 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         most_within,
         least_squares,
     };
-    write_plots(
-        dir,
-        &targets,
-        &params,
-        &props,
-        &eval.history.lock().expect("history"),
-    )?;
-    let json = serde_json::to_string_pretty(&best).map_err(|e| Error::Internal(e.to_string()))?;
-    write_atomic(&dir.join("best.json"), json.as_bytes())?;
-    write_atomic(
-        &dir.join("report.md"),
-        report_md(&targets, &best).as_bytes(),
-    )?;
-    // The results are written; a log that could not keep them is still the user's to know.
-    if let Some(e) = eval.checkpoint_error() {
-        return Err(e);
-    }
-    Ok(best)
+    Ok((best, props))
 }
 
 /// The fitted targets of `targets` outside tolerance by `residuals` (every target's, in the
