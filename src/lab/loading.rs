@@ -210,30 +210,19 @@ pub fn run_observed(
         apply_confinement(&mut solver, confinement, width, height, rate);
     }
 
-    let axial_gauges = |s: &Solver| {
-        gauge(&s.platens[0].points, &s.u, End::Top.outward())
-            + gauge(&s.platens[1].points, &s.u, End::Bottom.outward())
-    };
-    let lateral_gauges = |s: &Solver| {
-        if left.is_empty() {
-            0.0
-        } else {
-            gauge(&left, &s.u, Vec2::new(-1.0, 0.0)) + gauge(&right, &s.u, Vec2::new(1.0, 0.0))
-        }
-    };
-    let (axial0, lateral0) = (axial_gauges(&solver), lateral_gauges(&solver));
+    let gauges = Gauges::zeroed(left, right, width, height, &solver);
     let mut samples: Vec<Sample> = Vec::new();
-    let mut cracks = Vec::new();
-    let mut counts = [0usize; 3];
-    let mut seen = solver.cracks.len();
-    let mut peak = (0usize, 0.0f64);
-    let mut failed = false;
-    let step_limit = MAX_LOADING_STEPS;
-    let solver_start = solver.steps as f64;
+    let mut cracks = Cracks::new(&solver);
+    let mut peak = Peak {
+        index: 0,
+        stress: 0.0,
+        failed: false,
+        settled_after: solver.steps as f64 + SETTLE_STEPS,
+    };
     let mut stop = StopReason::StepLimit;
     let mut speed = 1.0;
     let mut force_sum = 0.0;
-    for k in 1..=step_limit {
+    for k in 1..=MAX_LOADING_STEPS {
         // Platens accelerate smoothly: a sudden start sends a stress wave through the sample.
         let ramp = (k as f64 / RAMP_STEPS).min(1.0);
         for p in &mut solver.platens {
@@ -242,33 +231,13 @@ pub fn run_observed(
         solver.step();
         let now = 0.5 * (solver.platens[0].force + solver.platens[1].force);
         force_sum += now;
-        let slot = |m: CrackMode| match m {
-            CrackMode::Tensile => 0,
-            CrackMode::Shear => 1,
-            _ => 2,
-        };
-        for c in &solver.cracks[seen..] {
-            counts[slot(c.mode)] += 1;
-            if c.previous != CrackMode::Intact {
-                // Its mode settled at breakage: counted anew, heard when it first cracked.
-                counts[slot(c.previous)] -= 1;
-                continue;
-            }
-            cracks.push(CrackRecord {
-                contact: c.contact,
-                mode: c.mode,
-                step: solver.steps,
-                axial_stress: now / width,
-            });
-        }
-        seen = solver.cracks.len();
+        cracks.hear(&solver, now / width);
         if !k.is_multiple_of(loading.sample_every) {
             continue;
         }
         // The sample's load is the mean over its interval: the platen force carries the
         // sample's vibrations, and the peak of a noisy record would be biased upwards.
         let force = force_sum / loading.sample_every as f64;
-        let stress = force / width;
         force_sum = 0.0;
         let unbalanced = solver.unbalanced_ratio();
         if k as f64 > RAMP_STEPS {
@@ -276,60 +245,178 @@ pub fn run_observed(
             let wanted = (loading.equilibrium_ratio / unbalanced).clamp(MIN_SPEED, MAX_SPEED);
             speed += SERVO_SMOOTHING * (wanted - speed);
         }
-        let axial = -(axial_gauges(&solver) - axial0) / height;
-        let lateral = if width > 0.0 {
-            -(lateral_gauges(&solver) - lateral0) / width
-        } else {
-            0.0
-        };
-        let volumetric = axial + lateral;
+        let (axial, lateral) = gauges.strains(&solver);
         samples.push(Sample {
             step: solver.steps,
             axial_strain: axial,
             lateral_strain: lateral,
-            volumetric_strain: volumetric,
+            volumetric_strain: axial + lateral,
             force,
-            axial_stress: stress,
-            tensile_cracks: counts[0],
-            shear_cracks: counts[1],
-            mixed_cracks: counts[2],
+            axial_stress: force / width,
+            tensile_cracks: cracks.counts[0],
+            shear_cracks: cracks.counts[1],
+            mixed_cracks: cracks.counts[2],
             unbalanced,
         });
         observe(&mut solver, &samples[samples.len() - 1]);
-        if !failed && stress > peak.1 {
-            peak = (samples.len() - 1, stress);
-        }
-        let peak_strain = samples[peak.0].axial_strain;
-        // Nothing counts as a peak while the platens accelerate and the servo settles.
-        let loaded = samples[peak.0].step as f64 > solver_start + SETTLE_STEPS;
-        let deviatoric = (stress - confinement) / (peak.1 - confinement);
-        failed |= loading.failure_drop > 0.0
-            && loaded
-            && (deviatoric < 1.0 - loading.failure_drop || (volumetric < 0.0 && deviatoric < 1.0));
-        // The drop counts in deviatoric stress: a confined residual keeps most of σ3.
-        let dropped =
-            loaded && stress - confinement < loading.stop_fraction * (peak.1 - confinement);
-        let plateau = loaded && axial > loading.post_peak_strain * peak_strain;
-        let done = failed && loading.stop_at_failure;
-        if done || dropped || plateau || axial > loading.max_strain {
-            stop = if done {
-                StopReason::Failed
-            } else if dropped {
-                StopReason::Dropped
-            } else if plateau {
-                StopReason::Plateau
-            } else {
-                StopReason::StrainLimit
-            };
+        if let Some(reason) = peak.stop(loading, &samples, confinement) {
+            stop = reason;
             break;
         }
     }
     Record {
         samples,
-        cracks,
+        cracks: cracks.records,
         solver,
-        peak: peak.0,
+        peak: peak.index,
         stop,
+    }
+}
+
+/// The strain gauges, zeroed where loading starts: the platens' points for the axial
+/// strain, the side points for the lateral.
+struct Gauges {
+    left: Vec<OutlinePoint>,
+    right: Vec<OutlinePoint>,
+    width: f64,
+    height: f64,
+    axial0: f64,
+    lateral0: f64,
+}
+
+impl Gauges {
+    fn zeroed(
+        left: Vec<OutlinePoint>,
+        right: Vec<OutlinePoint>,
+        width: f64,
+        height: f64,
+        solver: &Solver,
+    ) -> Self {
+        let mut g = Gauges {
+            left,
+            right,
+            width,
+            height,
+            axial0: 0.0,
+            lateral0: 0.0,
+        };
+        (g.axial0, g.lateral0) = (g.axial(solver), g.lateral(solver));
+        g
+    }
+
+    fn axial(&self, s: &Solver) -> f64 {
+        gauge(&s.platens[0].points, &s.u, End::Top.outward())
+            + gauge(&s.platens[1].points, &s.u, End::Bottom.outward())
+    }
+
+    fn lateral(&self, s: &Solver) -> f64 {
+        if self.left.is_empty() {
+            0.0
+        } else {
+            gauge(&self.left, &s.u, Vec2::new(-1.0, 0.0))
+                + gauge(&self.right, &s.u, Vec2::new(1.0, 0.0))
+        }
+    }
+
+    /// Axial and lateral strain now, compression positive.
+    fn strains(&self, s: &Solver) -> (f64, f64) {
+        let axial = -(self.axial(s) - self.axial0) / self.height;
+        let lateral = if self.width > 0.0 {
+            -(self.lateral(s) - self.lateral0) / self.width
+        } else {
+            0.0
+        };
+        (axial, lateral)
+    }
+}
+
+/// The cracks heard so far (each once, when it first cracked) and the cracks of each mode
+/// as their breakage settled them.
+struct Cracks {
+    records: Vec<CrackRecord>,
+    counts: [usize; 3],
+    seen: usize,
+}
+
+impl Cracks {
+    fn new(solver: &Solver) -> Self {
+        Cracks {
+            records: Vec::new(),
+            counts: [0; 3],
+            seen: solver.cracks.len(),
+        }
+    }
+
+    /// The cracks of the solver's last step, at axial stress `stress`.
+    fn hear(&mut self, solver: &Solver, stress: f64) {
+        let slot = |m: CrackMode| match m {
+            CrackMode::Tensile => 0,
+            CrackMode::Shear => 1,
+            _ => 2,
+        };
+        for c in &solver.cracks[self.seen..] {
+            self.counts[slot(c.mode)] += 1;
+            if c.previous != CrackMode::Intact {
+                // Its mode settled at breakage: counted anew, heard when it first cracked.
+                self.counts[slot(c.previous)] -= 1;
+                continue;
+            }
+            self.records.push(CrackRecord {
+                contact: c.contact,
+                mode: c.mode,
+                step: solver.steps,
+                axial_stress: stress,
+            });
+        }
+        self.seen = solver.cracks.len();
+    }
+}
+
+/// The peak so far (its sample and stress) and whether the specimen has failed.
+struct Peak {
+    index: usize,
+    stress: f64,
+    failed: bool,
+    /// Nothing counts as a peak while the platens accelerate and the servo settles: before
+    /// this step.
+    settled_after: f64,
+}
+
+impl Peak {
+    /// Takes the newest of `samples` into account; why the test stops there, if it does.
+    fn stop(
+        &mut self,
+        loading: &Loading,
+        samples: &[Sample],
+        confinement: f64,
+    ) -> Option<StopReason> {
+        let last = &samples[samples.len() - 1];
+        let (stress, axial) = (last.axial_stress, last.axial_strain);
+        if !self.failed && stress > self.stress {
+            (self.index, self.stress) = (samples.len() - 1, stress);
+        }
+        let peak_strain = samples[self.index].axial_strain;
+        let loaded = samples[self.index].step as f64 > self.settled_after;
+        let deviatoric = (stress - confinement) / (self.stress - confinement);
+        self.failed |= loading.failure_drop > 0.0
+            && loaded
+            && (deviatoric < 1.0 - loading.failure_drop
+                || (last.volumetric_strain < 0.0 && deviatoric < 1.0));
+        // The drop counts in deviatoric stress: a confined residual keeps most of σ3.
+        let dropped =
+            loaded && stress - confinement < loading.stop_fraction * (self.stress - confinement);
+        let plateau = loaded && axial > loading.post_peak_strain * peak_strain;
+        if self.failed && loading.stop_at_failure {
+            Some(StopReason::Failed)
+        } else if dropped {
+            Some(StopReason::Dropped)
+        } else if plateau {
+            Some(StopReason::Plateau)
+        } else if axial > loading.max_strain {
+            Some(StopReason::StrainLimit)
+        } else {
+            None
+        }
     }
 }
 
