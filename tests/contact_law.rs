@@ -1,5 +1,5 @@
 //! Verification of the cohesive contact law through the whole model (two glued grains,
-//! displacement control, quasi-static relaxation) against the closed forms of physics.md §1.
+//! displacement control, quasi-static relaxation) against the closed forms of docs/reference/physics.md §1.
 
 mod common;
 
@@ -151,7 +151,7 @@ fn direct_shear_peak_residual_and_energy() {
     }
 }
 
-/// Coulomb slip with tension cut-off (physics.md §1): sheared under a constant tension of
+/// Coulomb slip with tension cut-off (docs/reference/physics.md §1): sheared under a constant tension of
 /// half its tensile strength, a boundary peaks at cc − 0.5·Tc·tanφc, not at its cohesion.
 #[test]
 fn direct_shear_under_tension_peaks_on_the_coulomb_line() {

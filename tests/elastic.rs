@@ -85,7 +85,7 @@ fn stiff_contacts_recover_the_grains_plane_strain_modulus() {
     let nu = -lateral / axial;
     let nu_ps = q.poisson / (1.0 - q.poisson);
     assert!((nu - nu_ps).abs() < 0.02, "ν = {nu:.4}, grains {nu_ps:.4}");
-    // Through the conversion of physics.md §6, the mineral's own 3-D E and ν.
+    // Through the conversion of docs/reference/physics.md §6, the mineral's own 3-D E and ν.
     let (e3, nu3) = young_poisson(e, nu);
     assert!(
         (e3 / q.young - 1.0).abs() < 0.02,

@@ -1,4 +1,4 @@
-//! Verification of steady flow in the joint network against closed forms (physics.md §3).
+//! Verification of steady flow in the joint network against closed forms (docs/reference/physics.md §3).
 
 use gbm_calibrate::flow::steady::Hydraulics;
 use gbm_calibrate::flow::Permeameter;
@@ -89,7 +89,7 @@ fn regular_network_matches_its_closed_form() {
 }
 
 /// Inflow equals outflow to solver precision on a loaded, heterogeneous specimen, and the
-/// intact permeability has the cubic-law order a0³/(12·s) of ldb-granite.md §4.1.
+/// intact permeability has the cubic-law order a0³/(12·s) of docs/reference/ldb-granite.md §4.1.
 #[test]
 fn mass_balance_and_intact_order_of_magnitude() {
     let setup = LabSetup::default();

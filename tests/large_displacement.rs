@@ -1,4 +1,4 @@
-//! Large displacements of broken boundaries (physics.md §5): sawn blocks sliding 15 % of
+//! Large displacements of broken boundaries (docs/reference/physics.md §5): sawn blocks sliding 15 % of
 //! a grain on their residual friction, and fragments that meet again getting a new contact.
 
 mod common;

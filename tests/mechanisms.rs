@@ -156,7 +156,7 @@ fn platen_friction_holds_back_the_lateral_strain_but_not_the_strength_at_failure
 
 /// Shear dilation on a sawn joint: two blocks sawn apart slide 20 µm under a constant normal
 /// stress of 10 MPa, and the upper one rises by tan ψ times the critical slip (5 µm) that its
-/// asperities are ridden over for (physics.md §1); without dilation it does not rise.
+/// asperities are ridden over for (docs/reference/physics.md §1); without dilation it does not rise.
 #[test]
 fn a_sawn_joint_under_constant_normal_stress_rises_by_its_dilation() {
     let rise = |psi: f64| {

@@ -1,4 +1,4 @@
-//! Poroelastic verification (physics.md §4): undrained response against Gassmann/Skempton
+//! Poroelastic verification (docs/reference/physics.md §4): undrained response against Gassmann/Skempton
 //! from the assembly's own K, Ks and joint porosity, Ks from the grains alone, B rising as the
 //! apertures shrink, and Terzaghi's effective stress in drained biaxial tests.
 

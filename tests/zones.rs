@@ -1,5 +1,5 @@
 //! Zoned grains against closed forms: the patch test and a cantilever of grains against beam
-//! theory (physics.md §5; the Brazilian disc's centre stress is in elastic.rs).
+//! theory (docs/reference/physics.md §5; the Brazilian disc's centre stress is in elastic.rs).
 
 mod common;
 

@@ -1,4 +1,4 @@
-//! Plane strain against the 3-D laboratory (physics.md §6).
+//! Plane strain against the 3-D laboratory (docs/reference/physics.md §6).
 //!
 //! The model is a plane-strain slice (εzz = 0); laboratory E, ν, K, Ku, Ks, α and B were
 //! measured on 3-D specimens. For an isotropic elastic solid the two are related exactly:
@@ -7,7 +7,7 @@
 //!   modulus of the same body: the drained frame's for K and Ku (an isotropic poroelastic
 //!   solid shears undrained as drained), the grains' for Ks;
 //! - Biot's α = 1 − K/Ks on either basis;
-//! - Skempton's B from the converted moduli (physics.md §6): what the plane-strain
+//! - Skempton's B from the converted moduli (docs/reference/physics.md §6): what the plane-strain
 //!   undrained test measures of the fluid is its storage at fixed strain,
 //!   S = 1/M₂ − α₂/Ks₂ with Biot's modulus M₂ = (Ku₂ − K₂)/α₂², that is φ·(1/Kf − 1/Kφ) (φ
 //!   the porosity, Kφ the pore space's unjacketed modulus): the fluid's and the pores' own
@@ -76,7 +76,7 @@ mod tests {
 
     #[test]
     fn ldb_on_both_bases() {
-        // physics.md §6: E = 69 GPa, ν = 0.26 reads E′ = 74.0 GPa, ν′ = 0.351.
+        // docs/reference/physics.md §6: E = 69 GPa, ν = 0.26 reads E′ = 74.0 GPa, ν′ = 0.351.
         let (e_plane, nu_plane): (f64, f64) = (69.0 / (1.0 - 0.26 * 0.26), 0.26 / (1.0 - 0.26));
         assert!((e_plane - 74.0).abs() < 0.05 && (nu_plane - 0.351).abs() < 5e-4);
         let (e, nu) = young_poisson(e_plane, nu_plane);

@@ -1,4 +1,4 @@
-//! Discrepancy diagnosis of a calibrated run (architecture.md §6): locate where the model
+//! Discrepancy diagnosis of a calibrated run (docs/diagnosis.md): locate where the model
 //! misses, score every mechanism of the catalogue by what its parameter can explain beyond
 //! the fitted ones (a score test at its null value), switch the best-supported one on, refit
 //! (warm start), and accept it only when BIC improves and it predicts a specimen neither fit

@@ -6,7 +6,7 @@ use crate::targets::Targets;
 use serde_json::{json, Value};
 use std::fmt::Write as _;
 
-/// `diagnose --json` (architecture.md §3), with the rounds and final parameters added.
+/// `diagnose --json` (the README's `diagnose`), with the rounds and final parameters added.
 pub fn contract_json(d: &Diagnosis) -> Value {
     json!({
         "mismatches": d.mismatches.iter().map(|m| json!({

@@ -1,4 +1,4 @@
-//! Fluid flow in the grain-boundary network (physics.md §3): domains at joint junctions,
+//! Fluid flow in the grain-boundary network (docs/reference/physics.md §3): domains at joint junctions,
 //! cubic-law pipes along the joints, apertures that follow the contacts' normal displacement.
 
 pub mod network;

@@ -1,5 +1,5 @@
 //! The grain-boundary flow network: domains (nodes) at the junctions of grain edges, pipes
-//! along the shared edges (physics.md §3). Fluid lives in the joints only, so the specimen's
+//! along the shared edges (docs/reference/physics.md §3). Fluid lives in the joints only, so the specimen's
 //! outline carries no pipe.
 
 use crate::model::Model;

@@ -1,5 +1,5 @@
 //! Hydrostatic loading of a square specimen under the three drainage conditions of
-//! physics.md §4 (F&D 2021 Fig. 15), and the poroelastic constants from them.
+//! docs/reference/physics.md §4 (F&D 2021 Fig. 15), and the poroelastic constants from them.
 //!
 //! - drained: joints held at zero pore pressure, K = Δσ/Δεv;
 //! - undrained: the joint fluid sealed in, its pressure from its mass balance
@@ -265,7 +265,7 @@ pub fn run(setup: &LabSetup, drainage: Drainage) -> Outcome {
 }
 
 /// The three tests and the constants that follow: α = 1 − K/Ks, B from the converted moduli
-/// and the consistency check K ≈ Ku·(1 − α·B) (physics.md §4) on the 3-D basis, where the
+/// and the consistency check K ≈ Ku·(1 − α·B) (docs/reference/physics.md §4) on the 3-D basis, where the
 /// check shows how far the assembly is from an isotropic one; α and B on the plane basis
 /// beside them.
 pub fn poroelastic(setup: &LabSetup) -> Outcome {

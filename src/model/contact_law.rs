@@ -1,4 +1,4 @@
-//! The cohesive crack law of one contact integration point (physics.md §1).
+//! The cohesive crack law of one contact integration point (docs/reference/physics.md §1).
 //!
 //! Inputs are the normal opening `u` (opening positive) and slip `s` at the point; output the
 //! normal stress σ (tension positive) and shear stress τ. The law:

@@ -190,7 +190,7 @@ pub struct Model {
     pub contacts: Vec<Contact>,
     pub points: Points,
     /// Fluid pressure in each contact's joint (Pa): it pushes the two grain faces apart, so
-    /// the contact law sees the effective stress (Terzaghi; physics.md §3).
+    /// the contact law sees the effective stress (Terzaghi; docs/reference/physics.md §3).
     pub joint_pressure: Vec<f64>,
     /// Faces too short for a contact, loaded only by their joints' fluid.
     wetted: Vec<wetted::WettedFace>,

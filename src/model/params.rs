@@ -307,7 +307,7 @@ mod tests {
         let p = MicroParams::default();
         p.validate("test").unwrap();
         let law = p.law(0, 0.0032);
-        // GIc of a feldspar interface at unit toughness scale: tens of J/m² (ldb-granite.md
+        // GIc of a feldspar interface at unit toughness scale: tens of J/m² (docs/reference/ldb-granite.md
         // §2.3: ≈ 28 for the bulk).
         let full = law.gic / (p.contact.kic_scale * p.contact.kic_scale);
         assert!(full > 10.0 && full < 40.0, "{full}");

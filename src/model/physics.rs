@@ -1,6 +1,6 @@
 //! Physics the base model leaves out, each behind one parameter whose null value (zero) gives
 //! exactly the base model: the base model is one point of every extended one (the
-//! diagnosis's catalogue, architecture.md §6).
+//! diagnosis's catalogue, docs/diagnosis.md).
 
 use crate::error::{Error, Result};
 use crate::lab::TestKind;

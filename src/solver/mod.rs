@@ -1,5 +1,5 @@
 //! Explicit quasi-static integrator: central differences, local non-viscous damping and
-//! density scaling (physics.md §5).
+//! density scaling (docs/reference/physics.md §5).
 //!
 //! Inertia is fictitious: the time step is 1 and each degree of freedom gets the mass that
 //! makes that step stable (its Gershgorin stiffness row sum, times a safety factor), as in

@@ -1,6 +1,6 @@
 //! The four LdB minerals, their elastic data and modal composition, and the ten contact types.
 //!
-//! Sources (ldb-granite.md §2): composition Zhao 2016 (27/38/31/4 %, provisional until the
+//! Sources (docs/reference/ldb-granite.md §2): composition Zhao 2016 (27/38/31/4 %, provisional until the
 //! F&D 2021 Table 1 is recovered); elastic moduli the "practical GBM set" of §2.2.
 
 use rand::seq::SliceRandom;
@@ -27,7 +27,7 @@ pub struct MineralData {
     pub density: f64,
     /// Area fraction in LdB granite.
     pub fraction: f64,
-    /// Indicative mode-I toughness of the mineral (Pa·m½), ldb-granite.md §2.3 [R-low]; it
+    /// Indicative mode-I toughness of the mineral (Pa·m½), docs/reference/ldb-granite.md §2.3 [R-low]; it
     /// sets the relative fracture energies of interfaces, whose overall level is calibrated.
     pub toughness: f64,
     /// Relative tensile strength of interfaces with this mineral (biotite cleaves easily).

@@ -216,7 +216,7 @@ fn one() -> f64 {
     1.0
 }
 
-/// The basis a target's value is on (physics.md §6).
+/// The basis a target's value is on (docs/reference/physics.md §6).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Basis {
     /// A 3-D laboratory specimen's: what the tests report under the plain property keys.

@@ -7,7 +7,7 @@
 //! their tolerances give a K (or α) within its tolerance, the targets measured at low mean
 //! stress are out of reach: microcracks that close under the first MPa make the rock softer
 //! under hydrostatic load than under the mid-strength uniaxial load where E is measured
-//! (ldb-granite.md §3.2). The fit sets those targets aside so that they do not drag E and ν
+//! (docs/reference/ldb-granite.md §3.2). The fit sets those targets aside so that they do not drag E and ν
 //! away; the diagnosis takes them up.
 
 use super::{ParamName, Target, Targets};

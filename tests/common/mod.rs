@@ -80,7 +80,7 @@ pub fn mean_tractions(solver: &Solver) -> (f64, f64, f64, f64) {
     )
 }
 
-/// Evans–Marathe softening curve as physics.md §1 writes it.
+/// Evans–Marathe softening curve as docs/reference/physics.md §1 writes it.
 pub fn chi(d: f64) -> f64 {
     let (a, b, c) = (0.63, 1.8, 6.0);
     (1.0 - (a + b - 1.0) / (a + b) * (d * (a + c * b) / ((a + b) * (1.0 - a - b))).exp())
