@@ -105,31 +105,40 @@ fn synthetic_targets_recover_the_known_parameters() {
     std::fs::remove_dir_all(&cwd).ok();
 }
 
+/// The synthetic file calibrated by `method` on `threads` threads, 12 evaluations, no
+/// diagnosis: its `best.json` without the wall time.
+fn twelve_evaluations(method: &str, threads: &str) -> serde_json::Value {
+    let cwd = scratch(&format!("{method}{threads}"));
+    calibrate_ok(
+        &cwd,
+        &[
+            "--targets",
+            SYNTHETIC,
+            "--run",
+            "r",
+            "--method",
+            method,
+            "--max-evals",
+            "12",
+            "--threads",
+            threads,
+            "--no-diagnose",
+            "--quiet",
+        ],
+    );
+    let b = best(&cwd.join("runs/r"));
+    std::fs::remove_dir_all(&cwd).ok();
+    b
+}
+
+/// The staged calibration on one thread, run once for the tests that compare with it.
+fn staged_on_one_thread() -> &'static serde_json::Value {
+    static RUN: std::sync::OnceLock<serde_json::Value> = std::sync::OnceLock::new();
+    RUN.get_or_init(|| twelve_evaluations("staged", "1"))
+}
+
 #[test]
 fn every_method_gives_the_same_result_on_any_thread_count() {
-    let run = |method: &str, threads: &str| {
-        let cwd = scratch(&format!("{method}{threads}"));
-        calibrate_ok(
-            &cwd,
-            &[
-                "--targets",
-                SYNTHETIC,
-                "--run",
-                "r",
-                "--method",
-                method,
-                "--max-evals",
-                "12",
-                "--threads",
-                threads,
-                "--no-diagnose",
-                "--quiet",
-            ],
-        );
-        let b = best(&cwd.join("runs/r"));
-        std::fs::remove_dir_all(&cwd).ok();
-        b
-    };
     // The misfit at the file's initial values.
     let start = {
         let out = calibrate(
@@ -144,8 +153,11 @@ fn every_method_gives_the_same_result_on_any_thread_count() {
     // Staged runs Levenberg–Marquardt stages (Jacobian columns and trial steps side by side),
     // nm its initial simplex and its moving vertices side by side, pso its particles.
     for method in ["staged", "nm", "pso"] {
-        let one = run(method, "1");
-        assert_eq!(one, run(method, "2"), "{method}");
+        let one = match method {
+            "staged" => staged_on_one_thread().clone(),
+            _ => twelve_evaluations(method, "1"),
+        };
+        assert_eq!(one, twelve_evaluations(method, "2"), "{method}");
         // The search moved the parameters off their start towards the truth, even the swarm
         // in its one and a half generations.
         assert!(
@@ -168,9 +180,6 @@ fn a_killed_run_resumes_to_the_identical_result() {
         "--no-diagnose",
         "--quiet",
     ];
-    let whole = scratch("whole");
-    assert!(calibrate(&whole, &args).status().unwrap().success());
-
     let cut = scratch("cut");
     let mut child = calibrate(&cut, &args).spawn().unwrap();
     // Kill once a few results are in the log, mid-way through the run.
@@ -203,8 +212,8 @@ fn a_killed_run_resumes_to_the_identical_result() {
         String::from_utf8_lossy(&resumed.stderr).contains("unreadable"),
         "the torn record is reported"
     );
-    assert_eq!(best(&whole.join("runs/r")), best(&cut.join("runs/r")));
-    std::fs::remove_dir_all(&whole).ok();
+    // As the uninterrupted run (the staged one; results do not depend on the threads).
+    assert_eq!(*staged_on_one_thread(), best(&cut.join("runs/r")));
     std::fs::remove_dir_all(&cut).ok();
 }
 
