@@ -8,7 +8,6 @@
 //! the fit leaves out), which know nothing of each other → [`pipeline`] (the whole command).
 //! [`farm`] runs a batch of independent simulations, on threads or MPI ranks.
 
-pub mod analysis;
 pub mod calibrate;
 pub mod diagnosis;
 pub mod error;

@@ -4,7 +4,7 @@
 mod common;
 
 use common::unbreakable;
-use gbm_calibrate::analysis::basis::young_poisson;
+use gbm_calibrate::lab::analysis::basis::young_poisson;
 use gbm_calibrate::lab::loading::platens;
 use gbm_calibrate::lab::LabSetup;
 use gbm_calibrate::model::{ContactKind, Model};

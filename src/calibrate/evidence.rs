@@ -4,7 +4,6 @@
 
 use super::evaluator::Evaluator;
 use crate::lab::TestKind;
-use crate::model::physics::hydraulic_test;
 use crate::output::json::non_finite;
 use crate::targets::misfit::{residual, Residual, TestProperties};
 use crate::targets::space::{from_unit, to_unit};
@@ -58,10 +57,10 @@ pub struct Sensitivity {
 /// each mechanism says where it acts.
 pub fn affects(name: ParamName, test: TestKind) -> bool {
     if name.is_hydraulic() {
-        return hydraulic_test(test);
+        return test.is_hydraulic();
     }
     match name.mechanism() {
-        Some(m) => (m.mechanism().acts_on)(test),
+        Some(m) => test.feels(m),
         None => true,
     }
 }

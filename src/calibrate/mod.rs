@@ -93,7 +93,7 @@ fn target_stage(t: &Target) -> &'static str {
     let elastic = t.over.is_none() && (t.property == "E_GPa" || t.property == "nu");
     match t.test {
         TestKind::Ucs if elastic => "elastic",
-        test if crate::model::physics::hydraulic_test(test) => "hydraulic",
+        test if test.is_hydraulic() => "hydraulic",
         _ => "strength",
     }
 }

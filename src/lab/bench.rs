@@ -1,10 +1,8 @@
-//! Throughput of the simulator on the default UCS test, for `calibrate bench` and `cargo bench`.
+//! Throughput of the simulator on the default UCS test, for `calibrate bench` and `cargo bench`
+//! (one full evaluation of a targets file: [`crate::targets::simulate::evaluation_cost`]).
 
-use super::{ucs, LabSetup, TestKind};
-use crate::targets::{simulate, space, Targets};
-use rayon::prelude::*;
+use super::{ucs, LabSetup};
 use serde::Serialize;
-use std::collections::BTreeMap;
 use std::time::Instant;
 
 #[derive(Clone, Debug, Serialize)]
@@ -23,37 +21,6 @@ pub struct Throughput {
     /// Its inverse per step: the cost of one point's update, grains and solver included.
     pub ns_per_point_step: f64,
     pub ucs_mpa: f64,
-}
-
-/// Wall time of one full evaluation of a targets file: every test at the file's initial
-/// parameters, side by side on the current thread pool, as the calibration runs them.
-#[derive(Clone, Debug, Serialize)]
-pub struct EvaluationCost {
-    pub threads: usize,
-    pub wall_s: f64,
-    /// Each test's own wall time (they overlap).
-    pub tests: BTreeMap<TestKind, f64>,
-}
-
-pub fn evaluation_cost(targets: &Targets) -> EvaluationCost {
-    let initial: Vec<f64> = targets.parameters.iter().map(|p| p.initial).collect();
-    let setup = space::setup_for(targets, &initial);
-    let start = Instant::now();
-    let tests = targets
-        .tests
-        .par_iter()
-        .map(|(name, _)| {
-            let t = Instant::now();
-            // A failed test costs what it took; its reason is the evaluator's business.
-            let _ = simulate::run_test(targets, &setup, *name);
-            (*name, t.elapsed().as_secs_f64())
-        })
-        .collect();
-    EvaluationCost {
-        threads: rayon::current_num_threads(),
-        wall_s: start.elapsed().as_secs_f64(),
-        tests,
-    }
 }
 
 pub fn ucs_throughput(setup: &LabSetup) -> Throughput {

@@ -3,7 +3,7 @@
 
 use super::loading::{run as load, Loading, Record};
 use super::{LabSetup, Outcome, TestKind, MPA};
-use crate::analysis::{compression_properties, envelope as fit_envelope};
+use crate::lab::analysis::{compression_properties, envelope as fit_envelope};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 

@@ -9,16 +9,16 @@
 //!
 //! The specimen's moduli are plane-strain ones (εv = εxx + εyy), secants over the upper half
 //! of the load path, away from the first seating of the contacts; they are reported as
-//! `*_plane` beside their 3-D equivalents ([`crate::analysis::basis`]). The 3-D conversion
+//! `*_plane` beside their 3-D equivalents ([`crate::lab::analysis::basis`]). The 3-D conversion
 //! needs the shear modulus of the same body: the drained and undrained tests measure the
 //! frame's at full load, by a small pure-shear increment (σxx up, σyy down, pore pressure
 //! held); the unjacketed test, whose joints feel no effective stress, takes the grains'
 //! (their Voigt–Reuss–Hill average).
 
 use super::{LabSetup, Outcome, TestKind};
-use crate::analysis::basis;
 use crate::flow::network::FlowNetwork;
 use crate::flow::steady::joint_volume;
+use crate::lab::analysis::basis;
 use crate::model::Model;
 use crate::solver::boundary::{gauge, outline_points, OutlinePoint, Pressure};
 use crate::solver::Solver;

@@ -1,5 +1,6 @@
 //! Laboratory tests: each turns a setup into an outcome (properties plus the recordings).
 
+pub mod analysis;
 pub mod bench;
 pub mod biaxial;
 pub mod brazilian;
@@ -13,6 +14,7 @@ use crate::flow::network::FlowNetwork;
 use crate::flow::steady::Hydraulics;
 use crate::flow::PressureField;
 use crate::model::params::MicroParams;
+use crate::model::physics::MechanismId;
 use crate::model::Model;
 use crate::solver::Solver;
 use crate::specimen::mineral::Mineral;
@@ -86,6 +88,26 @@ impl TestKind {
             self,
             TestKind::Ucs | TestKind::Biaxial | TestKind::Envelope | TestKind::Permeability
         )
+    }
+
+    /// Tests whose results depend on the joints' fluid.
+    pub fn is_hydraulic(self) -> bool {
+        self == TestKind::Permeability || self.is_hydrostatic()
+    }
+
+    /// Whether mechanism `m` can change this test's results (where it cannot, the test
+    /// gives exactly the base model's).
+    pub fn feels(self, m: MechanismId) -> bool {
+        match m {
+            MechanismId::MatrixStorage => {
+                matches!(self, TestKind::Undrained | TestKind::Poroelastic)
+            }
+            MechanismId::PlatenFriction => !self.is_hydrostatic(),
+            MechanismId::CrackClosure
+            | MechanismId::BilinearEnvelope
+            | MechanismId::ShearDilation
+            | MechanismId::Heterogeneity => true,
+        }
     }
 
     /// Tests on a disc.

@@ -8,8 +8,8 @@
 
 use super::loading::{run_observed, Loading};
 use super::{Curve, LabSetup, Outcome, TestKind, MPA};
-use crate::analysis::compression_properties;
 use crate::flow::{Permeameter, PressureField};
+use crate::lab::analysis::compression_properties;
 
 /// Pressure difference across the specimen when none is given (Pa), the paper's.
 pub const DEFAULT_DP: f64 = 5e6;

@@ -3,8 +3,8 @@
 
 use super::loading::run as load;
 use super::{LabSetup, Outcome, TestKind, MPA};
-use crate::analysis::basis::young_poisson;
-use crate::analysis::compression_properties;
+use crate::lab::analysis::basis::young_poisson;
+use crate::lab::analysis::compression_properties;
 
 pub fn run(setup: &LabSetup) -> Outcome {
     let record = load(

@@ -3,7 +3,6 @@
 //! diagnosis's catalogue, docs/diagnosis.md).
 
 use crate::error::{Error, Result};
-use crate::lab::TestKind;
 use serde::{Deserialize, Serialize};
 
 /// Normal stress above which the bilinear envelope takes its second friction angle (the
@@ -155,25 +154,6 @@ pub struct Mechanism {
     /// where the mechanism shows only beyond a threshold.
     pub probe: f64,
     pub field: fn(&mut Physics) -> &mut f64,
-    /// The tests it can change (the others give exactly the base model's results).
-    pub acts_on: fn(TestKind) -> bool,
-}
-
-fn any_test(_: TestKind) -> bool {
-    true
-}
-
-/// Tests whose results depend on the joints' fluid.
-pub fn hydraulic_test(test: TestKind) -> bool {
-    test == TestKind::Permeability || test.is_hydrostatic()
-}
-
-fn undrained_test(test: TestKind) -> bool {
-    matches!(test, TestKind::Undrained | TestKind::Poroelastic)
-}
-
-fn platen_test(test: TestKind) -> bool {
-    !test.is_hydrostatic()
 }
 
 /// The catalogue.
@@ -188,7 +168,6 @@ pub const MECHANISMS: [Mechanism; 6] = [
         typical: 5.0,
         probe: 5.0,
         field: |p| &mut p.crack_closure,
-        acts_on: any_test,
     },
     Mechanism {
         id: MechanismId::BilinearEnvelope,
@@ -200,7 +179,6 @@ pub const MECHANISMS: [Mechanism; 6] = [
         typical: 0.4,
         probe: 0.4,
         field: |p| &mut p.bilinear_envelope,
-        acts_on: any_test,
     },
     Mechanism {
         id: MechanismId::ShearDilation,
@@ -214,7 +192,6 @@ pub const MECHANISMS: [Mechanism; 6] = [
         // +25 % at 20° (8 mm grains).
         probe: 20.0,
         field: |p| &mut p.shear_dilation,
-        acts_on: any_test,
     },
     Mechanism {
         id: MechanismId::MatrixStorage,
@@ -226,7 +203,6 @@ pub const MECHANISMS: [Mechanism; 6] = [
         typical: 0.004,
         probe: 0.004,
         field: |p| &mut p.matrix_storage,
-        acts_on: undrained_test,
     },
     Mechanism {
         id: MechanismId::Heterogeneity,
@@ -238,7 +214,6 @@ pub const MECHANISMS: [Mechanism; 6] = [
         typical: 0.3,
         probe: 0.3,
         field: |p| &mut p.heterogeneity,
-        acts_on: any_test,
     },
     Mechanism {
         id: MechanismId::PlatenFriction,
@@ -250,7 +225,6 @@ pub const MECHANISMS: [Mechanism; 6] = [
         typical: 0.2,
         probe: 0.2,
         field: |p| &mut p.platen_friction,
-        acts_on: platen_test,
     },
 ];
 
