@@ -207,3 +207,37 @@ fn matrix_storage_lowers_skempton_b_as_the_stored_volume_predicts() {
         "1/B − 1: measured {measured}, predicted {predicted}"
     );
 }
+
+/// A test a mechanism does not reach (`TestKind::feels`) gives exactly the base model's
+/// results with it on, and one it reaches does not: the diagnosis leaves the first out of
+/// that mechanism's evidence.
+#[test]
+fn a_mechanism_changes_exactly_the_tests_it_is_said_to_reach() {
+    use gbm_calibrate::model::physics::MECHANISMS;
+    let cases = [
+        ("matrix_storage", TestKind::Brazilian, TestKind::Undrained),
+        ("platen_friction", TestKind::Undrained, TestKind::Brazilian),
+    ];
+    for (id, untouched, touched) in cases {
+        let m = MECHANISMS.iter().find(|m| m.id.name() == id).expect(id);
+        assert!(!untouched.feels(m.id) && touched.feels(m.id), "{id}");
+        let mut physics = Physics::default();
+        *(m.field)(&mut physics) = m.typical;
+        let props = |test: TestKind, physics: Physics| {
+            lab::run(test, &setup(physics), &Conditions::default()).properties
+        };
+        let bits = |p: BTreeMap<String, f64>| -> Vec<(String, u64)> {
+            p.into_iter().map(|(k, v)| (k, v.to_bits())).collect()
+        };
+        assert_eq!(
+            bits(props(untouched, Physics::default())),
+            bits(props(untouched, physics)),
+            "{id} on the {untouched} test"
+        );
+        assert_ne!(
+            bits(props(touched, Physics::default())),
+            bits(props(touched, physics)),
+            "{id} on the {touched} test"
+        );
+    }
+}
