@@ -511,21 +511,47 @@ fn run_calibration(args: &CalibrateArgs) -> Result<()> {
 fn report(dir: &std::path::Path, json: bool) -> Result<()> {
     let best = record::load_best(dir)?;
     if json {
-        let physics: Vec<&str> = best
-            .params
-            .iter()
-            .filter(|(_, v)| *v != 0.0)
-            .filter_map(|(n, _)| n.mechanism().map(|m| m.name()))
-            .collect();
         let diagnosis = std::fs::read_to_string(dir.join("diagnosis.json"))
             .ok()
-            .and_then(|t| serde_json::from_str::<diagnosis::Diagnosis>(&t).ok())
-            .map(|d| diagnosis::report::contract_json(&d));
-        let v = serde_json::json!({
-            "params": best.params.iter().map(|(n, v)| (n.to_string(), *v)).collect::<std::collections::BTreeMap<_, _>>(),
-            "physics": physics,
+            .and_then(|t| serde_json::from_str::<diagnosis::Diagnosis>(&t).ok());
+        let named = |params: &[(gbm_calibrate::targets::ParamName, f64)]| {
+            params
+                .iter()
+                .map(|(n, v)| (n.to_string(), *v))
+                .collect::<std::collections::BTreeMap<_, _>>()
+        };
+        let switched_on = |params: &[(gbm_calibrate::targets::ParamName, f64)]| {
+            params
+                .iter()
+                .filter(|(_, v)| *v != 0.0)
+                .filter_map(|(n, _)| n.mechanism().map(|m| m.name()))
+                .collect::<Vec<_>>()
+        };
+        let base = serde_json::json!({
+            "params": named(&best.params),
+            "physics": switched_on(&best.params),
             "targets": best.targets,
             "misfit": best.misfit,
+        });
+        // After a diagnosis that accepted a mechanism the final model is the extended one,
+        // the calibrated base model beside it.
+        let extended = diagnosis.as_ref().filter(|d| !d.accepted.is_empty());
+        let mut v = match extended {
+            Some(d) => serde_json::json!({
+                "model": "extended",
+                "params": named(&d.params),
+                "physics": switched_on(&d.params),
+                "targets": d.targets_after,
+                "misfit": d.misfit_after,
+                "base": base,
+            }),
+            None => {
+                let mut b = base;
+                b["model"] = "base".into();
+                b
+            }
+        };
+        let rest = serde_json::json!({
             "evaluations": best.evaluations,
             "wall_s": best.wall_s,
             "conflict": best.conflict,
@@ -533,8 +559,11 @@ fn report(dir: &std::path::Path, json: bool) -> Result<()> {
             "alone": best.alone,
             "most_within": best.most_within,
             "least_squares": best.least_squares,
-            "diagnosis": diagnosis,
+            "diagnosis": diagnosis.as_ref().map(diagnosis::report::contract_json),
         });
+        for (k, x) in rest.as_object().expect("an object") {
+            v[k] = x.clone();
+        }
         println!("{v}");
     } else {
         let text = std::fs::read_to_string(dir.join("report.md")).map_err(|e| Error::io(dir, e))?;

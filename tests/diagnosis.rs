@@ -123,6 +123,29 @@ fn run(case: &Case) -> (Value, String) {
     assert!(dir.join("runs/r/diagnosis.json").exists());
     let report = std::fs::read_to_string(dir.join("runs/r/report.md")).unwrap();
     assert!(report.contains("## Diagnosis"));
+    // The report describes the final model: the extended one once a mechanism is accepted.
+    let out = calibrate(&dir, &["report", "runs/r", "--json"]);
+    let r: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let accepted = !d["accepted"].as_array().unwrap().is_empty();
+    assert_eq!(r["model"], if accepted { "extended" } else { "base" });
+    if accepted {
+        assert_eq!(
+            (&r["params"], &r["misfit"]),
+            (&d["params"], &d["misfit_after"])
+        );
+        let names = |v: &Value| {
+            let mut n: Vec<String> = v
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.to_string())
+                .collect();
+            n.sort();
+            n
+        };
+        assert_eq!(names(&r["physics"]), names(&d["accepted"]));
+        assert!(r["base"]["targets"].is_array());
+    }
     std::fs::remove_dir_all(&dir).ok();
     (d, text)
 }

@@ -110,13 +110,20 @@ pub fn markdown(d: &Diagnosis) -> String {
             let _ = writeln!(s, "Refitted {t} = {v:.4}.");
         }
     }
-    let _ = writeln!(s, "\n### Targets before and after\n\n| target | value | base model z | extended model z |\n|---|---|---|---|");
-    for (b, a) in d.targets_before.iter().zip(&d.targets_after) {
-        let _ = writeln!(
-            s,
-            "| {} | {:.4} | {:.2} | {:.2} |",
-            b.name, b.target, b.z, a.z
-        );
+    if d.accepted.is_empty() {
+        let _ = writeln!(s, "\n### Targets\n\nNo mechanism accepted: the calibrated base model stands.\n\n| target | value | z |\n|---|---|---|");
+        for b in &d.targets_before {
+            let _ = writeln!(s, "| {} | {:.4} | {:.2} |", b.name, b.target, b.z);
+        }
+    } else {
+        let _ = writeln!(s, "\n### Targets before and after\n\n| target | value | base model z | extended model z |\n|---|---|---|---|");
+        for (b, a) in d.targets_before.iter().zip(&d.targets_after) {
+            let _ = writeln!(
+                s,
+                "| {} | {:.4} | {:.2} | {:.2} |",
+                b.name, b.target, b.z, a.z
+            );
+        }
     }
     let figures = match d.accepted.is_empty() {
         true => "each laboratory curve against the calibrated model; every target's z",
