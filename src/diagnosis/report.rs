@@ -133,6 +133,12 @@ pub fn markdown(d: &Diagnosis) -> String {
     s
 }
 
+/// The extended model by the mechanisms it adds: "extended: a + b".
+fn extended_name(d: &Diagnosis) -> String {
+    let ids: Vec<&str> = d.accepted.iter().map(|m| m.name()).collect();
+    format!("extended: {}", ids.join(" + "))
+}
+
 /// Before/after figures: each laboratory curve with the base and extended models at its
 /// points, and every target's standardised residual.
 pub fn plots(d: &Diagnosis, targets: &Targets) -> Vec<(String, String)> {
@@ -177,19 +183,7 @@ pub fn plots(d: &Diagnosis, targets: &Targets) -> Vec<(String, String)> {
                 Series::dashed("base model (calibrated)", pick(&d.targets_before, false)),
             ]
             .into_iter()
-            .chain(extended.then(|| {
-                Series::line(
-                    format!(
-                        "extended: {}",
-                        d.accepted
-                            .iter()
-                            .map(|m| m.name())
-                            .collect::<Vec<_>>()
-                            .join(" + ")
-                    ),
-                    pick(&d.targets_after, false),
-                )
-            }))
+            .chain(extended.then(|| Series::line(extended_name(d), pick(&d.targets_after, false))))
             .collect(),
         };
         let file: String = c
@@ -212,19 +206,7 @@ pub fn plots(d: &Diagnosis, targets: &Targets) -> Vec<(String, String)> {
             .collect()
     };
     let before = Series::markers("base model (calibrated)", z(&d.targets_before));
-    let after = extended.then(|| {
-        Series::markers(
-            format!(
-                "extended: {}",
-                d.accepted
-                    .iter()
-                    .map(|m| m.name())
-                    .collect::<Vec<_>>()
-                    .join(" + ")
-            ),
-            z(&d.targets_after),
-        )
-    });
+    let after = extended.then(|| Series::markers(extended_name(d), z(&d.targets_after)));
     out.push((
         "diagnosis-residuals.svg".into(),
         ResidualRows {
