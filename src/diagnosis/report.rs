@@ -49,6 +49,34 @@ pub fn markdown(d: &Diagnosis) -> String {
             .collect();
         let _ = writeln!(s, "Recovered magnitudes with their 95 % intervals (each the magnitudes whose linearised profile χ² stays within 1.96² of the final fit's, on the residuals scaled by tolerance and seed-to-seed spread, every other free parameter moving within its bounds to take up what it can; widened by √(χ²/dof) where the fit leaves more than the tolerances allow; local: blind to a better minimum the refit did not reach): {}.\n", found.join("; "));
     }
+    mismatch_table(&mut s, d);
+    let ranking: Vec<String> = d
+        .candidates
+        .iter()
+        .map(|c| format!("{} ({}, LM {:.1})", c.mechanism, c.status, c.score))
+        .collect();
+    if !ranking.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nRanking after confirmation by refitting: {}.",
+            ranking.join(", ")
+        );
+        let _ = writeln!(s, "\n\"Not below\": the smallest magnitude of each mechanism that, had it made these recordings alone, would score enough to be tried (to first order, from the secant to its probe). A lower bound: below it these recordings cannot show the mechanism; above it another specimen and the free parameters may still hide it.");
+    }
+    for (k, r) in d.rounds.iter().enumerate() {
+        round_section(&mut s, k, r);
+    }
+    targets_table(&mut s, d);
+    let figures = match d.accepted.is_empty() {
+        true => "each laboratory curve against the calibrated model; every target's z",
+        false => "each laboratory curve against the base and the extended model; every target's z before and after",
+    };
+    let _ = writeln!(s, "\nFigures: plots/diagnosis-*.svg ({figures}).");
+    s
+}
+
+/// Where the calibrated base model misses, strongest first.
+fn mismatch_table(s: &mut String, d: &Diagnosis) {
     let _ = writeln!(s, "### Where the calibrated base model misses\n\nz: sum of the noise-scaled residuals (tolerance and seed-to-seed spread) over √n; systematic beyond |z| > {}.\n\n| test | quantity | range | z | points | run | reading |\n|---|---|---|---|---|---|---|", super::locate::SYSTEMATIC_Z);
     for m in d.mismatches.iter().filter(|m| m.z.abs() > 1.0).take(15) {
         let _ = writeln!(
@@ -64,52 +92,46 @@ pub fn markdown(d: &Diagnosis) -> String {
             m.words
         );
     }
-    let ranking: Vec<String> = d
-        .candidates
-        .iter()
-        .map(|c| format!("{} ({}, LM {:.1})", c.mechanism, c.status, c.score))
-        .collect();
-    if !ranking.is_empty() {
+}
+
+/// Round `k`: its ranking, the candidate tried and what its refit gave.
+fn round_section(s: &mut String, k: usize, r: &super::Round) {
+    let _ = writeln!(s, "\n### Round {}: which physics is missing", k + 1);
+    if !r.candidates.is_empty() {
+        let _ = writeln!(s, "\n| rank | mechanism | LM score | p | explains | evidence | not below |\n|---|---|---|---|---|---|---|");
+    }
+    for (i, c) in r.candidates.iter().enumerate() {
+        let ev: Vec<String> = c
+            .evidence
+            .iter()
+            .take(3)
+            .map(|(t, f)| format!("{t} {:.0} %", 100.0 * f))
+            .collect();
         let _ = writeln!(
             s,
-            "\nRanking after confirmation by refitting: {}.",
-            ranking.join(", ")
+            "| {} | {} | {:.2} | {:.2e} | {:.0} % | {} | {} |",
+            i + 1,
+            c.mechanism,
+            c.score,
+            c.p_value,
+            100.0 * c.explained,
+            ev.join(", "),
+            c.detectable
+                .map_or("beyond its range".to_string(), super::three_figures)
         );
-        let _ = writeln!(s, "\n\"Not below\": the smallest magnitude of each mechanism that, had it made these recordings alone, would score enough to be tried (to first order, from the secant to its probe). A lower bound: below it these recordings cannot show the mechanism; above it another specimen and the free parameters may still hide it.");
     }
-    for (k, r) in d.rounds.iter().enumerate() {
-        let _ = writeln!(s, "\n### Round {}: which physics is missing", k + 1);
-        if !r.candidates.is_empty() {
-            let _ = writeln!(s, "\n| rank | mechanism | LM score | p | explains | evidence | not below |\n|---|---|---|---|---|---|---|");
-        }
-        for (i, c) in r.candidates.iter().enumerate() {
-            let ev: Vec<String> = c
-                .evidence
-                .iter()
-                .take(3)
-                .map(|(t, f)| format!("{t} {:.0} %", 100.0 * f))
-                .collect();
-            let _ = writeln!(
-                s,
-                "| {} | {} | {:.2} | {:.2e} | {:.0} % | {} | {} |",
-                i + 1,
-                c.mechanism,
-                c.score,
-                c.p_value,
-                100.0 * c.explained,
-                ev.join(", "),
-                c.detectable
-                    .map_or("beyond its range".to_string(), super::three_figures)
-            );
-        }
-        if let Some(c) = r.candidates.first() {
-            let _ = writeln!(s, "\nTop: {}.", c.words);
-        }
-        let _ = writeln!(s, "\n{}.", r.verdict);
-        if let (Some(v), Some(t)) = (r.value, &r.tried) {
-            let _ = writeln!(s, "Refitted {t} = {v:.4}.");
-        }
+    if let Some(c) = r.candidates.first() {
+        let _ = writeln!(s, "\nTop: {}.", c.words);
     }
+    let _ = writeln!(s, "\n{}.", r.verdict);
+    if let (Some(v), Some(t)) = (r.value, &r.tried) {
+        let _ = writeln!(s, "Refitted {t} = {v:.4}.");
+    }
+}
+
+/// Every target's z: the base model's, and the extended model's beside it once a mechanism
+/// is accepted.
+fn targets_table(s: &mut String, d: &Diagnosis) {
     if d.accepted.is_empty() {
         let _ = writeln!(s, "\n### Targets\n\nNo mechanism accepted: the calibrated base model stands.\n\n| target | value | z |\n|---|---|---|");
         for b in &d.targets_before {
@@ -125,12 +147,6 @@ pub fn markdown(d: &Diagnosis) -> String {
             );
         }
     }
-    let figures = match d.accepted.is_empty() {
-        true => "each laboratory curve against the calibrated model; every target's z",
-        false => "each laboratory curve against the base and the extended model; every target's z before and after",
-    };
-    let _ = writeln!(s, "\nFigures: plots/diagnosis-*.svg ({figures}).");
-    s
 }
 
 /// The extended model by the mechanisms it adds: "extended: a + b".
