@@ -218,9 +218,15 @@ fn not_reached(s: &mut String, best: &Best) {
     );
     reach_table(s, &best.attained, &best.alone);
     most_within_line(s, best);
-    let Some(c) = &best.conflict else {
-        return;
-    };
+    if let Some(c) = &best.conflict {
+        conflict_findings(s, c);
+        conflict_check(s, best, c);
+    }
+}
+
+/// Whether the missed targets can come inside together with the rest: what the least-excess
+/// point, found on the sensitivities, says of them.
+fn conflict_findings(s: &mut String, c: &conflict::Conflict) {
     let conflicting = c.names(|r| r.conflicting && r.confirmed());
     let binding = c.names(|r| r.binding);
     let rough = c.names(|r| !r.confirmed());
@@ -261,6 +267,11 @@ fn not_reached(s: &mut String, best: &Best) {
             listed(&c.at_bounds, |n, v| format!("{n} at {v}"))
         );
     }
+}
+
+/// The least-excess point simulated, target by target and parameter by parameter, against the
+/// least-squares minimum: the check of the linearisation.
+fn conflict_check(s: &mut String, best: &Best, c: &conflict::Conflict) {
     let (minimum, least, at_minimum) = best.minimum();
     let within = at_minimum
         .iter()

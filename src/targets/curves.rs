@@ -155,96 +155,99 @@ pub fn expand(
     let mut out = Vec::new();
     for (i, c) in curves.iter().enumerate() {
         let field = format!("curves[{i}]");
-        let bad = |f: &str, msg: String| Err(Error::bad(src, format!("{field}.{f}"), msg));
-        if !tests.contains_key(&c.test) {
-            return bad(
-                "test",
-                format!("`{}` is not among the file's tests", c.test),
-            );
-        }
-        let Some(kind) = KINDS.iter().find(|k| k.1 == c.curve) else {
-            let names: Vec<&str> = KINDS.iter().map(|k| k.1).collect();
-            return bad(
-                "curve",
-                format!(
-                    "unknown curve `{}`; expected one of {}",
-                    c.curve,
-                    names.join(", ")
-                ),
-            );
-        };
-        if !kind.0.contains(&c.test) {
-            return bad(
-                "curve",
-                format!(
-                    "the {} test does not record {}; tests that do: {}",
-                    c.test,
-                    c.curve,
-                    kind.0
-                        .iter()
-                        .map(|t| t.name())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ),
-            );
-        }
-        if c.unit != kind.3 {
-            return bad(
-                "unit",
-                format!(
-                    "expected \"{}\" for {}, got \"{}\"",
-                    kind.3, c.curve, c.unit
-                ),
-            );
-        }
-        if !(c.tol.is_finite() && c.tol > 0.0) {
-            return bad("tol", format!("expected a tolerance > 0, got {}", c.tol));
-        }
-        if !(c.weight.is_finite() && c.weight >= 0.0) {
-            return bad(
-                "weight",
-                format!("expected a weight >= 0, got {}", c.weight),
-            );
-        }
+        let bad = |f: &str, msg: String| Error::bad(src, format!("{field}.{f}"), msg);
+        c.validate(tests).map_err(|(f, msg)| bad(f, msg))?;
         let points = read_points(c, dir, src, &field)?;
-        if points.len() < 2 {
-            return bad(
-                "points",
-                format!("expected at least two points, got {}", points.len()),
-            );
-        }
-        for (k, p) in points.iter().enumerate() {
-            if !(p[0].is_finite() && p[1].is_finite() && p[0] >= 0.0) {
-                return bad(
-                    &format!("points[{k}]"),
-                    format!("expected finite [x >= 0, y], got [{}, {}]", p[0], p[1]),
-                );
-            }
-        }
-        let w = c.weight / (points.len() as f64).sqrt();
-        for p in points {
-            out.push(Target {
-                name: format!("{} @ {}", c.name, p[0]),
-                test: c.test,
-                property: key(&c.curve, p[0]),
-                over: None,
-                log10: false,
-                value: Some(p[1]),
-                tol: Some(c.tol),
-                bounds: None,
-                basis: Default::default(),
-                unit: c.unit.clone(),
-                source: c.source.clone(),
-                weight: w,
-                curve: Some(CurvePoint {
-                    curve: c.name.clone(),
-                    kind: c.curve.clone(),
-                    x: p[0],
-                }),
-            });
-        }
+        check_points(&points).map_err(|(f, msg)| bad(&f, msg))?;
+        out.extend(c.point_targets(&points));
     }
     Ok(out)
+}
+
+impl CurveTarget {
+    /// The curve's test, kind, unit, tolerance and weight; an error names the field.
+    fn validate(
+        &self,
+        tests: &BTreeMap<TestKind, super::TestSpec>,
+    ) -> std::result::Result<(), (&'static str, String)> {
+        if !tests.contains_key(&self.test) {
+            let msg = format!("`{}` is not among the file's tests", self.test);
+            return Err(("test", msg));
+        }
+        let Some(kind) = KINDS.iter().find(|k| k.1 == self.curve) else {
+            let names: Vec<&str> = KINDS.iter().map(|k| k.1).collect();
+            let msg = format!(
+                "unknown curve `{}`; expected one of {}",
+                self.curve,
+                names.join(", ")
+            );
+            return Err(("curve", msg));
+        };
+        if !kind.0.contains(&self.test) {
+            let recording: Vec<&str> = kind.0.iter().map(|t| t.name()).collect();
+            let msg = format!(
+                "the {} test does not record {}; tests that do: {}",
+                self.test,
+                self.curve,
+                recording.join(", ")
+            );
+            return Err(("curve", msg));
+        }
+        if self.unit != kind.3 {
+            let msg = format!(
+                "expected \"{}\" for {}, got \"{}\"",
+                kind.3, self.curve, self.unit
+            );
+            return Err(("unit", msg));
+        }
+        if !(self.tol.is_finite() && self.tol > 0.0) {
+            return Err(("tol", format!("expected a tolerance > 0, got {}", self.tol)));
+        }
+        if !(self.weight.is_finite() && self.weight >= 0.0) {
+            let msg = format!("expected a weight >= 0, got {}", self.weight);
+            return Err(("weight", msg));
+        }
+        Ok(())
+    }
+
+    /// One point target per laboratory point, each weighing weight/√n.
+    fn point_targets<'a>(&'a self, points: &'a [[f64; 2]]) -> impl Iterator<Item = Target> + 'a {
+        let w = self.weight / (points.len() as f64).sqrt();
+        points.iter().map(move |p| Target {
+            name: format!("{} @ {}", self.name, p[0]),
+            test: self.test,
+            property: key(&self.curve, p[0]),
+            over: None,
+            log10: false,
+            value: Some(p[1]),
+            tol: Some(self.tol),
+            bounds: None,
+            basis: Default::default(),
+            unit: self.unit.clone(),
+            source: self.source.clone(),
+            weight: w,
+            curve: Some(CurvePoint {
+                curve: self.name.clone(),
+                kind: self.curve.clone(),
+                x: p[0],
+            }),
+        })
+    }
+}
+
+/// At least two points, each finite with x ≥ 0; an error names the point.
+fn check_points(points: &[[f64; 2]]) -> std::result::Result<(), (String, String)> {
+    if points.len() < 2 {
+        let msg = format!("expected at least two points, got {}", points.len());
+        return Err(("points".into(), msg));
+    }
+    for (k, p) in points.iter().enumerate() {
+        if !(p[0].is_finite() && p[1].is_finite() && p[0] >= 0.0) {
+            let msg = format!("expected finite [x >= 0, y], got [{}, {}]", p[0], p[1]);
+            return Err((format!("points[{k}]"), msg));
+        }
+    }
+    Ok(())
 }
 
 /// The model's curve `kind` in `outcome` as (x, y) along the loading path up to its peak
