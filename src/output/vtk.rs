@@ -10,6 +10,7 @@ use crate::flow::network::FlowNetwork;
 use crate::flow::PressureField;
 use crate::model::contact_law::CrackMode;
 use crate::model::mesh::NODE_DOF;
+use crate::model::Contact;
 use crate::solver::Solver;
 use crate::specimen::geometry::Vec2;
 use std::fmt::Write;
@@ -112,9 +113,35 @@ fn write_data(s: &mut String, element: &str, data: &Data) {
 }
 
 pub fn final_state(solver: &Solver) -> String {
+    let (points, cells, cracked) = zones_and_cracks(solver);
+    Grid {
+        points: points.iter().map(|(p, u)| *p + *u).collect(),
+        point_data: Data {
+            active: "Vectors=\"displacement\"".into(),
+            arrays: vec![Array {
+                name: "displacement",
+                kind: "Float64",
+                components: Some(3),
+                values: points
+                    .iter()
+                    .map(|(_, u)| format!("{:e} {:e} 0", u.x, u.y))
+                    .collect(),
+            }],
+        },
+        cells,
+        cell_data: Data {
+            active: "Scalars=\"mineral\"".into(),
+            arrays: cell_arrays(solver, &cracked),
+        },
+    }
+    .to_vtu()
+}
+
+/// The zones' nodes and triangles, then each cracked contact as a line with its own two end
+/// points: (point, displacement) pairs, cells, and the cracked contacts in cell order.
+fn zones_and_cracks(solver: &Solver) -> (Vec<(Vec2, Vec2)>, Vec<(Vec<usize>, u8)>, Vec<&Contact>) {
     let model = &solver.model;
     let mesh = &model.mesh;
-    let zones = &mesh.zones;
     let mut points: Vec<(Vec2, Vec2)> = mesh
         .nodes
         .iter()
@@ -124,12 +151,13 @@ pub fn final_state(solver: &Solver) -> String {
             (x, Vec2::new(solver.u[o], solver.u[o + 1]))
         })
         .collect();
-    let mut cells: Vec<(Vec<usize>, u8)> = zones
+    let mut cells: Vec<(Vec<usize>, u8)> = mesh
+        .zones
         .nodes
         .iter()
         .map(|z| (z.iter().map(|&n| n as usize).collect(), VTK_TRIANGLE))
         .collect();
-    let cracked: Vec<_> = model
+    let cracked: Vec<&Contact> = model
         .contacts
         .iter()
         .filter(|c| c.mode != CrackMode::Intact)
@@ -142,8 +170,14 @@ pub fn final_state(solver: &Solver) -> String {
         }
         cells.push((ids, VTK_LINE));
     }
+    (points, cells, cracked)
+}
 
-    // Cell arrays: zones first, then cracks; each array covers every cell.
+/// Cell arrays over zones first, then cracks (each array covers every cell): grain, mineral
+/// and stress on the zones, the crack mode on the cracks.
+fn cell_arrays(solver: &Solver, cracked: &[&Contact]) -> Vec<Array> {
+    let model = &solver.model;
+    let zones = &model.mesh.zones;
     let zone_then = |f: &dyn Fn(usize) -> String, crack: &dyn Fn(usize) -> String| {
         (0..zones.nodes.len())
             .map(f)
@@ -188,27 +222,7 @@ pub fn final_state(solver: &Solver) -> String {
         "Int32",
         zone_then(&|_| "0".into(), &|c| mode_code(cracked[c].mode).to_string()),
     ));
-    Grid {
-        points: points.iter().map(|(p, u)| *p + *u).collect(),
-        point_data: Data {
-            active: "Vectors=\"displacement\"".into(),
-            arrays: vec![Array {
-                name: "displacement",
-                kind: "Float64",
-                components: Some(3),
-                values: points
-                    .iter()
-                    .map(|(_, u)| format!("{:e} {:e} 0", u.x, u.y))
-                    .collect(),
-            }],
-        },
-        cells,
-        cell_data: Data {
-            active: "Scalars=\"mineral\"".into(),
-            arrays,
-        },
-    }
-    .to_vtu()
+    arrays
 }
 
 /// The flow network as a VTK unstructured grid: domains as points (pore pressure, MPa), pipes
