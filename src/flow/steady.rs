@@ -140,7 +140,40 @@ pub fn solve(
         .zip(apertures)
         .map(|(p, &a)| conductance(a, p.length, viscosity))
         .collect();
-    // Unknowns: free nodes connected to a fixed one (isolated clusters carry no flow).
+    let (index, unknowns) = number_unknowns(net, &fixed_p, fixed);
+    let mut pressure = fixed_p.clone();
+    if unknowns > 0 {
+        let x = solve_unknowns(net, &cond, &fixed_p, &index, unknowns)?;
+        for i in 0..n {
+            if index[i] != usize::MAX {
+                pressure[i] = x[index[i]];
+            }
+        }
+    }
+    // Net outflow at each fixed node: Σ C·(P_node − P_neighbour).
+    let mut out = vec![0.0; n];
+    for (k, p) in net.pipes.iter().enumerate() {
+        if pressure[p.a].is_nan() || pressure[p.b].is_nan() {
+            continue;
+        }
+        let q = cond[k] * (pressure[p.a] - pressure[p.b]);
+        out[p.a] += q;
+        out[p.b] -= q;
+    }
+    Ok(SteadyFlow {
+        pressure,
+        boundary_flow: fixed.iter().map(|&(i, _)| out[i]).collect(),
+    })
+}
+
+/// Each free node connected to a fixed one gets an unknown's number (isolated clusters carry
+/// no flow; their nodes keep `usize::MAX`): (numbers, how many).
+fn number_unknowns(
+    net: &FlowNetwork,
+    fixed_p: &[f64],
+    fixed: &[(usize, f64)],
+) -> (Vec<usize>, usize) {
+    let n = net.nodes.len();
     let mut adjacency = vec![Vec::new(); n];
     for (k, p) in net.pipes.iter().enumerate() {
         adjacency[p.a].push(k);
@@ -165,58 +198,45 @@ pub fn solve(
             unknowns += 1;
         }
     }
+    (index, unknowns)
+}
 
-    let mut pressure = fixed_p.clone();
-    if unknowns > 0 {
-        let mut triplets = Vec::with_capacity(4 * net.pipes.len());
-        let mut rhs = Col::<f64>::zeros(unknowns);
-        for (k, p) in net.pipes.iter().enumerate() {
-            let c = cond[k];
-            let (ia, ib) = (index[p.a], index[p.b]);
-            match (ia != usize::MAX, ib != usize::MAX) {
-                (true, true) => {
-                    triplets.push(Triplet::new(ia, ia, c));
-                    triplets.push(Triplet::new(ib, ib, c));
-                    triplets.push(Triplet::new(ia.max(ib), ia.min(ib), -c));
-                }
-                (true, false) if !fixed_p[p.b].is_nan() => {
-                    triplets.push(Triplet::new(ia, ia, c));
-                    rhs[ia] += c * fixed_p[p.b];
-                }
-                (false, true) if !fixed_p[p.a].is_nan() => {
-                    triplets.push(Triplet::new(ib, ib, c));
-                    rhs[ib] += c * fixed_p[p.a];
-                }
-                _ => {}
-            }
-        }
-        // The lower triangle is all the factorisation reads.
-        let matrix =
-            SparseColMat::<usize, f64>::try_new_from_triplets(unknowns, unknowns, &triplets)
-                .map_err(|e| FlowError::Factorisation(format!("{e:?}")))?;
-        let llt = matrix
-            .sp_cholesky(faer::Side::Lower)
-            .map_err(|e| FlowError::Factorisation(format!("{e:?}")))?;
-        let x = llt.solve(&rhs);
-        for i in 0..n {
-            if index[i] != usize::MAX {
-                pressure[i] = x[index[i]];
-            }
-        }
-    }
-
-    // Net outflow at each fixed node: Σ C·(P_node − P_neighbour).
-    let mut out = vec![0.0; n];
+/// The unknown pressures: the pipes' conductances assembled into a sparse symmetric system
+/// (lower triangle), the fixed pressures on its right-hand side, solved by Cholesky.
+fn solve_unknowns(
+    net: &FlowNetwork,
+    cond: &[f64],
+    fixed_p: &[f64],
+    index: &[usize],
+    unknowns: usize,
+) -> Result<Col<f64>, FlowError> {
+    let mut triplets = Vec::with_capacity(4 * net.pipes.len());
+    let mut rhs = Col::<f64>::zeros(unknowns);
     for (k, p) in net.pipes.iter().enumerate() {
-        if pressure[p.a].is_nan() || pressure[p.b].is_nan() {
-            continue;
+        let c = cond[k];
+        let (ia, ib) = (index[p.a], index[p.b]);
+        match (ia != usize::MAX, ib != usize::MAX) {
+            (true, true) => {
+                triplets.push(Triplet::new(ia, ia, c));
+                triplets.push(Triplet::new(ib, ib, c));
+                triplets.push(Triplet::new(ia.max(ib), ia.min(ib), -c));
+            }
+            (true, false) if !fixed_p[p.b].is_nan() => {
+                triplets.push(Triplet::new(ia, ia, c));
+                rhs[ia] += c * fixed_p[p.b];
+            }
+            (false, true) if !fixed_p[p.a].is_nan() => {
+                triplets.push(Triplet::new(ib, ib, c));
+                rhs[ib] += c * fixed_p[p.a];
+            }
+            _ => {}
         }
-        let q = cond[k] * (pressure[p.a] - pressure[p.b]);
-        out[p.a] += q;
-        out[p.b] -= q;
     }
-    Ok(SteadyFlow {
-        pressure,
-        boundary_flow: fixed.iter().map(|&(i, _)| out[i]).collect(),
-    })
+    // The lower triangle is all the factorisation reads.
+    let matrix = SparseColMat::<usize, f64>::try_new_from_triplets(unknowns, unknowns, &triplets)
+        .map_err(|e| FlowError::Factorisation(format!("{e:?}")))?;
+    let llt = matrix
+        .sp_cholesky(faer::Side::Lower)
+        .map_err(|e| FlowError::Factorisation(format!("{e:?}")))?;
+    Ok(llt.solve(&rhs))
 }
