@@ -122,6 +122,75 @@ impl GrainElasticity {
         ]
     }
 }
+/// Every grain-boundary edge as a bonded contact (a slit as a cut) with two Gauss points on
+/// each zone face along it, each point with its law: its contact's own when the strengths are
+/// `scattered`, else its contact type's.
+fn bonded_contacts(specimen: &Specimen, mesh: &Mesh, scattered: bool) -> (Vec<Contact>, Points) {
+    let mut contacts = Vec::with_capacity(specimen.edges.len());
+    let mut points = Points::default();
+    let gauss = 0.5 / 3f64.sqrt();
+    let faces = mesh.divisions;
+    for (ci, e) in specimen.edges.iter().enumerate() {
+        let ctype = contact_type(specimen.grains[e.a].mineral, specimen.grains[e.b].mineral);
+        let along = (e.p1 - e.p0) * (1.0 / faces as f64);
+        for f in 0..faces {
+            let mid = e.p0 + along * (f as f64 + 0.5);
+            for t in [-gauss, gauss] {
+                let x = mid + along * t;
+                let (face_b, anchor_b) = mesh.anchor_on_face(e.b, x);
+                points.contact.push(ci as u32);
+                points.anchor_a.push(mesh.anchor(e.a, x));
+                points.anchor_b.push(anchor_b);
+                points.face_b.push(face_b as u32);
+                points.normal.push(e.normal);
+                points.weight.push(0.5 * along.norm());
+                points.law.push(if scattered { ci } else { ctype } as u32);
+            }
+        }
+        contacts.push(Contact {
+            a: e.a,
+            b: e.b,
+            ctype,
+            p0: e.p0,
+            p1: e.p1,
+            normal: e.normal,
+            mode: CrackMode::Intact,
+            kind: if e.slit {
+                ContactKind::Slit
+            } else {
+                ContactKind::Bond
+            },
+        });
+    }
+    let n = points.contact.len();
+    points.state = vec![PointState::default(); n];
+    points.opening = vec![0.0; n];
+    points.slip = vec![0.0; n];
+    points.sigma = vec![0.0; n];
+    points.tau = vec![0.0; n];
+    points.gap = vec![0.0; n];
+    (contacts, points)
+}
+
+/// The laws the points index, and the index of each contact type's own law: the type laws, or
+/// with scatter one law per contact first and the type laws after them. New contacts take
+/// their type's law (a scattered law differs only in strengths, which a broken point no
+/// longer has).
+fn contact_laws(
+    type_laws: Vec<ContactLaw>,
+    contacts: &[Contact],
+    scatter: f64,
+    seed: u64,
+) -> (Vec<ContactLaw>, [u32; CONTACT_TYPES]) {
+    if scatter > 0.0 {
+        let mut laws = strength_scatter(&type_laws, contacts, scatter, seed);
+        let base = laws.len() as u32;
+        laws.extend_from_slice(&type_laws);
+        (laws, std::array::from_fn(|t| base + t as u32))
+    } else {
+        (type_laws, std::array::from_fn(|t| t as u32))
+    }
+}
 
 /// One law per contact: its type's with Tc and cc scaled by a mean-one lognormal factor of
 /// coefficient of variation `cv`, drawn in contact order from a stream of the specimen seed
@@ -224,61 +293,9 @@ impl Model {
                 GrainElasticity::plane_strain(m.young, m.poisson)
             })
             .collect();
-        let mut contacts = Vec::with_capacity(specimen.edges.len());
-        let mut points = Points::default();
-        let gauss = 0.5 / 3f64.sqrt();
-        let faces = mesh.divisions;
-        for (ci, e) in specimen.edges.iter().enumerate() {
-            let ctype = contact_type(specimen.grains[e.a].mineral, specimen.grains[e.b].mineral);
-            let along = (e.p1 - e.p0) * (1.0 / faces as f64);
-            for f in 0..faces {
-                let mid = e.p0 + along * (f as f64 + 0.5);
-                for t in [-gauss, gauss] {
-                    let x = mid + along * t;
-                    let (face_b, anchor_b) = mesh.anchor_on_face(e.b, x);
-                    points.contact.push(ci as u32);
-                    points.anchor_a.push(mesh.anchor(e.a, x));
-                    points.anchor_b.push(anchor_b);
-                    points.face_b.push(face_b as u32);
-                    points.normal.push(e.normal);
-                    points.weight.push(0.5 * along.norm());
-                    points
-                        .law
-                        .push(if scatter > 0.0 { ci } else { ctype } as u32);
-                }
-            }
-            contacts.push(Contact {
-                a: e.a,
-                b: e.b,
-                ctype,
-                p0: e.p0,
-                p1: e.p1,
-                normal: e.normal,
-                mode: CrackMode::Intact,
-                kind: if e.slit {
-                    ContactKind::Slit
-                } else {
-                    ContactKind::Bond
-                },
-            });
-        }
+        let (contacts, mut points) = bonded_contacts(&specimen, &mesh, scatter > 0.0);
         let n = points.contact.len();
-        points.state = vec![PointState::default(); n];
-        points.opening = vec![0.0; n];
-        points.slip = vec![0.0; n];
-        points.sigma = vec![0.0; n];
-        points.tau = vec![0.0; n];
-        points.gap = vec![0.0; n];
-        // New contacts take their type's law (a scattered law differs only in strengths,
-        // which a broken point no longer has).
-        let (mut laws, type_law) = if scatter > 0.0 {
-            let mut laws = strength_scatter(&type_laws, &contacts, scatter, specimen.spec.seed);
-            let base = laws.len() as u32;
-            laws.extend_from_slice(&type_laws);
-            (laws, std::array::from_fn(|t| base + t as u32))
-        } else {
-            (type_laws, std::array::from_fn(|t| t as u32))
-        };
+        let (mut laws, type_law) = contact_laws(type_laws, &contacts, scatter, specimen.spec.seed);
         slit_faces(&contacts, &mut laws, &mut points);
         let wetted = wetted::wetted_faces(&specimen, &mesh, &contacts);
         let mut model = Model {
