@@ -46,10 +46,13 @@ struct Data {
 }
 
 /// An unstructured grid in the plane: points, cells (their points and VTK type) and data.
+/// Cells as (point ids, VTK cell type).
+type Cells = Vec<(Vec<usize>, u8)>;
+
 struct Grid {
     points: Vec<Vec2>,
     point_data: Data,
-    cells: Vec<(Vec<usize>, u8)>,
+    cells: Cells,
     cell_data: Data,
 }
 
@@ -139,7 +142,7 @@ pub fn final_state(solver: &Solver) -> String {
 
 /// The zones' nodes and triangles, then each cracked contact as a line with its own two end
 /// points: (point, displacement) pairs, cells, and the cracked contacts in cell order.
-fn zones_and_cracks(solver: &Solver) -> (Vec<(Vec2, Vec2)>, Vec<(Vec<usize>, u8)>, Vec<&Contact>) {
+fn zones_and_cracks(solver: &Solver) -> (Vec<(Vec2, Vec2)>, Cells, Vec<&Contact>) {
     let model = &solver.model;
     let mesh = &model.mesh;
     let mut points: Vec<(Vec2, Vec2)> = mesh
@@ -151,7 +154,7 @@ fn zones_and_cracks(solver: &Solver) -> (Vec<(Vec2, Vec2)>, Vec<(Vec<usize>, u8)
             (x, Vec2::new(solver.u[o], solver.u[o + 1]))
         })
         .collect();
-    let mut cells: Vec<(Vec<usize>, u8)> = mesh
+    let mut cells: Cells = mesh
         .zones
         .nodes
         .iter()
