@@ -82,13 +82,7 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> Path {
         height: side,
     });
     let area = model.specimen.area();
-    let faces: [(Vec<OutlinePoint>, Vec2); 4] = [
-        Vec2::new(1.0, 0.0),
-        Vec2::new(-1.0, 0.0),
-        Vec2::new(0.0, 1.0),
-        Vec2::new(0.0, -1.0),
-    ]
-    .map(|dir| (outline_points(&model, |_, n| n.dot(dir) > 0.9), dir));
+    let faces = faces(&model);
     let pair = |a: usize, b: usize| Pressure {
         points: faces[a].0.iter().chain(&faces[b].0).copied().collect(),
         magnitude: 0.0,
@@ -105,11 +99,7 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> Path {
     // Fluid in the grains' own (rigid) pores shares the joints' pressure: more fluid for the
     // same joint closure, a smaller pressure rise.
     let stored = solver.model.physics.matrix_storage * area;
-    // Compressive normal strains (εxx, εyy).
-    let strains = |s: &Solver| -> (f64, f64) {
-        let g = |k: usize| gauge(&faces[k].0, &s.u, faces[k].1);
-        (-(g(0) + g(1)) / side, -(g(2) + g(3)) / side)
-    };
+    let strains = |s: &Solver| strains(&faces, s, side);
     let mut states = vec![State {
         stress: 0.0,
         volumetric_strain: 0.0,
@@ -168,6 +158,23 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> Path {
         shear,
         solver,
     }
+}
+
+/// The specimen's outline points on each face, +x, −x, +y, −y, with the face's outward normal.
+fn faces(model: &Model) -> [(Vec<OutlinePoint>, Vec2); 4] {
+    [
+        Vec2::new(1.0, 0.0),
+        Vec2::new(-1.0, 0.0),
+        Vec2::new(0.0, 1.0),
+        Vec2::new(0.0, -1.0),
+    ]
+    .map(|dir| (outline_points(model, |_, n| n.dot(dir) > 0.9), dir))
+}
+
+/// Compressive normal strains (εxx, εyy) of a square of `side` from its faces' gauges.
+fn strains(faces: &[(Vec<OutlinePoint>, Vec2); 4], s: &Solver, side: f64) -> (f64, f64) {
+    let g = |k: usize| gauge(&faces[k].0, &s.u, faces[k].1);
+    (-(g(0) + g(1)) / side, -(g(2) + g(3)) / side)
 }
 
 /// The root of the undrained mass balance `residual` (increasing in the trial pressure) for
