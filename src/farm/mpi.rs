@@ -271,120 +271,155 @@ struct Out {
 /// Rank 0's talker: hands queued jobs to idle slots of the other ranks, files their
 /// answers, and aborts the run on a rank that holds a job past `timeout`.
 fn talk(ranks: &Ranks, timeout: Duration) {
-    let world = SimpleCommunicator::world();
-    let serving: Vec<Rank> = (1..world.size()).collect();
-    let mut slots: HashMap<Rank, usize> = HashMap::new();
-    for &r in &serving {
-        let text = receive_within(&world, r, READY, timeout);
-        slots.insert(
-            r,
-            serde_json::from_slice::<usize>(&text).unwrap_or(1).max(1),
-        );
-    }
-    let mut known: HashSet<(Rank, u64)> = HashSet::new();
-    let mut busy: HashMap<Rank, usize> = serving.iter().map(|&r| (r, 0)).collect();
-    let mut out: HashMap<u64, Out> = HashMap::new();
-    let mut ticket = 0u64;
+    let mut talker = Talker::greet(timeout);
     loop {
-        let mut moved = false;
-        for tag in [ANSWER, FAULT] {
-            while let Some(probed) = world.any_process().immediate_matched_probe_with_tag(tag) {
-                let (text, status) = probed.matched_receive_vec::<u8>();
-                let r = status.source_rank();
-                let (t, body) = split_u64(&text);
-                let Some(o) = out.remove(&t) else {
-                    fail(&world, &format!("rank {r} answered a job it was not given"));
-                };
-                if tag == FAULT {
-                    let why = String::from_utf8_lossy(body);
-                    fail(
-                        &world,
-                        &format!(
-                            "rank {r} could not run {}: {why}",
-                            o.batch.describe(o.index)
-                        ),
-                    );
-                }
-                if let Err(e) = o.batch.answered(o.index, body) {
-                    fail(
-                        &world,
-                        &format!(
-                            "rank {r}: unreadable answer to {}: {e}",
-                            o.batch.describe(o.index)
-                        ),
-                    );
-                }
-                *busy.get_mut(&r).expect("a serving rank") -= 1;
-                moved = true;
-            }
+        let mut moved = talker.file_answers();
+        for r in talker.serving.clone() {
+            moved |= talker.hand_out(ranks, r);
         }
-        for &r in &serving {
-            while busy[&r] < slots[&r] {
-                let mut queue = ranks.queue.lock().expect("queue lock");
-                let Some((batch, index)) = queue.front().cloned() else {
-                    break;
-                };
-                if batch.done() {
-                    queue.pop_front();
-                    continue;
-                }
-                let shared = batch.shared().clone();
-                if !known.contains(&(r, shared.id)) {
-                    // Only to an idle rank: it is then reading, never itself sending.
-                    if busy[&r] > 0 {
-                        break;
-                    }
-                    drop(queue);
-                    let mut msg = shared.id.to_le_bytes().to_vec();
-                    msg.push(shared.kind);
-                    msg.extend_from_slice(&shared.text);
-                    send_within(&world, r, &msg, timeout);
-                    known.insert((r, shared.id));
-                    continue;
-                }
-                queue.pop_front();
-                drop(queue);
-                if !batch.take(index) {
-                    continue; // rank 0 runs it
-                }
-                let mut msg = ticket.to_le_bytes().to_vec();
-                msg.extend_from_slice(&shared.id.to_le_bytes());
-                msg.extend(batch.job_text(index));
-                world.process_at_rank(r).send_with_tag(&msg[..], JOB);
-                let since = Instant::now();
-                out.insert(
-                    ticket,
-                    Out {
-                        rank: r,
-                        since,
-                        batch,
-                        index,
-                    },
-                );
-                ticket += 1;
-                *busy.get_mut(&r).expect("a serving rank") += 1;
-                moved = true;
-            }
-        }
-        if let Some(o) = out.values().find(|o| o.since.elapsed() > timeout) {
-            fail(
-                &world,
-                &format!(
-                    "rank {} has not answered for {} s ({})",
-                    o.rank,
-                    timeout.as_secs(),
-                    o.batch.describe(o.index)
-                ),
-            );
-        }
-        if out.is_empty() && ranks.stop.load(Ordering::SeqCst) {
-            for &r in &serving {
+        talker.abort_if_overdue();
+        if talker.out.is_empty() && ranks.stop.load(Ordering::SeqCst) {
+            for &r in &talker.serving {
+                let world = &talker.world;
                 world.process_at_rank(r).send_with_tag(&[0u8][..], STOP);
             }
             return;
         }
         if !moved {
             std::thread::sleep(POLL);
+        }
+    }
+}
+
+/// Rank 0's view of the serving ranks: how many jobs each runs at a time and holds now,
+/// which files it has, and the jobs out by ticket.
+struct Talker {
+    world: SimpleCommunicator,
+    timeout: Duration,
+    serving: Vec<Rank>,
+    slots: HashMap<Rank, usize>,
+    busy: HashMap<Rank, usize>,
+    known: HashSet<(Rank, u64)>,
+    out: HashMap<u64, Out>,
+    ticket: u64,
+}
+
+impl Talker {
+    /// Waits for every serving rank to say how many jobs it runs at a time.
+    fn greet(timeout: Duration) -> Self {
+        let world = SimpleCommunicator::world();
+        let serving: Vec<Rank> = (1..world.size()).collect();
+        let mut slots: HashMap<Rank, usize> = HashMap::new();
+        for &r in &serving {
+            let text = receive_within(&world, r, READY, timeout);
+            slots.insert(
+                r,
+                serde_json::from_slice::<usize>(&text).unwrap_or(1).max(1),
+            );
+        }
+        Talker {
+            busy: serving.iter().map(|&r| (r, 0)).collect(),
+            world,
+            timeout,
+            serving,
+            slots,
+            known: HashSet::new(),
+            out: HashMap::new(),
+            ticket: 0,
+        }
+    }
+
+    /// Files every answer and fault that has arrived; whether any had.
+    fn file_answers(&mut self) -> bool {
+        let world = &self.world;
+        let mut moved = false;
+        for tag in [ANSWER, FAULT] {
+            while let Some(probed) = world.any_process().immediate_matched_probe_with_tag(tag) {
+                let (text, status) = probed.matched_receive_vec::<u8>();
+                let r = status.source_rank();
+                let (t, body) = split_u64(&text);
+                let Some(o) = self.out.remove(&t) else {
+                    fail(world, &format!("rank {r} answered a job it was not given"));
+                };
+                let job = || o.batch.describe(o.index);
+                if tag == FAULT {
+                    let why = String::from_utf8_lossy(body);
+                    fail(world, &format!("rank {r} could not run {}: {why}", job()));
+                }
+                if let Err(e) = o.batch.answered(o.index, body) {
+                    fail(
+                        world,
+                        &format!("rank {r}: unreadable answer to {}: {e}", job()),
+                    );
+                }
+                *self.busy.get_mut(&r).expect("a serving rank") -= 1;
+                moved = true;
+            }
+        }
+        moved
+    }
+
+    /// Fills rank `r`'s free slots from the queue, first sending it a job's file if it lacks
+    /// it (only while it is idle: it is then reading, never itself sending); whether any job
+    /// went out.
+    fn hand_out(&mut self, ranks: &Ranks, r: Rank) -> bool {
+        let mut moved = false;
+        while self.busy[&r] < self.slots[&r] {
+            let mut queue = ranks.queue.lock().expect("queue lock");
+            let Some((batch, index)) = queue.front().cloned() else {
+                break;
+            };
+            if batch.done() {
+                queue.pop_front();
+                continue;
+            }
+            let shared = batch.shared().clone();
+            if !self.known.contains(&(r, shared.id)) {
+                if self.busy[&r] > 0 {
+                    break;
+                }
+                drop(queue);
+                let mut msg = shared.id.to_le_bytes().to_vec();
+                msg.push(shared.kind);
+                msg.extend_from_slice(&shared.text);
+                send_within(&self.world, r, &msg, self.timeout);
+                self.known.insert((r, shared.id));
+                continue;
+            }
+            queue.pop_front();
+            drop(queue);
+            if !batch.take(index) {
+                continue; // rank 0 runs it
+            }
+            let mut msg = self.ticket.to_le_bytes().to_vec();
+            msg.extend_from_slice(&shared.id.to_le_bytes());
+            msg.extend(batch.job_text(index));
+            self.world.process_at_rank(r).send_with_tag(&msg[..], JOB);
+            let since = Instant::now();
+            let o = Out {
+                rank: r,
+                since,
+                batch,
+                index,
+            };
+            self.out.insert(self.ticket, o);
+            self.ticket += 1;
+            *self.busy.get_mut(&r).expect("a serving rank") += 1;
+            moved = true;
+        }
+        moved
+    }
+
+    /// Aborts the run, naming the rank, if a job has been out longer than the timeout.
+    fn abort_if_overdue(&self) {
+        if let Some(o) = self.out.values().find(|o| o.since.elapsed() > self.timeout) {
+            let why = format!(
+                "rank {} has not answered for {} s ({})",
+                o.rank,
+                self.timeout.as_secs(),
+                o.batch.describe(o.index)
+            );
+            fail(&self.world, &why);
         }
     }
 }
