@@ -496,8 +496,12 @@ fn run_calibration(args: &CalibrateArgs) -> Result<()> {
     let best = thread_pool(args.threads)?
         .install(|| pipeline::calibrate_and_diagnose(&dir, quiet, say))?;
     let within = best.targets.iter().filter(|r| r.within).count();
+    let falling = match &best.convergence {
+        Some(c) if c.still_falling => ", still falling",
+        _ => "",
+    };
     eprintln!(
-        "{}: misfit {:.4}, {within}/{} targets within tolerance, {} evaluations, {:.0} s; report in {}",
+        "{}: misfit {:.4}{falling}, {within}/{} targets within tolerance, {} evaluations, {:.0} s; report in {}",
         dir.display(),
         best.misfit,
         best.targets.len(),

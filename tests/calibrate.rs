@@ -72,6 +72,10 @@ fn synthetic_targets_recover_the_known_parameters() {
         );
     }
     assert!(b["misfit"].as_f64().unwrap() < 0.5);
+    // Whether the search had levelled off is judged on its final stage and said.
+    let c = &b["convergence"];
+    assert_eq!(c["stage"], "polish", "{c}");
+    assert!(c["still_falling"].is_boolean());
     assert!(b["targets"]
         .as_array()
         .unwrap()
@@ -80,6 +84,7 @@ fn synthetic_targets_recover_the_known_parameters() {
     let report = std::fs::read_to_string(cwd.join("runs/r/report.md")).unwrap();
     for section in [
         "contact.tensile_mpa",
+        "The search ",
         "Contact laws per contact type",
         "Seed-to-seed spread",
         "Identifiability",

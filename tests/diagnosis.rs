@@ -123,6 +123,12 @@ fn run(case: &Case) -> (Value, String) {
     assert!(dir.join("runs/r/diagnosis.json").exists());
     let report = std::fs::read_to_string(dir.join("runs/r/report.md")).unwrap();
     assert!(report.contains("## Diagnosis"));
+    // Equal effort: with no deadline the base model is polished before anything is scored,
+    // and the report says with how many evaluations.
+    let effort = &d["effort"];
+    assert!(effort["base_polish"].as_u64().unwrap() > 0, "{effort}");
+    assert!(effort["chi2_polished"].as_f64() <= effort["chi2_calibrated"].as_f64());
+    assert!(report.contains("### Equal effort"));
     // The report describes the final model: the extended one once a mechanism is accepted.
     let out = calibrate(&dir, &["report", "runs/r", "--json"]);
     let r: Value = serde_json::from_slice(&out.stdout).unwrap();

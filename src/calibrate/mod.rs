@@ -14,6 +14,7 @@ pub mod alone;
 pub mod attained;
 pub mod cache_key;
 pub mod conflict;
+pub mod convergence;
 mod dense;
 pub mod evaluator;
 pub mod evidence;

@@ -4,6 +4,7 @@
 use super::alone::Alone;
 use super::attained::{Attained, MostWithin};
 use super::conflict::Conflict;
+use super::convergence::Convergence;
 use super::evidence::{Sensitivity, Spread};
 use super::Method;
 use crate::error::{parse_json, Error, Result};
@@ -81,6 +82,9 @@ pub struct Best {
     /// The least-squares minimum, when the fit is another point (`attained::widest`).
     #[serde(default)]
     pub least_squares: Option<LeastSquares>,
+    /// Whether the search had levelled off when its budget ended (`convergence`).
+    #[serde(default)]
+    pub convergence: Option<Convergence>,
 }
 
 /// The least-squares minimum of a run whose fit is a point that brings more targets inside.

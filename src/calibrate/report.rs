@@ -106,6 +106,13 @@ pub fn report_md(targets: &Targets, best: &Best) -> String {
         best.simulations_run,
         best.wall_s
     );
+    if let Some(c) = &best.convergence {
+        let more = match c.still_falling {
+            true => ": more evaluations (`--max-evals`) would likely lower the misfit, and a diagnosis polishes the base model first so as not to credit a mechanism with that fall",
+            false => "",
+        };
+        let _ = writeln!(s, "The search {}{more}.\n", c.words());
+    }
     let _ = writeln!(
         s,
         "## Fitted micro-parameters\n\n`contact.*` set every contact type, `types.<type>.*` one of them; the laws they give each type are below.\n\n| parameter | value |\n|---|---|"

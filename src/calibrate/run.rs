@@ -6,6 +6,7 @@
 use super::alone::{self, Alone};
 use super::attained::{attained, most_within, widest, Record};
 use super::conflict;
+use super::convergence;
 use super::evaluator::{log_path, read_log, Evaluator};
 use super::evidence;
 use super::job::TestRecord;
@@ -156,6 +157,16 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         .map_err(|e| Error::Internal(e.to_string()))?;
     // The fit's evaluations; the searches on single targets below are not full ones.
     let evaluations = eval.history.lock().expect("history").len();
+    let convergence = plan.last().and_then(|s| {
+        let weight = s.targets.iter().map(|t| t.weight).sum();
+        convergence::judge(&eval.history.lock().expect("history"), s.name, weight)
+    });
+    if let Some(c) = convergence.as_ref().filter(|c| c.still_falling) {
+        say(&format!(
+            "the fit {}: more evaluations (--max-evals) would likely lower it",
+            c.words()
+        ));
+    }
     // The bar counts the fit's evaluations, as the final line does: it ends at their number.
     bar.set_length(evaluations as u64);
     bar.set_position(evaluations as u64);
@@ -163,6 +174,7 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
     say("evidence: the sensitivities at the least-squares minimum, and the fit on more specimen seeds");
     let (mut best, props) = evidence_and_fit(&eval, fit, aside)?;
     best.evaluations = evaluations;
+    best.convergence = convergence;
     best.wall_s = start.elapsed().as_secs_f64();
     bar.finish_and_clear();
     let params: Vec<f64> = best.params.iter().map(|p| p.1).collect();
@@ -263,6 +275,7 @@ fn evidence_and_fit(
         alone,
         most_within,
         least_squares,
+        convergence: None,
     };
     Ok((best, props))
 }

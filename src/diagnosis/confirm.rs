@@ -83,6 +83,7 @@ pub(super) fn confirm(
             value: Some(t.refit.value),
             accepted: best == Some(k),
             verdict,
+            searched: Some(t.refit.searched),
         });
     }
     Ok((rounds, best.map(|k| trials.swap_remove(k))))

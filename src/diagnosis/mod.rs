@@ -18,6 +18,7 @@ mod refit;
 pub mod report;
 pub mod score;
 
+use crate::calibrate::convergence::Convergence;
 use crate::calibrate::evaluator::{log_path, read_log, Evaluator};
 use crate::calibrate::evidence::affects;
 use crate::calibrate::record::Best;
@@ -129,6 +130,9 @@ pub struct Round {
     pub value: Option<f64>,
     pub accepted: bool,
     pub verdict: String,
+    /// Evaluations the tried mechanism's refit searched with.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub searched: Option<usize>,
 }
 
 impl Round {
@@ -143,7 +147,29 @@ impl Round {
             value: None,
             accepted: false,
             verdict,
+            searched: None,
         }
+    }
+}
+
+/// The optimisation behind the comparison: whether the calibration had levelled off, and
+/// the base model's polish before anything was scored, against what each refit had.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Effort {
+    /// The calibration's fall over its last evaluations.
+    pub calibration: Option<Convergence>,
+    /// Evaluations of the base model's polish (0: no time was left for it), and χ² at the
+    /// calibrated fit and after the polish.
+    pub base_polish: usize,
+    pub chi2_calibrated: f64,
+    pub chi2_polished: f64,
+}
+
+impl Effort {
+    /// Whether a mechanism's gain may be optimisation the base fit lacked: the calibration
+    /// was still falling and nothing polished it.
+    pub fn unequal(&self) -> bool {
+        self.base_polish == 0 && self.calibration.as_ref().is_some_and(|c| c.still_falling)
     }
 }
 
@@ -173,6 +199,9 @@ pub struct Diagnosis {
     /// Mismatches left by the final model.
     pub mismatches_after: Vec<Mismatch>,
     pub verdict: String,
+    /// What the base model was optimised with before the comparison.
+    #[serde(default)]
+    pub effort: Option<Effort>,
     pub simulations_run: usize,
     pub wall_s: f64,
 }
@@ -367,7 +396,7 @@ pub fn diagnose(
                 .map_or(p.initial, |(_, v)| *v)
         })
         .collect();
-    let x = polish_first(&ctx, calibrated_x.clone(), opts, &mut say)?;
+    let (x, effort) = polish_first(&ctx, calibrated_x.clone(), best, opts, &mut say)?;
     let (standing, residuals) = ctx.standing(&x, ctx.base_free.len());
     let mismatches = locate::locate(
         &targets.targets,
@@ -386,7 +415,7 @@ pub fn diagnose(
     };
     // What the first round's polish started from: a refit may start there as well.
     let search = search(&ctx, x, calibrated_x, &base, opts, &mut say)?;
-    let d = conclude(&ctx, search, base, start, &mut say);
+    let d = conclude(&ctx, search, base, effort, start, &mut say);
     let json = serde_json::to_string_pretty(&d).map_err(|e| Error::Internal(e.to_string()))?;
     crate::output::write_atomic(&dir.join("diagnosis.json"), json.as_bytes())?;
     // Written; a log that could not keep its simulations is still the user's to know.
@@ -433,28 +462,40 @@ fn context<'a>(
 
 /// The base model polished at the calibrated point `x` before anything is scored: the
 /// extended model's refit gets a fresh budget, and the base model the same first, so what
-/// the comparison credits to a mechanism is not simply more optimisation.
+/// the comparison credits to a mechanism is not simply more optimisation. With the effort
+/// it took, and the calibration's own convergence from `best`.
 fn polish_first(
     ctx: &Context,
     x: Vec<f64>,
+    best: &Best,
     opts: Options,
     say: &mut dyn FnMut(&str),
-) -> Result<Vec<f64>> {
+) -> Result<(Vec<f64>, Effort)> {
     let free = ctx.base_free.len();
+    let (calibrated, _) = ctx.standing(&x, free);
+    let mut effort = Effort {
+        calibration: best.convergence.clone(),
+        base_polish: 0,
+        chi2_calibrated: calibrated.chi2,
+        chi2_polished: calibrated.chi2,
+    };
     if !ctx.in_time(polish_and_rank_evals(free, opts)) {
         say("no time left to polish the base model first: diagnosing at the calibrated fit");
-        return Ok(x);
+        return Ok((x, effort));
     }
-    let (calibrated, _) = ctx.standing(&x, free);
+    let evaluations = || ctx.eval.history.lock().expect("history").len();
+    let before = evaluations();
     let polished = polish(ctx, x, &ctx.base_free, opts)?;
+    effort.base_polish = evaluations() - before;
     let (first, _) = ctx.standing(&polished, free);
+    effort.chi2_polished = first.chi2;
     if first.chi2 < calibrated.chi2 {
         say(&format!(
-            "base model polished first: χ² {:.1} → {:.1}",
-            calibrated.chi2, first.chi2
+            "base model polished first with {} evaluations: χ² {:.1} → {:.1}",
+            effort.base_polish, calibrated.chi2, first.chi2
         ));
     }
-    Ok(polished)
+    Ok((polished, effort))
 }
 
 /// The base model where the diagnosis starts: its standing, residuals and mismatches.
@@ -566,6 +607,7 @@ fn conclude(
     ctx: &Context,
     search: Search,
     base: Baseline,
+    effort: Effort,
     start: Instant,
     say: &mut dyn FnMut(&str),
 ) -> Diagnosis {
@@ -621,6 +663,9 @@ fn conclude(
                     "; the misfit left in {list} is not explained by any mechanism of the catalogue"
                 );
             }
+            if effort.unequal() {
+                v += "; but the calibration was still falling and no time was left to polish the base model, so part of that fall may be optimisation the base fit lacked";
+            }
             v
         }
     };
@@ -640,6 +685,7 @@ fn conclude(
         targets_after: current_res,
         mismatches_after,
         verdict,
+        effort: Some(effort),
         simulations_run: ctx.eval.simulations_run(),
         wall_s: start.elapsed().as_secs_f64(),
     }

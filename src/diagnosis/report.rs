@@ -50,6 +50,9 @@ pub fn markdown(d: &Diagnosis) -> String {
         let _ = writeln!(s, "Recovered magnitudes with their 95 % intervals (each the magnitudes whose linearised profile χ² stays within 1.96² of the final fit's, on the residuals scaled by tolerance and seed-to-seed spread, every other free parameter moving within its bounds to take up what it can; widened by √(χ²/dof) where the fit leaves more than the tolerances allow; local: blind to a better minimum the refit did not reach): {}.\n", found.join("; "));
     }
     mismatch_table(&mut s, d);
+    if let Some(e) = &d.effort {
+        effort_section(&mut s, e);
+    }
     let ranking: Vec<String> = d
         .candidates
         .iter()
@@ -94,6 +97,25 @@ fn mismatch_table(s: &mut String, d: &Diagnosis) {
     }
 }
 
+/// The optimisation each side of the comparison had: the calibration's convergence, the base
+/// model's polish.
+fn effort_section(s: &mut String, e: &super::Effort) {
+    let _ = writeln!(s, "\n### Equal effort\n");
+    if let Some(c) = &e.calibration {
+        let _ = writeln!(s, "The calibration {}.", c.words());
+    }
+    if e.base_polish > 0 {
+        let _ = writeln!(s, "Before anything was scored the base model was polished with {} evaluations over its free parameters (χ² {:.1} → {:.1}), as each mechanism's refit is polished after its search: a mechanism's gain is measured from the polished base model.", e.base_polish, e.chi2_calibrated, e.chi2_polished);
+    } else if e.unequal() {
+        let _ = writeln!(s, "**No time was left to polish the base model, and the calibration was still falling**: part of any mechanism's gain may be optimisation the base fit lacked. `calibrate diagnose runs/NAME` diagnoses the run again without a time limit.");
+    } else {
+        let _ = writeln!(
+            s,
+            "No time was left to polish the base model before scoring."
+        );
+    }
+}
+
 /// Round `k`: its ranking, the candidate tried and what its refit gave.
 fn round_section(s: &mut String, k: usize, r: &super::Round) {
     let _ = writeln!(s, "\n### Round {}: which physics is missing", k + 1);
@@ -125,7 +147,10 @@ fn round_section(s: &mut String, k: usize, r: &super::Round) {
     }
     let _ = writeln!(s, "\n{}.", r.verdict);
     if let (Some(v), Some(t)) = (r.value, &r.tried) {
-        let _ = writeln!(s, "Refitted {t} = {v:.4}.");
+        let with = r.searched.map_or(String::new(), |n| {
+            format!(" (its refit searched with {n} evaluations)")
+        });
+        let _ = writeln!(s, "Refitted {t} = {v:.4}{with}.");
     }
 }
 
