@@ -28,6 +28,7 @@ pub fn contract_json(d: &Diagnosis) -> Value {
         "params": d.params.iter().map(|(n, v)| (n.to_string(), *v)).collect::<std::collections::BTreeMap<_, _>>(),
         "intervals": d.intervals,
         "verdict": d.verdict,
+        "effort": d.effort,
         "wall_s": d.wall_s,
     })
 }
