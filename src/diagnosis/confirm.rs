@@ -2,9 +2,10 @@
 //! judged by BIC and the held-out check, and the one that passes and fits best accepted.
 
 use super::budget::{refit_budget, REFIT_OVERHEAD};
+use super::intervals::magnitude_intervals;
 use super::rank::Ranked;
 use super::refit::{refit, Trial};
-use super::{Candidate, Context, Options, Round, Standing, DECISIVE_BIC};
+use super::{Candidate, Context, Options, Round, Standing, DECISIVE_BIC, FRESH_SEEDS};
 use crate::error::Result;
 
 /// Where a round stands when its candidates are confirmed.
@@ -63,14 +64,10 @@ pub(super) fn confirm(
             mechanism: top.mechanism,
             passes: refitted.after.bic < at.current.bic && refitted.held_out.passed,
             refit: refitted,
+            reaches_none: None,
         });
     }
-    let best = trials
-        .iter()
-        .enumerate()
-        .filter(|(_, t)| t.passes)
-        .min_by(|a, b| a.1.refit.after.bic.total_cmp(&b.1.refit.after.bic))
-        .map(|(k, _)| k);
+    let best = distinct_best(ctx, at.free, &mut trials, say);
     for (k, t) in trials.iter().enumerate() {
         let verdict = verdict(t, best.map(|b| (b == k, &trials[b])), at.current, full);
         say(&verdict);
@@ -89,13 +86,53 @@ pub(super) fn confirm(
     Ok((rounds, best.map(|k| trials.swap_remove(k))))
 }
 
+/// The passing trial with the least BIC whose magnitude the recordings tell from none: its
+/// 95 % interval (the one the diagnosis reports, its simulations then cached) must exclude
+/// the mechanism's absence, its lower bound. A best trial whose interval reaches none fails,
+/// and the next is judged. Without time for an interval the best passing trial stands.
+fn distinct_best(
+    ctx: &Context,
+    free: &[usize],
+    trials: &mut [Trial],
+    say: &mut dyn FnMut(&str),
+) -> Option<usize> {
+    loop {
+        let best = trials
+            .iter()
+            .enumerate()
+            .filter(|(_, t)| t.passes)
+            .min_by(|a, b| a.1.refit.after.bic.total_cmp(&b.1.refit.after.bic))
+            .map(|(k, _)| k)?;
+        let t = &mut trials[best];
+        let with: Vec<usize> = free.iter().copied().chain([t.index]).collect();
+        if !ctx.in_time(with.len() + FRESH_SEEDS as usize) {
+            say("no time left for the interval that must exclude none: the best passing refit stands");
+            return Some(best);
+        }
+        let (x, chi2) = (&t.refit.params, t.refit.after.chi2);
+        let interval = magnitude_intervals(ctx, x, &with, &[t.index], chi2).pop();
+        let none = ctx.targets.parameters[t.index].bounds[0];
+        match interval {
+            Some(i) if i.low <= none => {
+                t.passes = false;
+                t.reaches_none = Some(i);
+            }
+            _ => return Some(best),
+        }
+    }
+}
+
 /// What the refit of trial `t` says, given the round's best passing trial (and whether it
 /// is `t`), the standing before and the search's full budget.
 fn verdict(t: &Trial, best: Option<(bool, &Trial)>, current: &Standing, full: usize) -> String {
     let (after, held_out) = (&t.refit.after, &t.refit.held_out);
-    let outcome = match (best, t.passes) {
-        (Some((true, _)), _) => "accepted".to_string(),
-        (Some((false, b)), true) => format!("passes, but {} fits better", b.mechanism),
+    let outcome = match (best, t.passes, &t.reaches_none) {
+        (Some((true, _)), _, _) => "accepted".to_string(),
+        (Some((false, b)), true, _) => format!("passes, but {} fits better", b.mechanism),
+        (_, _, Some(i)) => format!(
+            "rejected: its magnitude {} reaches none, so these recordings cannot tell it from its absence",
+            i.words()
+        ),
         _ => "rejected".to_string(),
     };
     let mut verdict = format!(

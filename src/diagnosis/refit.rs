@@ -2,6 +2,7 @@
 //! its mechanism free, checked on specimens neither fit has seen.
 
 use super::budget::{polish_budget, refit_share};
+use super::intervals::Interval;
 use super::{score, Context, HeldOut, Options, Standing, FRESH_SEEDS, FRESH_SEED_OFFSET};
 use crate::calibrate::{calibrate, Method, Stage};
 use crate::error::{Error, Result};
@@ -36,12 +37,14 @@ pub(super) fn polish(
 }
 
 /// A candidate refitted in a round: its parameter's index, its id, what the refit gave and
-/// whether it passed both BIC and the held-out check.
+/// whether it passed BIC, the held-out check and (the round's best) its interval's.
 pub(super) struct Trial {
     pub index: usize,
     pub mechanism: MechanismId,
     pub refit: Refit,
     pub passes: bool,
+    /// Its magnitude's 95 % interval where that reaches none, which failed it.
+    pub reaches_none: Option<Interval>,
 }
 
 /// What a refit with a mechanism gave.
