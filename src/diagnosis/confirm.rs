@@ -2,7 +2,7 @@
 //! judged by BIC and the held-out check, and the one that passes and fits best accepted.
 
 use super::budget::{refit_budget, REFIT_OVERHEAD};
-use super::intervals::magnitude_intervals;
+use super::intervals::{magnitude_intervals, Interval};
 use super::rank::Ranked;
 use super::refit::{refit, Trial};
 use super::{Candidate, Context, Options, Round, Standing, DECISIVE_BIC, FRESH_SEEDS};
@@ -88,13 +88,33 @@ pub(super) fn confirm(
 
 /// The passing trial with the least BIC whose magnitude the recordings tell from none: its
 /// 95 % interval (the one the diagnosis reports, its simulations then cached) must exclude
-/// the mechanism's absence, its lower bound. A best trial whose interval reaches none fails,
-/// and the next is judged. Without time for an interval the best passing trial stands.
+/// the mechanism's absence, its lower bound. Without time for an interval the best passing
+/// trial stands.
 fn distinct_best(
     ctx: &Context,
     free: &[usize],
     trials: &mut [Trial],
     say: &mut dyn FnMut(&str),
+) -> Option<usize> {
+    let none = |t: &Trial| ctx.targets.parameters[t.index].bounds[0];
+    least_bic_told_from_none(trials, none, |t| {
+        let with: Vec<usize> = free.iter().copied().chain([t.index]).collect();
+        if !ctx.in_time(with.len() + FRESH_SEEDS as usize) {
+            say("no time left for the interval that must exclude none: the best passing refit stands");
+            return None;
+        }
+        let (x, chi2) = (&t.refit.params, t.refit.after.chi2);
+        magnitude_intervals(ctx, x, &with, &[t.index], chi2).pop()
+    })
+}
+
+/// The passing trial with the least BIC whose `interval` (None: not taken) does not reach
+/// its mechanism's `none`; a best trial whose interval reaches none fails, and the next is
+/// judged.
+fn least_bic_told_from_none(
+    trials: &mut [Trial],
+    none: impl Fn(&Trial) -> f64,
+    mut interval: impl FnMut(&Trial) -> Option<Interval>,
 ) -> Option<usize> {
     loop {
         let best = trials
@@ -103,19 +123,10 @@ fn distinct_best(
             .filter(|(_, t)| t.passes)
             .min_by(|a, b| a.1.refit.after.bic.total_cmp(&b.1.refit.after.bic))
             .map(|(k, _)| k)?;
-        let t = &mut trials[best];
-        let with: Vec<usize> = free.iter().copied().chain([t.index]).collect();
-        if !ctx.in_time(with.len() + FRESH_SEEDS as usize) {
-            say("no time left for the interval that must exclude none: the best passing refit stands");
-            return Some(best);
-        }
-        let (x, chi2) = (&t.refit.params, t.refit.after.chi2);
-        let interval = magnitude_intervals(ctx, x, &with, &[t.index], chi2).pop();
-        let none = ctx.targets.parameters[t.index].bounds[0];
-        match interval {
-            Some(i) if i.low <= none => {
-                t.passes = false;
-                t.reaches_none = Some(i);
+        match interval(&trials[best]) {
+            Some(i) if i.low <= none(&trials[best]) => {
+                trials[best].passes = false;
+                trials[best].reaches_none = Some(i);
             }
             _ => return Some(best),
         }
@@ -154,4 +165,86 @@ fn verdict(t: &Trial, best: Option<(bool, &Trial)>, current: &Standing, full: us
         );
     }
     verdict
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::refit::Refit;
+    use super::super::HeldOut;
+    use super::*;
+    use crate::model::physics::MechanismId;
+
+    fn trial(index: usize, mechanism: MechanismId, bic: f64, passes: bool) -> Trial {
+        let after = Standing {
+            chi2: bic,
+            misfit: bic,
+            bic,
+            free: 3,
+            within: 0,
+        };
+        let held_out = HeldOut {
+            test: "ucs".into(),
+            chi2_before: 2.0,
+            chi2_after: 1.0,
+            passed: passes,
+        };
+        let refit = Refit {
+            value: 0.2,
+            after,
+            held_out,
+            params: Vec::new(),
+            residuals: Vec::new(),
+            searched: 12,
+        };
+        Trial {
+            index,
+            mechanism,
+            refit,
+            passes,
+            reaches_none: None,
+        }
+    }
+
+    fn interval(mechanism: MechanismId, low: f64) -> Interval {
+        Interval {
+            mechanism,
+            value: 0.2,
+            low,
+            high: 0.4,
+        }
+    }
+
+    #[test]
+    fn a_passing_refit_whose_interval_reaches_none_is_rejected_for_the_next() {
+        let mut trials = [
+            trial(0, MechanismId::CrackClosure, 10.0, true),
+            trial(1, MechanismId::ShearDilation, 12.0, true),
+            trial(2, MechanismId::PlatenFriction, 5.0, false),
+        ];
+        let lows = [0.0, 0.1, 0.3];
+        let best = least_bic_told_from_none(
+            &mut trials,
+            |_| 0.0,
+            |t| Some(interval(t.mechanism, lows[t.index])),
+        );
+        assert_eq!(best, Some(1));
+        assert!(!trials[0].passes);
+        assert_eq!(trials[0].reaches_none.as_ref().map(|i| i.low), Some(0.0));
+        assert!(trials[1].reaches_none.is_none());
+    }
+
+    #[test]
+    fn none_is_accepted_when_every_interval_reaches_none_and_an_untaken_one_stands() {
+        let mut trials = [trial(0, MechanismId::CrackClosure, 10.0, true)];
+        let reaches = |t: &Trial| Some(interval(t.mechanism, 0.0));
+        assert_eq!(
+            least_bic_told_from_none(&mut trials, |_| 0.0, reaches),
+            None
+        );
+        let mut trials = [trial(0, MechanismId::CrackClosure, 10.0, true)];
+        assert_eq!(
+            least_bic_told_from_none(&mut trials, |_| 0.0, |_| None),
+            Some(0)
+        );
+    }
 }
