@@ -99,7 +99,7 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> Path {
     // Fluid in the grains' own (rigid) pores shares the joints' pressure: more fluid for the
     // same joint closure, a smaller pressure rise.
     let stored = solver.model.physics.matrix_storage * area;
-    let strains = |s: &Solver| strains(&faces, s, side);
+    let strains = |s: &Solver| normal_strains(&faces, s, side);
     let mut states = vec![State {
         stress: 0.0,
         volumetric_strain: 0.0,
@@ -172,7 +172,7 @@ fn faces(model: &Model) -> [(Vec<OutlinePoint>, Vec2); 4] {
 }
 
 /// Compressive normal strains (εxx, εyy) of a square of `side` from its faces' gauges.
-fn strains(faces: &[(Vec<OutlinePoint>, Vec2); 4], s: &Solver, side: f64) -> (f64, f64) {
+fn normal_strains(faces: &[(Vec<OutlinePoint>, Vec2); 4], s: &Solver, side: f64) -> (f64, f64) {
     let g = |k: usize| gauge(&faces[k].0, &s.u, faces[k].1);
     (-(g(0) + g(1)) / side, -(g(2) + g(3)) / side)
 }
