@@ -1,69 +1,83 @@
 #!/usr/bin/env bash
-# The README's table of recordings the test suite does not hold: each case synthesised with
-# hidden physics (other magnitudes, noise levels and combinations than tests/diagnosis.rs),
-# calibrated with the base model, then diagnosed. Needs python3 (to free the case's
-# parameters in the recordings). Usage: scripts/unseen.sh [CASE ...] (default: all), from the
-# repository root after `cargo build --release` (or with CALIBRATE=path/to/binary); results
-# in target/unseen/CASE/.
+# The diagnosis on recordings the test suite does not hold, run as a user would (issue 22's
+# protocol): each case synthesised with hidden physics on the model's default test set, its
+# truth off the file's initial values, the fit on another specimen than the recordings'
+# (synth's default), every parameter free, then `calibrate --no-diagnose` and
+# `calibrate diagnose` with their defaults. Needs python3 (for the summary). Usage:
+#   scripts/unseen.sh [CASE ...]        (default: every case)
+# from the repository root after `cargo build --release` (or CALIBRATE=path/to/binary);
+# GRAIN=mm sets the grain size (default 6: no coarser for the table). Results in
+# target/unseen/CASE/, one summary line per case on stdout, the tally at the end.
 set -euo pipefail
 bin=${CALIBRATE:-$(pwd)/target/release/calibrate}
 root=$(pwd)/target/unseen
-closure_params='{"contact": {"stiffness_n": 3.0, "tensile_mpa": 14.0}}'
+grain=${GRAIN:-6}
+# The truth's base model, off every initial value synth writes (its apertures aside: synth
+# records with the default ones).
+truth='{"contact": {"stiffness_n": 4.0, "ks_kn": 0.45, "tensile_mpa": 15.0, "cc_tc": 1.8,
+        "phi_c_deg": 44.0, "phi_res_deg": 23.0, "kic_scale": 1.6}}'
 
-# name | truth params | physics | noise | tests | grain mm | sigma3 | free parameters
+# name | physics | noise
 cases=(
-  "closure3|$closure_params|crack_closure=3|0.02|ucs,poroelastic|8||contact.stiffness_n contact.tensile_mpa"
-  "closure10|$closure_params|crack_closure=10|0.01|ucs,poroelastic,brazilian|8||contact.stiffness_n contact.tensile_mpa"
-  "storage8|{}|matrix_storage=0.008|0.01|poroelastic|8||contact.stiffness_n hydraulics.a0_um"
-  "bilinear04|{}|bilinear_envelope=0.4|0.01|ucs,envelope|8|5,20,40|contact.tensile_mpa contact.cc_tc"
-  "dilation25|{}|shear_dilation=25|0.01|ucs,brazilian|8||contact.tensile_mpa"
-  "hetero06|{}|heterogeneity=0.6|0.01|ucs,brazilian|6||contact.tensile_mpa"
-  "closure6-bilinear05|$closure_params|crack_closure=6,bilinear_envelope=0.5|0.01|ucs,poroelastic,envelope|8|5,20,40|contact.stiffness_n contact.tensile_mpa contact.cc_tc"
-  "closure6-dilation20|$closure_params|crack_closure=6,shear_dilation=20|0.01|ucs,poroelastic,brazilian|8||contact.stiffness_n contact.tensile_mpa"
-  "storage4-bilinear06|{}|matrix_storage=0.004,bilinear_envelope=0.6|0.01|poroelastic,ucs,envelope|8|5,20,40|contact.stiffness_n hydraulics.a0_um contact.tensile_mpa contact.cc_tc"
-  "closure5-hetero05|$closure_params|crack_closure=5,heterogeneity=0.5|0.01|ucs,brazilian,poroelastic|6||contact.stiffness_n contact.tensile_mpa"
-  "platen025|{}|platen_friction=0.25|0.01|ucs,brazilian|8||contact.tensile_mpa contact.cc_tc"
-  "platen015-noise2|{}|platen_friction=0.15|0.02|ucs,brazilian,poroelastic|8||contact.stiffness_n contact.tensile_mpa contact.cc_tc"
-  "platen015-seed2|{}|platen_friction=0.15|0.01|ucs,brazilian|8||contact.tensile_mpa contact.cc_tc"
-  "platen015-6mm|{}|platen_friction=0.15|0.01|ucs,brazilian|6||contact.tensile_mpa contact.cc_tc"
-  "platen008|{}|platen_friction=0.08|0.01|ucs,brazilian|8||contact.tensile_mpa contact.cc_tc"
-  "closure6-platen015|$closure_params|crack_closure=6,platen_friction=0.15|0.01|ucs,poroelastic|8||contact.stiffness_n contact.tensile_mpa"
-  "none-noise2|{\"contact\": {\"stiffness_n\": 4.0, \"tensile_mpa\": 15.0}}||0.02|ucs,brazilian,poroelastic|8||contact.stiffness_n contact.tensile_mpa"
-  "none-noise3|{}||0.03|ucs,brazilian,poroelastic,envelope|8|5,20,40|contact.stiffness_n contact.tensile_mpa contact.cc_tc"
+  "none|<none>|0.02"
+  "closure3|crack_closure=3|0.02"
+  "closure10|crack_closure=10|0.01"
+  "storage8|matrix_storage=0.008|0.01"
+  "bilinear04|bilinear_envelope=0.4|0.01"
+  "dilation25|shear_dilation=25|0.01"
+  "hetero06|heterogeneity=0.6|0.01"
+  "platen015|platen_friction=0.15|0.01"
+  "closure6-dilation20|crack_closure=6,shear_dilation=20|0.01"
+  "storage4-bilinear06|matrix_storage=0.004,bilinear_envelope=0.6|0.01"
 )
 
 for line in "${cases[@]}"; do
-  IFS='|' read -r name params physics noise tests grain sigma3 free <<<"$line"
+  IFS='|' read -r name physics noise <<<"$line"
   if [ $# -gt 0 ] && [[ ! " $* " =~ " $name " ]]; then continue; fi
   dir=$root/$name
   rm -rf "$dir" && mkdir -p "$dir" && cd "$dir"
-  echo "$params" > truth.json
-  seed=1
-  [[ $name == *seed2 ]] && seed=2
-  args=(synth --params truth.json --grain-size "$grain" --noise "$noise" --tests "$tests"
-        --seed "$seed" --out rec.json --truth truth-out.json)
-  [ -n "$physics" ] && args+=(--physics "$physics")
-  [ -n "$sigma3" ] && args+=(--sigma3 "$sigma3")
+  echo "$truth" > truth.json
+  args=(synth --params truth.json --grain-size "$grain" --noise "$noise"
+        --out rec.json --truth truth-out.json)
+  [ "$physics" != "<none>" ] && args+=(--physics "$physics")
   "$bin" "${args[@]}"
-  python3 - "$free" <<'PY'
-import json, sys
-free = sys.argv[1].split()
-rec = json.load(open("rec.json"))
-for p in rec["parameters"]:
-    p["free"] = p["name"] in free
-json.dump(rec, open("rec.json", "w"))
-PY
   start=$(date +%s)
-  "$bin" --targets rec.json --run r --max-evals 16 --no-diagnose --quiet > /dev/null
-  "$bin" diagnose runs/r --max-evals 12 --json --quiet > diagnosis.json
+  "$bin" --targets rec.json --run r --no-diagnose --quiet > /dev/null
+  "$bin" diagnose runs/r --json --quiet > diagnosis.json
   python3 - "$name" "$(( $(date +%s) - start ))" <<'PY'
 import json, sys
+name, wall = sys.argv[1], sys.argv[2]
 d = json.load(open("diagnosis.json"))
-acc = d.get("accepted") or []
-found = {i["mechanism"]: f'{i["value"]:.4g} ({i["low"]:.3g}-{i["high"]:.3g})' for i in d.get("intervals", [])}
-found = found or {k: round(v, 4) for k, v in d["params"].items() if k.startswith("physics.") and v}
-print(f"{sys.argv[1]}: accepted {acc}; recovered {found}; misfit {d['misfit_before']:.3g} -> {d['misfit_after']:.3g}; BIC {d['bic_before']:.1f} -> {d['bic_after']:.1f}; {sys.argv[2]} s")
+truth = json.load(open("truth-out.json"))
+hidden = {m: truth["params"]["physics"][m] for m in truth["physics"]}
+accepted = d.get("accepted") or []
+first = (d.get("candidates") or [{}])[0].get("mechanism")
+rows = []
+for i in d.get("intervals", []):
+    t = hidden.get(i["mechanism"])
+    holds = t is not None and i["low"] <= t <= i["high"]
+    rows.append(f'{i["mechanism"]} {i["value"]:.4g} ({i["low"]:.3g}–{i["high"]:.3g}; truth {t}; {"holds" if holds else "misses"})')
+conv = json.load(open("runs/r/best.json")).get("convergence") or {}
+print(f"{name}: hidden {hidden or 'nothing'}; ranked first {first}; accepted {accepted}; "
+      f"{'; '.join(rows) or 'no interval'}; misfit {d['misfit_before']:.3g} → {d['misfit_after']:.3g}; "
+      f"BIC {d['bic_before']:.1f} → {d['bic_after']:.1f}; calibration "
+      f"{'still falling' if conv.get('still_falling') else 'levelled off'}; {wall} s")
 print("  " + d["verdict"][:300])
+tally = {"case": name, "hidden": sorted(hidden), "accepted": accepted,
+         "found_first": first in hidden and first in accepted,
+         "false_alarms": [m for m in accepted if m not in hidden],
+         "intervals": len(rows), "holding": sum("holds" in r for r in rows)}
+json.dump(tally, open("tally.json", "w"))
 PY
   cd - > /dev/null
 done
+
+python3 - "$root" <<'PY'
+import glob, json, sys
+t = [json.load(open(f)) for f in sorted(glob.glob(sys.argv[1] + "/*/tally.json"))]
+hidden = [x for x in t if x["hidden"]]
+print(f"tally over {len(t)} cases: hidden mechanism ranked first and accepted in "
+      f"{sum(x['found_first'] for x in hidden)} of {len(hidden)}; false alarms "
+      f"{sum(len(x['false_alarms']) for x in t)}; intervals holding the truth "
+      f"{sum(x['holding'] for x in t)} of {sum(x['intervals'] for x in t)}")
+PY
