@@ -72,9 +72,11 @@ fn synthetic_targets_recover_the_known_parameters() {
         );
     }
     assert!(b["misfit"].as_f64().unwrap() < 0.5);
-    // Whether the search had levelled off is judged on its final stage and said.
+    // Whether the search had levelled off is judged on its final stage's history and on the
+    // step its sensitivities predict (never above the misfit where it starts), and said.
     let c = &b["convergence"];
-    assert_eq!(c["stage"], "polish", "{c}");
+    assert_eq!(c["tail"]["stage"], "polish", "{c}");
+    assert!(c["predicted"].as_f64().unwrap() <= c["at_minimum"].as_f64().unwrap() + 1e-9);
     assert!(c["still_falling"].is_boolean());
     assert!(b["targets"]
         .as_array()

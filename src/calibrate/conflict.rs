@@ -150,6 +150,92 @@ pub fn least_excess(
     d
 }
 
+/// Row `j` of the sensitivities where it has a slope: rows a failed simulation left without
+/// one cannot be moved, and are left as found.
+fn slope<'a>(sens: &'a Sensitivity, best: &[Residual], j: usize) -> Option<&'a [f64]> {
+    let row = &sens.jacobian[j];
+    (best[j].z.is_finite() && row.iter().all(|v| v.is_finite())).then_some(row.as_slice())
+}
+
+/// The fitted targets' residuals at `params`, linear in the free parameters' moves (unit of
+/// range) within the trust region and the file's bounds: the rows with a slope.
+pub struct Linearised {
+    free: Vec<usize>,
+    x0: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    jac: Vec<Vec<f64>>,
+    z: Vec<f64>,
+    w: Vec<f64>,
+}
+
+impl Linearised {
+    /// At `params` with residuals `best` (file order) and their sensitivities, over the
+    /// `fitted` rows.
+    pub fn at(
+        file: &Targets,
+        params: &[f64],
+        sens: &Sensitivity,
+        best: &[Residual],
+        fitted: &[usize],
+    ) -> Self {
+        let free: Vec<usize> = file.free();
+        let usable: Vec<usize> = fitted
+            .iter()
+            .copied()
+            .filter(|&j| slope(sens, best, j).is_some())
+            .collect();
+        let x0: Vec<f64> = free
+            .iter()
+            .map(|&i| to_unit(&file.parameters[i], params[i]))
+            .collect();
+        Linearised {
+            lo: x0.iter().map(|x| (-x).max(-TRUST)).collect(),
+            hi: x0.iter().map(|x| (1.0 - x).min(TRUST)).collect(),
+            jac: usable.iter().map(|&j| sens.jacobian[j].clone()).collect(),
+            z: usable.iter().map(|&j| best[j].z).collect(),
+            w: usable.iter().map(|&j| best[j].weight).collect(),
+            free,
+            x0,
+        }
+    }
+
+    /// The move with the least excess over `edge` (0: the least squares) inside the box.
+    pub fn least_excess(&self, edge: f64) -> Vec<f64> {
+        least_excess(&self.jac, &self.z, &self.w, &self.lo, &self.hi, edge)
+    }
+
+    /// `params` with the free ones moved by `delta`.
+    pub fn moved(&self, file: &Targets, params: &[f64], delta: &[f64]) -> Vec<f64> {
+        let mut point = params.to_vec();
+        for (k, &i) in self.free.iter().enumerate() {
+            point[i] = from_unit(&file.parameters[i], self.x0[k] + delta[k]);
+        }
+        point
+    }
+
+    /// The weighted mean of z² over the rows, after the move `delta`: the misfit the
+    /// linearisation predicts there (`delta` zero: as found).
+    pub fn misfit(&self, delta: &[f64]) -> f64 {
+        let (mut s, mut total) = (0.0, 0.0);
+        for ((row, z), w) in self.jac.iter().zip(&self.z).zip(&self.w) {
+            let moved: f64 = row.iter().zip(delta).map(|(a, d)| a * d).sum();
+            s += w * (z + moved).powi(2);
+            total += w;
+        }
+        if total > 0.0 {
+            s / total
+        } else {
+            0.0
+        }
+    }
+
+    /// The rows' total weight.
+    pub fn weight(&self) -> f64 {
+        self.w.iter().sum()
+    }
+}
+
 /// The analysis at the best fit `params` with residuals `best` (file order), or None when
 /// every fitted target is within tolerance.
 pub fn analyse(
@@ -166,32 +252,9 @@ pub fn analyse(
     if fitted.iter().all(|&j| best[j].within) {
         return None;
     }
-    let free: Vec<usize> = file.free();
-    // Rows a failed simulation left without a slope cannot be moved; they are left as found.
-    let slope = |j: usize| {
-        let row = &sens.jacobian[j];
-        (best[j].z.is_finite() && row.iter().all(|v| v.is_finite())).then_some(row)
-    };
-    let usable: Vec<usize> = fitted
-        .iter()
-        .copied()
-        .filter(|&j| slope(j).is_some())
-        .collect();
-    let x0: Vec<f64> = free
-        .iter()
-        .map(|&i| to_unit(&file.parameters[i], params[i]))
-        .collect();
-    let lo: Vec<f64> = x0.iter().map(|x| (-x).max(-TRUST)).collect();
-    let hi: Vec<f64> = x0.iter().map(|x| (1.0 - x).min(TRUST)).collect();
-    let jac: Vec<Vec<f64>> = usable.iter().map(|&j| sens.jacobian[j].clone()).collect();
-    let z: Vec<f64> = usable.iter().map(|&j| best[j].z).collect();
-    let w: Vec<f64> = usable.iter().map(|&j| best[j].weight).collect();
-    let delta = least_excess(&jac, &z, &w, &lo, &hi, EDGE);
-
-    let mut point = params.to_vec();
-    for (k, &i) in free.iter().enumerate() {
-        point[i] = from_unit(&file.parameters[i], x0[k] + delta[k]);
-    }
+    let local = Linearised::at(file, params, sens, best, &fitted);
+    let delta = local.least_excess(EDGE);
+    let point = local.moved(file, params, &delta);
     let at_bounds = at_bounds(file, &point);
     let props = eval.properties(&point, &tests_of(&file.targets));
     let simulated: Vec<Residual> = fitted
@@ -203,8 +266,8 @@ pub fn analyse(
         .zip(&simulated)
         .map(|(&j, sim)| {
             let b = &best[j];
-            let moved =
-                slope(j).map_or(0.0, |row| row.iter().zip(&delta).map(|(a, d)| a * d).sum());
+            let moved = slope(sens, best, j)
+                .map_or(0.0, |row| row.iter().zip(&delta).map(|(a, d)| a * d).sum());
             let predicted_z = b.z + moved;
             Row {
                 name: b.name.clone(),

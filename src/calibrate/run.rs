@@ -5,7 +5,7 @@
 
 use super::alone::{self, Alone};
 use super::attained::{attained, most_within, widest, Record};
-use super::conflict;
+use super::conflict::{self, Linearised};
 use super::convergence;
 use super::evaluator::{log_path, read_log, Evaluator};
 use super::evidence;
@@ -157,24 +157,20 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
         .map_err(|e| Error::Internal(e.to_string()))?;
     // The fit's evaluations; the searches on single targets below are not full ones.
     let evaluations = eval.history.lock().expect("history").len();
-    let convergence = plan.last().and_then(|s| {
-        let weight = s.targets.iter().map(|t| t.weight).sum();
-        convergence::judge(&eval.history.lock().expect("history"), s.name, weight)
-    });
-    if let Some(c) = convergence.as_ref().filter(|c| c.still_falling) {
-        say(&format!(
-            "the fit {}: more evaluations (--max-evals) would likely lower it",
-            c.words()
-        ));
-    }
     // The bar counts the fit's evaluations, as the final line does: it ends at their number.
     bar.set_length(evaluations as u64);
     bar.set_position(evaluations as u64);
     bar.set_message("evidence");
     say("evidence: the sensitivities at the least-squares minimum, and the fit on more specimen seeds");
-    let (mut best, props) = evidence_and_fit(&eval, fit, aside)?;
+    let final_stage = plan.last().map_or("all", |s| s.name);
+    let (mut best, props) = evidence_and_fit(&eval, fit, final_stage, aside)?;
     best.evaluations = evaluations;
-    best.convergence = convergence;
+    if let Some(c) = best.convergence.as_ref().filter(|c| c.still_falling) {
+        say(&format!(
+            "the fit {}: more evaluations (--max-evals) would likely lower it",
+            c.words()
+        ));
+    }
     best.wall_s = start.elapsed().as_secs_f64();
     bar.finish_and_clear();
     let params: Vec<f64> = best.params.iter().map(|p| p.1).collect();
@@ -217,18 +213,35 @@ fn resume_log(log: &Path) -> Result<Vec<TestRecord>> {
     Ok(previous)
 }
 
-/// After the search: the evidence at the least-squares minimum (sensitivities, conflicts,
-/// the reach of each target), the choice of the fit, and the run's record of it with the
-/// properties of every test there. Its evaluation count and wall time are the caller's.
+/// After the search: the evidence at the least-squares minimum (sensitivities, whether the
+/// search ended at one, conflicts, the reach of each target), the choice of the fit, and the
+/// run's record of it with the properties of every test there. `final_stage`: the search's
+/// last. Its evaluation count and wall time are the caller's.
 fn evidence_and_fit(
     eval: &Evaluator,
     fit: Fit,
+    final_stage: &str,
     aside: Vec<OutOfReach>,
 ) -> Result<(Best, TestProperties)> {
     let targets = eval.targets;
     let sensitivity = evidence::sensitivity(eval, &fit.params);
     let every: Vec<&Target> = targets.targets.iter().collect();
     let minimum = eval.residuals(&fit.params, &every);
+    let convergence = {
+        let fitted: Vec<usize> = (0..minimum.len())
+            .filter(|&j| !is_set_aside(&aside, &minimum[j].name))
+            .collect();
+        let local = Linearised::at(targets, &fit.params, &sensitivity, &minimum, &fitted);
+        let step = local.least_excess(0.0);
+        let history = eval.history.lock().expect("history");
+        convergence::judge(
+            &history,
+            final_stage,
+            local.misfit(&vec![0.0; step.len()]),
+            local.misfit(&step),
+            local.weight(),
+        )
+    };
     let conflict = conflict::analyse(eval, &fit.params, &sensitivity, &minimum, &aside);
     let (alone, record) = reach_check(eval, &fit.params, &minimum, &aside)?;
     let fitted = |res: &[Residual]| -> Vec<Residual> {
@@ -275,7 +288,7 @@ fn evidence_and_fit(
         alone,
         most_within,
         least_squares,
-        convergence: None,
+        convergence: Some(convergence),
     };
     Ok((best, props))
 }
