@@ -2,7 +2,7 @@
 //! judged by BIC and the held-out check, and the one that passes and fits best accepted.
 
 use super::budget::{refit_budget, REFIT_OVERHEAD};
-use super::intervals::{magnitude_intervals, Interval};
+use super::intervals::{magnitude_intervals, profile_rise, Interval};
 use super::rank::Ranked;
 use super::refit::{refit, Trial};
 use super::{Candidate, Context, Options, Round, Standing, DECISIVE_BIC, FRESH_SEEDS};
@@ -67,7 +67,7 @@ pub(super) fn confirm(
             reaches_none: None,
         });
     }
-    let best = distinct_best(ctx, at.free, &mut trials, say);
+    let best = distinct_best(ctx, &at, &mut trials, say);
     for (k, t) in trials.iter().enumerate() {
         let verdict = verdict(t, best.map(|b| (b == k, &trials[b])), at.current, full);
         say(&verdict);
@@ -88,29 +88,36 @@ pub(super) fn confirm(
 
 /// The passing trial with the least BIC whose magnitude the recordings tell from none: its
 /// 95 % interval (the one the diagnosis reports, its simulations then cached) must exclude
-/// the mechanism's absence, its lower bound. Without time for an interval the best passing
+/// the mechanism's absence, its lower bound, or the refit itself must: the model without the
+/// mechanism, every other parameter refitted (the round's polished fit), is the profile at
+/// none, and where its χ² lies more than the interval's rise above the refit's, none is
+/// outside the interval whatever the linearisation says (it is local, and a mechanism such
+/// as closure acts most at small magnitudes). Without time for an interval the best passing
 /// trial stands.
 fn distinct_best(
     ctx: &Context,
-    free: &[usize],
+    at: &RoundAt,
     trials: &mut [Trial],
     say: &mut dyn FnMut(&str),
 ) -> Option<usize> {
     let none = |t: &Trial| ctx.targets.parameters[t.index].bounds[0];
     least_bic_told_from_none(trials, none, |t| {
-        let with: Vec<usize> = free.iter().copied().chain([t.index]).collect();
+        let with: Vec<usize> = at.free.iter().copied().chain([t.index]).collect();
+        let (x, chi2) = (&t.refit.params, t.refit.after.chi2);
+        if at.current.chi2 - chi2 > profile_rise(ctx, chi2, with.len()) {
+            return None;
+        }
         if !ctx.in_time(with.len() + FRESH_SEEDS as usize) {
             say("no time left for the interval that must exclude none: the best passing refit stands");
             return None;
         }
-        let (x, chi2) = (&t.refit.params, t.refit.after.chi2);
         magnitude_intervals(ctx, x, &with, &[t.index], chi2).pop()
     })
 }
 
-/// The passing trial with the least BIC whose `interval` (None: not taken) does not reach
-/// its mechanism's `none`; a best trial whose interval reaches none fails, and the next is
-/// judged.
+/// The passing trial with the least BIC whose `interval` (None: not needed, or not taken)
+/// does not reach its mechanism's `none`; a best trial whose interval reaches none fails,
+/// and the next is judged.
 fn least_bic_told_from_none(
     trials: &mut [Trial],
     none: impl Fn(&Trial) -> f64,

@@ -33,6 +33,17 @@ pub struct Interval {
 }
 
 impl Interval {
+    /// Lifts a low end that reaches `none` where the profile there is known exactly: χ²
+    /// `rise` above the fit (the model without the mechanism, refitted). More than the
+    /// interval's `needed` rise contradicts the linearisation, and a quadratic profile through
+    /// the fit and that point crosses `needed` at none + (value − none)·(1 − √(needed/rise)).
+    /// A low end the linearisation put above none is its own and stays.
+    pub fn floor_by_profile(&mut self, none: f64, rise: f64, needed: f64) {
+        if self.low <= none && rise > needed && self.value > none {
+            self.low = none + (self.value - none) * (1.0 - (needed / rise).sqrt());
+        }
+    }
+
     /// "0.170, 95 % interval 0.063–0.277".
     pub fn words(&self) -> String {
         format!(
@@ -62,7 +73,7 @@ pub(super) fn magnitude_intervals(
 ) -> Vec<Interval> {
     let jac = ctx.scales.rows(jacobian(&ctx.eval, x, free));
     let room = room(ctx.targets, x, free);
-    let needed = (Z95 * birge(chi2, ctx.scales.effective_n(), free.len())).powi(2);
+    let needed = profile_rise(ctx, chi2, free.len());
     let spread = specimen_spread(ctx, x, &jac);
     active
         .iter()
@@ -154,6 +165,12 @@ pub(super) fn room(targets: &Targets, x: &[f64], free: &[usize]) -> Vec<(f64, f6
 /// The factor that widens intervals where a fit of `free` parameters to `n` (weighted)
 /// residuals leaves more χ² than its tolerances allow: the Birge ratio √(χ²/dof), never
 /// below 1 (a fit closer than its tolerances keeps them as they say).
+/// The rise of χ² above a fit's `chi2` (with `free` parameters) that bounds its 95 %
+/// interval: 1.96², widened by the Birge ratio.
+pub(super) fn profile_rise(ctx: &Context, chi2: f64, free: usize) -> f64 {
+    (Z95 * birge(chi2, ctx.scales.effective_n(), free)).powi(2)
+}
+
 pub(super) fn birge(chi2: f64, n: f64, free: usize) -> f64 {
     let dof = (n - free as f64).max(1.0);
     (chi2 / dof).max(1.0).sqrt()
@@ -162,6 +179,33 @@ pub(super) fn birge(chi2: f64, n: f64, free: usize) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_profile_far_above_at_none_lifts_the_low_end_off_none() {
+        let mut i = Interval {
+            mechanism: MechanismId::CrackClosure,
+            value: 6.0,
+            low: 0.0,
+            high: 19.8,
+        };
+        // χ² 256 above at none, 16 needed: a quadratic profile crosses at 6·(1 − 1/4).
+        i.floor_by_profile(0.0, 256.0, 16.0);
+        assert!((i.low - 4.5).abs() < 1e-12, "{}", i.low);
+        assert_eq!(i.high, 19.8);
+        // Within the rise, none stays inside; a low end above none is the linearisation's.
+        let mut j = Interval {
+            low: 0.0,
+            ..i.clone()
+        };
+        j.floor_by_profile(0.0, 10.0, 16.0);
+        assert_eq!(j.low, 0.0);
+        let mut k = Interval {
+            low: 5.0,
+            ..i.clone()
+        };
+        k.floor_by_profile(0.0, 256.0, 16.0);
+        assert_eq!(k.low, 5.0);
+    }
 
     #[test]
     fn an_interval_counts_only_what_a_partner_can_take_up_within_its_bounds() {

@@ -633,7 +633,22 @@ fn conclude(
     let intervals = if active.is_empty() {
         Vec::new()
     } else if ctx.in_time(free.len() + FRESH_SEEDS as usize) {
-        magnitude_intervals(ctx, &x, &free, &active, current.chi2)
+        let needed = intervals::profile_rise(ctx, current.chi2, free.len());
+        let mut found = magnitude_intervals(ctx, &x, &free, &active, current.chi2);
+        for i in &mut found {
+            // The round that accepted it measured χ² at none exactly (its polished fit).
+            let round = rounds
+                .iter()
+                .find(|r| r.accepted && r.tried == Some(i.mechanism));
+            let name = ParamName::Physics(i.mechanism);
+            let param = targets.parameters.iter().find(|p| p.name == name);
+            if let (Some(r), Some(p)) = (round, param) {
+                if let Some(after) = &r.after {
+                    i.floor_by_profile(p.bounds[0], r.before.chi2 - after.chi2, needed);
+                }
+            }
+        }
+        found
     } else {
         say("no time left for the recovered magnitudes' intervals");
         Vec::new()
