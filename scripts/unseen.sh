@@ -51,7 +51,9 @@ d = json.load(open("diagnosis.json"))
 truth = json.load(open("truth-out.json"))
 hidden = {m: truth["params"]["physics"][m] for m in truth["physics"]}
 accepted = d.get("accepted") or []
-first = (d.get("candidates") or [{}])[0].get("mechanism")
+# Ranked first by score in round one (the confirmed ranking puts rejected refits last).
+rounds = d.get("rounds") or [{}]
+first = (rounds[0].get("candidates") or [{}])[0].get("mechanism")
 rows = []
 for i in d.get("intervals", []):
     t = hidden.get(i["mechanism"])
