@@ -633,22 +633,7 @@ fn conclude(
     let intervals = if active.is_empty() {
         Vec::new()
     } else if ctx.in_time(free.len() + FRESH_SEEDS as usize) {
-        let needed = intervals::profile_rise(ctx, current.chi2, free.len());
-        let mut found = magnitude_intervals(ctx, &x, &free, &active, current.chi2);
-        for i in &mut found {
-            // The round that accepted it measured χ² at none exactly (its polished fit).
-            let round = rounds
-                .iter()
-                .find(|r| r.accepted && r.tried == Some(i.mechanism));
-            let name = ParamName::Physics(i.mechanism);
-            let param = targets.parameters.iter().find(|p| p.name == name);
-            if let (Some(r), Some(p)) = (round, param) {
-                if let Some(after) = &r.after {
-                    i.floor_by_profile(p.bounds[0], r.before.chi2 - after.chi2, needed);
-                }
-            }
-        }
-        found
+        final_intervals(ctx, &x, &free, &active, current.chi2, &rounds)
     } else {
         say("no time left for the recovered magnitudes' intervals");
         Vec::new()
@@ -704,6 +689,34 @@ fn conclude(
         simulations_run: ctx.eval.simulations_run(),
         wall_s: start.elapsed().as_secs_f64(),
     }
+}
+
+/// The `active` mechanisms' intervals at the final fit `x` (`free` fitted to χ² `chi2`),
+/// each low end checked against the exact profile at none that the round which accepted it
+/// measured (its polished fit without it).
+fn final_intervals(
+    ctx: &Context,
+    x: &[f64],
+    free: &[usize],
+    active: &[usize],
+    chi2: f64,
+    rounds: &[Round],
+) -> Vec<Interval> {
+    let needed = intervals::profile_rise(ctx, chi2, free.len());
+    let mut found = magnitude_intervals(ctx, x, free, active, chi2);
+    for i in &mut found {
+        let round = rounds
+            .iter()
+            .find(|r| r.accepted && r.tried == Some(i.mechanism));
+        let name = ParamName::Physics(i.mechanism);
+        let param = ctx.targets.parameters.iter().find(|p| p.name == name);
+        if let (Some(r), Some(p), Some(after)) =
+            (round, param, round.and_then(|r| r.after.as_ref()))
+        {
+            i.floor_by_profile(p.bounds[0], r.before.chi2 - after.chi2, needed);
+        }
+    }
+    found
 }
 
 /// The first round's ranking after confirmation by refitting: the accepted mechanisms first
