@@ -6,6 +6,15 @@
 //! default) unless a case says otherwise. Coarse grains (8 mm, or 6 mm where the specimen-to-specimen
 //! scatter of 8 mm grains would hide the effect) and few free parameters keep each case to
 //! seconds.
+//!
+//! Each case replays a recorded run: `tests/data/replay/NAME` holds the recordings synth
+//! wrote and the run's simulation log (every simulation of its calibration and diagnosis).
+//! The test resumes the calibration from that log and diagnoses again, so the searches, the
+//! evidence and every decision of the diagnosis are computed afresh, and it insists that not
+//! one simulation was missing from the log: a replay that needs a new one means the simulator
+//! or a search's path has changed since the log was recorded. Then record the logs again:
+//! `GBM_REFRESH_REPLAYS=1 cargo test --release --test diagnosis` (about four minutes on two
+//! cores), and commit `tests/data/replay`.
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -37,6 +46,67 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
+/// The files of a recorded run that its replay needs: the recordings, and the run as it
+/// started (manifest, targets) with its simulation log.
+const RECORDED: [&str; 4] = [
+    "rec.json",
+    "runs/r/manifest.json",
+    "runs/r/targets.json",
+    "runs/r/evaluations.jsonl",
+];
+
+fn replay_dir(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/replay")
+        .join(name)
+}
+
+fn copy_recorded(from: &Path, to: &Path) {
+    for f in RECORDED {
+        std::fs::create_dir_all(to.join(f).parent().unwrap()).unwrap();
+        std::fs::copy(from.join(f), to.join(f)).unwrap_or_else(|e| {
+            panic!(
+                "{}: {e}; record it with GBM_REFRESH_REPLAYS=1",
+                from.join(f).display()
+            )
+        });
+    }
+}
+
+/// A scratch directory holding the case's recorded run, ready to resume. When refreshing,
+/// the run is first recorded afresh: `record` synthesises into a directory and runs there
+/// every command of the case.
+fn recorded_run(name: &str, record: impl Fn(&Path)) -> PathBuf {
+    if std::env::var_os("GBM_REFRESH_REPLAYS").is_some() {
+        let fresh = scratch(&format!("{name}-fresh"));
+        record(&fresh);
+        std::fs::remove_dir_all(replay_dir(name)).ok();
+        copy_recorded(&fresh, &replay_dir(name));
+        std::fs::remove_dir_all(&fresh).ok();
+    }
+    let dir = scratch(name);
+    copy_recorded(&replay_dir(name), &dir);
+    dir
+}
+
+/// Resumes the recorded run in `dir` (its calibration, and its automatic diagnosis when it
+/// has one) and insists it needed no simulation the log did not hold.
+fn replay(dir: &Path) {
+    calibrate(dir, &words("--resume runs/r --quiet"));
+    let best: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("runs/r/best.json")).unwrap())
+            .unwrap();
+    assert_new_simulations(&best, "calibration");
+}
+
+fn assert_new_simulations(record: &Value, what: &str) {
+    assert_eq!(
+        record["simulations_run"], 0,
+        "the {what} needed simulations its recorded log lacks: the simulator or the search \
+         changed since it was recorded; refresh with GBM_REFRESH_REPLAYS=1 (see the file's head)"
+    );
+}
+
 /// A hidden case: the truth's micro-parameters and physics, the tests recorded, the
 /// parameters left free for the calibration.
 struct Case<'a> {
@@ -58,9 +128,8 @@ struct Case<'a> {
     max_mechanisms: &'a str,
 }
 
-/// Synthesises the case's recordings into `dir/rec.json`, its parameters left free; the
-/// file's text as synthesised.
-fn synthesise(dir: &Path, case: &Case) -> String {
+/// Synthesises the case's recordings into `dir/rec.json`, the case's parameters left free.
+fn synthesise(dir: &Path, case: &Case) {
     std::fs::write(dir.join("truth.json"), case.params).unwrap();
     let mut synth = vec![
         "synth",
@@ -94,33 +163,35 @@ fn synthesise(dir: &Path, case: &Case) -> String {
         p["free"] = Value::Bool(free);
     }
     std::fs::write(dir.join("rec.json"), rec.to_string()).unwrap();
-    text
 }
 
-/// Synthesises, calibrates the base model and diagnoses; the diagnosis JSON and the
-/// recordings file's text.
+/// The case's recorded run replayed (the base model calibrated, then diagnosed); the
+/// diagnosis JSON and the recordings file's text.
 fn run(case: &Case) -> (Value, String) {
-    let dir = scratch(case.name);
-    let text = synthesise(&dir, case);
-    calibrate(
-        &dir,
-        &words("--targets rec.json --run r --max-evals 16 --no-diagnose --quiet"),
-    );
-    let out = calibrate(
-        &dir,
-        // The refits get the main command's budget: a 12-evaluation refit stopped short of
-        // the minimum (platen friction 0.189 for 0.15, 0.162 with 24).
-        &[
-            "diagnose",
-            "runs/r",
-            "--max-mechanisms",
-            case.max_mechanisms,
-            "--json",
-            "--quiet",
-        ],
-    );
+    // The refits get the main command's budget: a 12-evaluation refit stopped short of
+    // the minimum (platen friction 0.189 for 0.15, 0.162 with 24).
+    let diagnose = [
+        "diagnose",
+        "runs/r",
+        "--max-mechanisms",
+        case.max_mechanisms,
+        "--json",
+        "--quiet",
+    ];
+    let dir = recorded_run(case.name, |fresh| {
+        synthesise(fresh, case);
+        calibrate(
+            fresh,
+            &words("--targets rec.json --run r --max-evals 16 --no-diagnose --quiet"),
+        );
+        calibrate(fresh, &diagnose);
+    });
+    let text = std::fs::read_to_string(dir.join("rec.json")).unwrap();
+    replay(&dir);
+    let out = calibrate(&dir, &diagnose);
     let d: Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert!(dir.join("runs/r/diagnosis.json").exists());
+    let record = std::fs::read_to_string(dir.join("runs/r/diagnosis.json")).unwrap();
+    assert_new_simulations(&serde_json::from_str(&record).unwrap(), "diagnosis");
     let report = std::fs::read_to_string(dir.join("runs/r/report.md")).unwrap();
     assert!(report.contains("## Diagnosis"));
     // Equal effort: with no deadline the base model is polished before anything is scored,
@@ -439,25 +510,26 @@ fn two_hidden_mechanisms_are_both_found() {
 /// nothing and says how to go on.
 #[test]
 fn the_automatic_diagnosis_keeps_to_the_time_budget() {
-    let dir = scratch("budget");
-    synthesise(
-        &dir,
-        &Case {
-            name: "budget",
-            max_mechanisms: "2",
-            own_specimen: false,
-            params: "{}",
-            physics: "platen_friction=0.15",
-            grain_mm: "8",
-            tests: "ucs",
-            sigma3: None,
-            free: &["contact.tensile_mpa", "contact.cc_tc"],
-        },
-    );
-    calibrate(
-        &dir,
-        &words("--targets rec.json --run r --max-evals 8 --budget-minutes 0 --quiet"),
-    );
+    let case = Case {
+        name: "budget",
+        max_mechanisms: "2",
+        own_specimen: false,
+        params: "{}",
+        physics: "platen_friction=0.15",
+        grain_mm: "8",
+        tests: "ucs",
+        sigma3: None,
+        free: &["contact.tensile_mpa", "contact.cc_tc"],
+    };
+    let dir = recorded_run(case.name, |fresh| {
+        synthesise(fresh, &case);
+        calibrate(
+            fresh,
+            &words("--targets rec.json --run r --max-evals 8 --budget-minutes 0 --quiet"),
+        );
+    });
+    // The main command resumed: its calibration, then the diagnosis that follows it.
+    replay(&dir);
     let text = std::fs::read_to_string(dir.join("runs/r/diagnosis.json")).unwrap();
     let d: Value = serde_json::from_str(&text).unwrap();
     assert!(!d["mismatches"].as_array().unwrap().is_empty(), "{d:#}");
