@@ -3,7 +3,7 @@
 
 use super::budget::{refit_budget, REFIT_OVERHEAD};
 use super::intervals::{magnitude_intervals, profile_rise, Interval};
-use super::rank::Ranked;
+use super::rank::{significant, Ranked};
 use super::refit::{refit, Trial};
 use super::{Candidate, Context, Options, Round, Standing, DECISIVE_BIC, FRESH_SEEDS};
 use crate::error::Result;
@@ -16,25 +16,25 @@ pub(super) struct RoundAt<'a> {
     /// The parameters this round fits.
     pub free: &'a [usize],
     pub current: &'a Standing,
-    /// The round's whole ranking, as its records list it.
-    pub listed: &'a [Candidate],
 }
 
-/// Refits each of `significant` in turn and records every refit as a round; the accepted
+/// Refits each of the `ranked` candidates that are significant in turn and records every refit as a round; the accepted
 /// trial, if any passes. The score is first order, and two mechanisms with alike signatures
 /// (closure's and dilation's compliance) are told apart by their fits.
 pub(super) fn confirm(
     ctx: &Context,
     at: RoundAt,
-    significant: &[&Ranked],
+    ranked: &[Ranked],
     opts: Options,
     say: &mut dyn FnMut(&str),
 ) -> Result<(Vec<Round>, Option<Trial>)> {
+    // The round's whole ranking, as its records list it.
+    let listed: Vec<Candidate> = ranked.iter().map(|c| c.1.clone()).collect();
     let mut rounds = Vec::new();
     let mut trials: Vec<Trial> = Vec::new();
     // Each refit frees one parameter more than this round fits: every search has one budget.
     let full = refit_budget(at.free.len() + 1, opts);
-    for (m_idx, top, top_score) in significant.iter().copied() {
+    for (m_idx, top, top_score) in significant(ranked) {
         // Every candidate adds one parameter, so none can beat a passing refit's BIC by
         // more than the χ² that refit leaves.
         if trials
@@ -53,7 +53,7 @@ pub(super) fn confirm(
             );
             say(&verdict);
             if trials.is_empty() {
-                rounds.push(Round::untried(at.listed.to_vec(), at.current, verdict));
+                rounds.push(Round::untried(listed.clone(), at.current, verdict));
             }
             break;
         }
@@ -72,7 +72,7 @@ pub(super) fn confirm(
         let verdict = verdict(t, best.map(|b| (b == k, &trials[b])), at.current, full);
         say(&verdict);
         rounds.push(Round {
-            candidates: at.listed.to_vec(),
+            candidates: listed.clone(),
             tried: Some(t.mechanism),
             before: at.current.clone(),
             after: Some(t.refit.after.clone()),

@@ -549,32 +549,19 @@ fn search(
             rounds.push(Round::untried(Vec::new(), &current, verdict));
             break;
         }
-        let idle: Vec<usize> = ctx
-            .mechanisms
-            .clone()
-            .filter(|i| !active.contains(i))
-            .collect();
-        let ranked = rank::rank(ctx, &x, &free, &idle, &current_res);
-        let listed: Vec<Candidate> = ranked.iter().map(|c| c.1.clone()).collect();
-        let significant = rank::significant(&ranked);
-        if significant.is_empty() {
-            let left = locate::locate(
-                &ctx.targets.targets,
-                &ctx.scales.unweighted(&current_res),
-                ctx.ci_cd,
-            );
-            let verdict = rank::none_significant(&ranked, &left);
-            rounds.push(Round::untried(listed, &current, verdict));
-            break;
-        }
-        let at = confirm::RoundAt {
-            x: &x,
-            unpolished: &unpolished,
-            free: &free,
-            current: &current,
-            listed: &listed,
-        };
-        let (tried, accepted) = confirm::confirm(ctx, at, &significant, opts, say)?;
+        let (tried, accepted) = round(
+            ctx,
+            &active,
+            confirm::RoundAt {
+                x: &x,
+                unpolished: &unpolished,
+                free: &free,
+                current: &current,
+            },
+            &current_res,
+            opts,
+            say,
+        )?;
         rounds.extend(tried);
         let Some(Trial {
             index,
@@ -599,6 +586,32 @@ fn search(
         current_res,
         rounds,
     })
+}
+
+/// One round at `at`: the mechanisms not yet `active` ranked on the residuals `res`, and
+/// the significant ones tried; the rounds it adds (one saying so
+/// when none is significant), and the trial accepted.
+fn round(
+    ctx: &Context,
+    active: &[usize],
+    at: confirm::RoundAt,
+    res: &[Residual],
+    opts: Options,
+    say: &mut dyn FnMut(&str),
+) -> Result<(Vec<Round>, Option<Trial>)> {
+    let idle: Vec<usize> = ctx
+        .mechanisms
+        .clone()
+        .filter(|i| !active.contains(i))
+        .collect();
+    let ranked = rank::rank(ctx, at.x, at.free, &idle, res);
+    if rank::significant(&ranked).is_empty() {
+        let left = locate::locate(&ctx.targets.targets, &ctx.scales.unweighted(res), ctx.ci_cd);
+        let verdict = rank::none_significant(&ranked, &left);
+        let listed = ranked.into_iter().map(|c| c.1).collect();
+        return Ok((vec![Round::untried(listed, at.current, verdict)], None));
+    }
+    confirm::confirm(ctx, at, &ranked, opts, say)
 }
 
 /// The diagnosis from where the rounds ended: the mechanisms accepted with their intervals,
@@ -645,30 +658,14 @@ fn conclude(
             None => id.to_string(),
         })
         .collect();
-    let verdict = match found.as_slice() {
-        [] => rounds
-            .last()
-            .map_or("nothing to diagnose".to_string(), |r| r.verdict.clone()),
-        ids => {
-            let mut v = format!(
-                "the model lacked {}; with it the misfit falls {:.3} → {:.3} and BIC {:.1} → {:.1}",
-                ids.join(" and "),
-                first.misfit,
-                current.misfit,
-                first.bic,
-                current.bic
-            );
-            if let Some(list) = locate::unexplained(&mismatches_after) {
-                v += &format!(
-                    "; the misfit left in {list} is not explained by any mechanism of the catalogue"
-                );
-            }
-            if effort.unequal() {
-                v += "; but the calibration was still falling and no time was left to polish the base model, so part of that fall may be optimisation the base fit lacked";
-            }
-            v
-        }
-    };
+    let verdict = verdict(
+        &found,
+        &rounds,
+        &first,
+        &current,
+        &mismatches_after,
+        &effort,
+    );
     Diagnosis {
         mismatches: base.mismatches,
         candidates: confirmed_ranking(&rounds, &accepted),
@@ -689,6 +686,41 @@ fn conclude(
         simulations_run: ctx.eval.simulations_run(),
         wall_s: start.elapsed().as_secs_f64(),
     }
+}
+
+/// The verdict in words: the mechanisms `found` with the fall they bring from the `first`
+/// fit to the `current` one, what they leave unexplained, and whether the base fit had the
+/// same effort; or, with none found, the last round's own verdict.
+fn verdict(
+    found: &[String],
+    rounds: &[Round],
+    first: &Standing,
+    current: &Standing,
+    mismatches_after: &[Mismatch],
+    effort: &Effort,
+) -> String {
+    if found.is_empty() {
+        return rounds
+            .last()
+            .map_or("nothing to diagnose".to_string(), |r| r.verdict.clone());
+    }
+    let mut v = format!(
+        "the model lacked {}; with it the misfit falls {:.3} → {:.3} and BIC {:.1} → {:.1}",
+        found.join(" and "),
+        first.misfit,
+        current.misfit,
+        first.bic,
+        current.bic
+    );
+    if let Some(list) = locate::unexplained(mismatches_after) {
+        v += &format!(
+            "; the misfit left in {list} is not explained by any mechanism of the catalogue"
+        );
+    }
+    if effort.unequal() {
+        v += "; but the calibration was still falling and no time was left to polish the base model, so part of that fall may be optimisation the base fit lacked";
+    }
+    v
 }
 
 /// The `active` mechanisms' intervals at the final fit `x` (`free` fitted to χ² `chi2`),
