@@ -323,33 +323,42 @@ fn reach_table(s: &mut String, rows: &[Attained], alone: &[Alone]) {
         alone::STEPS
     );
     for a in rows {
-        let sought = alone.iter().find(|x| x.name == a.name).map_or_else(
-            || "–".to_string(),
-            |x| {
-                if x.at_bounds.is_empty() {
-                    format!("{:.2}", x.residual.z)
-                } else {
-                    let bounds = listed(&x.at_bounds, |n, v| format!("{n} {v}"));
-                    format!("{:.2} ({bounds})", x.residual.z)
-                }
-            },
-        );
-        let by: Vec<String> = a
-            .excluded_by
-            .iter()
-            .map(|e| format!("{} ({:.2}, {})", e.name, e.closest_z, e.points))
-            .collect();
-        let by = match (a.within, by.is_empty()) {
-            (0, _) => "never within".to_string(),
-            (_, true) => "none".to_string(),
-            _ => by.join(", "),
-        };
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {} | {:.2} | {sought} | {by} |",
-            a.name, a.points, a.within, a.keeping, a.closest_z
-        );
+        let _ = writeln!(s, "{}", reach_row(a, alone));
     }
+    reach_findings(s, rows, alone);
+}
+
+/// A target's row of the reach table: where it came within, and what sought alone gave.
+fn reach_row(a: &Attained, alone: &[Alone]) -> String {
+    let sought = alone.iter().find(|x| x.name == a.name).map_or_else(
+        || "–".to_string(),
+        |x| {
+            if x.at_bounds.is_empty() {
+                format!("{:.2}", x.residual.z)
+            } else {
+                let bounds = listed(&x.at_bounds, |n, v| format!("{n} {v}"));
+                format!("{:.2} ({bounds})", x.residual.z)
+            }
+        },
+    );
+    let by: Vec<String> = a
+        .excluded_by
+        .iter()
+        .map(|e| format!("{} ({:.2}, {})", e.name, e.closest_z, e.points))
+        .collect();
+    let by = match (a.within, by.is_empty()) {
+        (0, _) => "never within".to_string(),
+        (_, true) => "none".to_string(),
+        _ => by.join(", "),
+    };
+    format!(
+        "| {} | {} | {} | {} | {:.2} | {sought} | {by} |",
+        a.name, a.points, a.within, a.keeping, a.closest_z
+    )
+}
+
+/// What the reach table says in words: the targets out of reach, traded, or free.
+fn reach_findings(s: &mut String, rows: &[Attained], alone: &[Alone]) {
     let names = |pick: &dyn Fn(&Attained) -> bool| -> String {
         rows.iter()
             .filter(|a| pick(a))

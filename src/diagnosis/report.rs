@@ -2,6 +2,8 @@
 
 use super::Diagnosis;
 use crate::output::plot::{LinePlot, ResidualRows, Series};
+use crate::targets::curves::CurveTarget;
+use crate::targets::misfit::Residual;
 use crate::targets::Targets;
 use serde_json::{json, Value};
 use std::fmt::Write as _;
@@ -186,62 +188,79 @@ fn extended_name(d: &Diagnosis) -> String {
 pub fn plots(d: &Diagnosis, targets: &Targets) -> Vec<(String, String)> {
     // Without a mechanism accepted there is no extended model to show.
     let extended = !d.accepted.is_empty();
-    let mut out = Vec::new();
-    for c in &targets.curves {
-        let pick = |res: &[crate::targets::misfit::Residual], lab: bool| -> Vec<(f64, f64)> {
-            targets
-                .targets
-                .iter()
-                .zip(res)
-                .filter_map(|(t, r)| {
-                    let p = t.curve.as_ref().filter(|p| p.curve == c.name)?;
-                    Some(if lab {
-                        (p.x, r.target)
-                    } else {
-                        (p.x, r.achieved)
-                    })
-                })
-                .collect()
-        };
-        let plot = LinePlot {
-            title: match extended {
-                true => format!(
-                    "{} ({}): laboratory against base and extended model",
-                    c.name, c.test
-                ),
-                false => format!(
-                    "{} ({}): laboratory against the calibrated model",
-                    c.name, c.test
-                ),
-            },
-            x_label: crate::targets::curves::KINDS
-                .iter()
-                .find(|k| k.1 == c.curve)
-                .map_or("x", |k| k.2)
-                .into(),
-            y_label: format!("{} ({})", c.curve, c.unit),
-            series: [
-                Series::markers("laboratory", pick(&d.targets_before, true)),
-                Series::dashed("base model (calibrated)", pick(&d.targets_before, false)),
-            ]
-            .into_iter()
-            .chain(extended.then(|| Series::line(extended_name(d), pick(&d.targets_after, false))))
-            .collect(),
-        };
-        let file: String = c
-            .name
-            .chars()
-            .map(|ch| {
-                if ch.is_ascii_alphanumeric() {
-                    ch.to_ascii_lowercase()
+    targets
+        .curves
+        .iter()
+        .map(|c| curve_plot(d, targets, c, extended))
+        .chain([residual_plot(d, extended)])
+        .collect()
+}
+
+/// The curve `c`: the laboratory's points against the base model's, and the `extended`
+/// model's when there is one.
+fn curve_plot(
+    d: &Diagnosis,
+    targets: &Targets,
+    c: &CurveTarget,
+    extended: bool,
+) -> (String, String) {
+    let pick = |res: &[Residual], lab: bool| -> Vec<(f64, f64)> {
+        targets
+            .targets
+            .iter()
+            .zip(res)
+            .filter_map(|(t, r)| {
+                let p = t.curve.as_ref().filter(|p| p.curve == c.name)?;
+                Some(if lab {
+                    (p.x, r.target)
                 } else {
-                    '-'
-                }
+                    (p.x, r.achieved)
+                })
             })
-            .collect();
-        out.push((format!("diagnosis-{file}.svg"), plot.to_svg()));
-    }
-    let z = |res: &[crate::targets::misfit::Residual]| -> Vec<(f64, f64)> {
+            .collect()
+    };
+    let plot = LinePlot {
+        title: match extended {
+            true => format!(
+                "{} ({}): laboratory against base and extended model",
+                c.name, c.test
+            ),
+            false => format!(
+                "{} ({}): laboratory against the calibrated model",
+                c.name, c.test
+            ),
+        },
+        x_label: crate::targets::curves::KINDS
+            .iter()
+            .find(|k| k.1 == c.curve)
+            .map_or("x", |k| k.2)
+            .into(),
+        y_label: format!("{} ({})", c.curve, c.unit),
+        series: [
+            Series::markers("laboratory", pick(&d.targets_before, true)),
+            Series::dashed("base model (calibrated)", pick(&d.targets_before, false)),
+        ]
+        .into_iter()
+        .chain(extended.then(|| Series::line(extended_name(d), pick(&d.targets_after, false))))
+        .collect(),
+    };
+    let file: String = c
+        .name
+        .chars()
+        .map(|ch| {
+            if ch.is_ascii_alphanumeric() {
+                ch.to_ascii_lowercase()
+            } else {
+                '-'
+            }
+        })
+        .collect();
+    (format!("diagnosis-{file}.svg"), plot.to_svg())
+}
+
+/// Every target's standardised residual, before and (when `extended`) after.
+fn residual_plot(d: &Diagnosis, extended: bool) -> (String, String) {
+    let z = |res: &[Residual]| -> Vec<(f64, f64)> {
         res.iter()
             .enumerate()
             .map(|(k, r)| (k as f64, r.z))
@@ -249,7 +268,7 @@ pub fn plots(d: &Diagnosis, targets: &Targets) -> Vec<(String, String)> {
     };
     let before = Series::markers("base model (calibrated)", z(&d.targets_before));
     let after = extended.then(|| Series::markers(extended_name(d), z(&d.targets_after)));
-    out.push((
+    (
         "diagnosis-residuals.svg".into(),
         ResidualRows {
             title: match extended {
@@ -261,6 +280,5 @@ pub fn plots(d: &Diagnosis, targets: &Targets) -> Vec<(String, String)> {
             series: [before].into_iter().chain(after).collect(),
         }
         .to_svg(),
-    ));
-    out
+    )
 }
