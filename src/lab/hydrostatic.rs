@@ -88,10 +88,7 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> Path {
         magnitude: 0.0,
     };
     let network = FlowNetwork::new(&model);
-    let grains_shear = basis::hill_average(model.specimen.grains.iter().map(|g| {
-        let m = g.mineral.data();
-        (g.area, basis::shear_modulus(m.young, m.poisson))
-    }));
+    let grains_shear = grains_shear(&model);
     // The x faces and the y faces, loaded alike but for the shear increment.
     let mut solver = Solver::new(model, vec![], vec![pair(0, 1), pair(2, 3)]);
     let volume = |m: &Model| joint_volume(&network, m, &setup.hydraulics);
@@ -106,11 +103,6 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> Path {
         pore_pressure: 0.0,
         porosity: v0 / area,
     }];
-    // Relaxes the assembly with the joints at pressure `p`.
-    let settle = |solver: &mut Solver, p: f64| {
-        solver.model.joint_pressure.fill(p);
-        solver.relax(TOL, MAX_STEPS);
-    };
     let mut pore = 0.0;
     for i in 1..=INCREMENTS {
         let stress = MAX_STRESS * i as f64 / INCREMENTS as f64;
@@ -145,19 +137,43 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> Path {
     let shear = if drainage == Drainage::Unjacketed {
         grains_shear
     } else {
-        // σxx − σyy = 2G·(εxx − εyy): the increment ±τ moves εxx − εyy by τ/G.
-        let (exx, eyy) = strains(&solver);
-        solver.pressures[0].magnitude = MAX_STRESS + SHEAR_STRESS;
-        solver.pressures[1].magnitude = MAX_STRESS - SHEAR_STRESS;
-        settle(&mut solver, pore);
-        let (sxx, syy) = strains(&solver);
-        SHEAR_STRESS / ((sxx - syy) - (exx - eyy))
+        frame_shear(&mut solver, &faces, side, pore)
     };
     Path {
         states,
         shear,
         solver,
     }
+}
+
+/// Relaxes the assembly with the joints at pressure `p`.
+fn settle(solver: &mut Solver, p: f64) {
+    solver.model.joint_pressure.fill(p);
+    solver.relax(TOL, MAX_STEPS);
+}
+
+/// The Hill average of the grains' own shear moduli (Pa).
+fn grains_shear(model: &Model) -> f64 {
+    basis::hill_average(model.specimen.grains.iter().map(|g| {
+        let m = g.mineral.data();
+        (g.area, basis::shear_modulus(m.young, m.poisson))
+    }))
+}
+
+/// The frame's shear modulus at full load with the joints at `pore`:
+/// σxx − σyy = 2G·(εxx − εyy), so the increment ±τ moves εxx − εyy by τ/G.
+fn frame_shear(
+    solver: &mut Solver,
+    faces: &[(Vec<OutlinePoint>, Vec2); 4],
+    side: f64,
+    pore: f64,
+) -> f64 {
+    let (exx, eyy) = normal_strains(faces, solver, side);
+    solver.pressures[0].magnitude = MAX_STRESS + SHEAR_STRESS;
+    solver.pressures[1].magnitude = MAX_STRESS - SHEAR_STRESS;
+    settle(solver, pore);
+    let (sxx, syy) = normal_strains(faces, solver, side);
+    SHEAR_STRESS / ((sxx - syy) - (exx - eyy))
 }
 
 /// The specimen's outline points on each face, +x, −x, +y, −y, with the face's outward normal.

@@ -195,22 +195,8 @@ pub fn run_observed(
     confinement: f64,
     mut observe: impl FnMut(&mut Solver, &Sample),
 ) -> Record {
-    let platens = platens(&model);
-    let left = outline_points(&model, |_, n| n.x < -0.9);
-    let right = outline_points(&model, |_, n| n.x > 0.9);
-    let sides: Vec<OutlinePoint> = left.iter().chain(right.iter()).copied().collect();
-    let pressures = vec![Pressure {
-        points: sides,
-        magnitude: confinement,
-    }];
-    let mut solver = Solver::new(model, platens, pressures);
     let rate = loading.strain_per_step * height;
-
-    if confinement > 0.0 {
-        apply_confinement(&mut solver, confinement, width, height, rate);
-    }
-
-    let gauges = Gauges::zeroed(left, right, width, height, &solver);
+    let (mut solver, gauges) = mounted(model, width, height, confinement, rate);
     let mut samples: Vec<Sample> = Vec::new();
     let mut cracks = Cracks::new(&solver);
     let mut peak = Peak {
@@ -271,6 +257,25 @@ pub fn run_observed(
         peak: peak.index,
         stop,
     }
+}
+
+/// `model` in the machine: between its platens, its sides under `confinement` (applied at
+/// the platens' `rate`), and its gauges zeroed there, where loading starts.
+fn mounted(model: Model, width: f64, height: f64, confinement: f64, rate: f64) -> (Solver, Gauges) {
+    let platens = platens(&model);
+    let left = outline_points(&model, |_, n| n.x < -0.9);
+    let right = outline_points(&model, |_, n| n.x > 0.9);
+    let sides: Vec<OutlinePoint> = left.iter().chain(right.iter()).copied().collect();
+    let pressures = vec![Pressure {
+        points: sides,
+        magnitude: confinement,
+    }];
+    let mut solver = Solver::new(model, platens, pressures);
+    if confinement > 0.0 {
+        apply_confinement(&mut solver, confinement, width, height, rate);
+    }
+    let gauges = Gauges::zeroed(left, right, width, height, &solver);
+    (solver, gauges)
 }
 
 /// The strain gauges, zeroed where loading starts: the platens' points for the axial
