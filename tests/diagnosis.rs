@@ -102,8 +102,9 @@ fn replay(dir: &Path) {
 fn assert_new_simulations(record: &Value, what: &str) {
     assert_eq!(
         record["simulations_run"], 0,
-        "the {what} needed simulations its recorded log lacks: the simulator or the search \
-         changed since it was recorded; refresh with GBM_REFRESH_REPLAYS=1 (see the file's head)"
+        "the {what} needed simulations its recorded log lacks: the simulator or the path of a \
+         search changed since it was recorded; refresh with GBM_REFRESH_REPLAYS=1 (see the \
+         file's head)"
     );
 }
 
@@ -458,6 +459,21 @@ fn nothing_hidden_changes_nothing() {
     };
     let closure = limit("crack_closure").expect("closure within its range");
     let storage = limit("matrix_storage").expect("storage within its range");
+    // Each limit stated was checked by simulating its mechanism at 1.5 times it.
+    for c in d["candidates"].as_array().unwrap() {
+        if c["detectable"].is_number() {
+            assert!(c["limit_held"].is_boolean(), "{c}");
+        }
+    }
+    for id in ["crack_closure", "matrix_storage"] {
+        let c = d["candidates"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["mechanism"] == id)
+            .unwrap();
+        assert_eq!(c["limit_held"], true, "{c}");
+    }
     assert!(closure > 0.0 && closure < 3.0, "closure from {closure}");
     assert!(storage > 0.0 && storage < 0.004, "storage from {storage}");
     assert!(

@@ -93,6 +93,11 @@ pub struct Candidate {
     /// specimen and the free parameters can hide more); None beyond its range.
     #[serde(default)]
     pub detectable: Option<f64>,
+    /// Whether that limit held when checked by simulation (the mechanism on at
+    /// [`rank::LIMIT_CHECK`] times it must still score enough); None when unchecked (a round
+    /// that found a candidate significant, or no time).
+    #[serde(default)]
+    pub limit_held: Option<bool>,
     /// After confirmation: "accepted", "rejected" (refitted, and failed BIC or the held-out
     /// check, or a rival fitted better) or "untried".
     #[serde(default)]

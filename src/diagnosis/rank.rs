@@ -79,13 +79,56 @@ pub(super) fn rank(
                 evidence,
                 words,
                 detectable,
+                limit_held: None,
                 status: "untried".into(),
             };
             (i, cand, s)
         })
         .collect();
     candidates.sort_by(|a, b| b.1.score.total_cmp(&a.1.score));
+    // A round with nothing to try ends in a verdict that states the limits: check them.
+    if significant(&candidates).is_empty() && ctx.in_time(idle.len()) {
+        check_limits(ctx, x, &mut candidates, &jac, &room, lm_needed);
+    }
     candidates
+}
+
+/// Factor over a first-order detection limit m at which it is checked: "these recordings
+/// would have shown it from m" is tested by a mechanism hidden at 1.5·m.
+pub(super) const LIMIT_CHECK: f64 = 1.5;
+
+/// Checks each candidate's first-order detection limit by simulation: the mechanism on at
+/// [`LIMIT_CHECK`] times its limit (at most its bound) at `x`, the residual change it makes,
+/// as far as the fitted parameters (`jac`, `room`) cannot absorb it, must still score
+/// `lm_needed`. The first-order limit rests on a secant at the mechanism's probe; a
+/// mechanism whose effect is not proportional to its magnitude can fall short of it.
+fn check_limits(
+    ctx: &Context,
+    x: &[f64],
+    candidates: &mut [Ranked],
+    jac: &[Vec<f64>],
+    room: &[(f64, f64)],
+    lm_needed: f64,
+) {
+    let checks: Vec<(usize, usize, f64)> = candidates
+        .iter()
+        .enumerate()
+        .filter_map(|(k, (i, c, _))| {
+            let p = &ctx.targets.parameters[*i];
+            let at = (LIMIT_CHECK * c.detectable?).min(p.bounds[1]);
+            let step = to_unit(p, at) - to_unit(p, x[*i]);
+            (step > 0.0).then_some((k, *i, step))
+        })
+        .collect();
+    let columns: Vec<usize> = checks.iter().map(|c| c.1).collect();
+    let steps: Vec<f64> = checks.iter().map(|c| c.2).collect();
+    let secants = ctx
+        .scales
+        .rows(jacobian_with_steps(&ctx.eval, x, &columns, &steps));
+    for (col, &(k, _, step)) in checks.iter().enumerate() {
+        let change: Vec<f64> = secants.iter().map(|row| row[col] * step).collect();
+        candidates[k].1.limit_held = Some(score::unabsorbed(jac, room, &change) >= lm_needed);
+    }
 }
 
 /// The candidates to try, in order: those Holm's step-down over the ranking finds
@@ -151,7 +194,8 @@ fn holm_significant(p_sorted: &[f64], alpha: f64) -> usize {
         .count()
 }
 
-/// What the recordings could have shown: each mechanism's smallest detectable magnitude.
+/// What the recordings could have shown: each mechanism's smallest detectable magnitude,
+/// where the check by simulation did not contradict it.
 fn detection_limits(candidates: &[Candidate]) -> String {
     let limit = |c: &Candidate| {
         let unit = match c.mechanism.mechanism().unit {
@@ -159,10 +203,21 @@ fn detection_limits(candidates: &[Candidate]) -> String {
             "-" => "",
             u => u,
         };
-        c.detectable
-            .map(|v| format!("{} below {}{unit}", c.mechanism, three_figures(v)))
+        format!("{}{unit}", three_figures(c.detectable.unwrap_or(f64::NAN)))
     };
-    let mut hidden: Vec<String> = candidates.iter().filter_map(limit).collect();
+    let stated = |c: &&Candidate| c.detectable.is_some() && c.limit_held != Some(false);
+    let mut hidden: Vec<String> = candidates
+        .iter()
+        .filter(stated)
+        .map(|c| {
+            let unchecked = if c.limit_held.is_none() {
+                " (unchecked)"
+            } else {
+                ""
+            };
+            format!("{} below {}{unchecked}", c.mechanism, limit(c))
+        })
+        .collect();
     let beyond: Vec<&str> = candidates
         .iter()
         .filter(|c| c.detectable.is_none())
@@ -171,15 +226,73 @@ fn detection_limits(candidates: &[Candidate]) -> String {
     if !beyond.is_empty() {
         hidden.push(format!("{} anywhere in its range", beyond.join(" or ")));
     }
-    format!(
-        "to first order these recordings could not have shown {} (lower bounds: another specimen and the free parameters may hide more)",
-        hidden.join(", ")
-    )
+    let failed: Vec<String> = candidates
+        .iter()
+        .filter(|c| c.limit_held == Some(false))
+        .map(|c| format!("{} (first order {})", c.mechanism, limit(c)))
+        .collect();
+    let mut parts = Vec::new();
+    if !hidden.is_empty() {
+        parts.push(format!(
+            "to first order these recordings could not have shown {} (each limit checked by simulating the mechanism at {LIMIT_CHECK} times it on this specimen; another specimen may hide more)",
+            hidden.join(", ")
+        ));
+    }
+    if !failed.is_empty() {
+        parts.push(format!(
+            "no detection limit is claimed for {}: simulated at {LIMIT_CHECK} times that limit, its effect fell short of what a candidate must score",
+            failed.join(", ")
+        ));
+    }
+    parts.join("; ")
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn candidate(id: MechanismId, detectable: Option<f64>, limit_held: Option<bool>) -> Candidate {
+        Candidate {
+            mechanism: id,
+            score: 0.0,
+            p_value: 1.0,
+            explained: 0.0,
+            evidence: Vec::new(),
+            words: String::new(),
+            detectable,
+            limit_held,
+            status: "untried".into(),
+        }
+    }
+
+    #[test]
+    fn a_limit_its_simulation_contradicts_is_not_claimed() {
+        let words = detection_limits(&[
+            candidate(MechanismId::CrackClosure, Some(0.972), Some(true)),
+            candidate(MechanismId::ShearDilation, Some(3.5), Some(false)),
+            candidate(MechanismId::MatrixStorage, None, None),
+        ]);
+        assert!(
+            words.contains("could not have shown crack_closure below 0.972,"),
+            "{words}"
+        );
+        assert!(!words.contains("shear_dilation below"), "{words}");
+        assert!(
+            words.contains("no detection limit is claimed for shear_dilation"),
+            "{words}"
+        );
+        assert!(
+            words.contains("matrix_storage anywhere in its range"),
+            "{words}"
+        );
+        // Only contradicted limits: nothing is said to be hidden below them.
+        let words = detection_limits(&[candidate(
+            MechanismId::ShearDilation,
+            Some(3.5),
+            Some(false),
+        )]);
+        assert!(!words.contains("could not have shown"), "{words}");
+    }
 
     #[test]
     fn holm_steps_down_and_stops_at_the_first_failure() {

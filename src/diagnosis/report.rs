@@ -18,7 +18,7 @@ pub fn contract_json(d: &Diagnosis) -> Value {
         "candidates": d.candidates.iter().map(|c| json!({
             "mechanism": c.mechanism, "score": c.score, "p_value": c.p_value,
             "explained": c.explained, "status": c.status, "words": c.words,
-            "detectable": c.detectable,
+            "detectable": c.detectable, "limit_held": c.limit_held,
         })).collect::<Vec<_>>(),
         "chosen": d.chosen,
         "accepted": d.accepted,
@@ -119,6 +119,16 @@ fn effort_section(s: &mut String, e: &super::Effort) {
     }
 }
 
+/// A candidate's first-order detection limit, and what its check by simulation said.
+fn detectable_cell(c: &super::Candidate) -> String {
+    match (c.detectable, c.limit_held) {
+        (None, _) => "beyond its range".into(),
+        (Some(m), Some(false)) => format!("not claimed (first order {})", super::three_figures(m)),
+        (Some(m), Some(true)) => format!("{} (checked)", super::three_figures(m)),
+        (Some(m), None) => super::three_figures(m),
+    }
+}
+
 /// Round `k`: its ranking, the candidate tried and what its refit gave.
 fn round_section(s: &mut String, k: usize, r: &super::Round) {
     let _ = writeln!(s, "\n### Round {}: which physics is missing", k + 1);
@@ -141,8 +151,7 @@ fn round_section(s: &mut String, k: usize, r: &super::Round) {
             c.p_value,
             100.0 * c.explained,
             ev.join(", "),
-            c.detectable
-                .map_or("beyond its range".to_string(), super::three_figures)
+            detectable_cell(c)
         );
     }
     if let Some(c) = r.candidates.first() {
