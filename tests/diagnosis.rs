@@ -3,9 +3,10 @@
 //! `diagnose` must rank that mechanism first, recover its parameter within 25 %, at least
 //! halve the misfit and improve BIC; with nothing hidden it must change nothing; with two
 //! hidden it must find both. The fit runs on another specimen than the recordings' (synth's
-//! default) unless a case says otherwise. Coarse grains (8 mm, or 6 mm where the specimen-to-specimen
-//! scatter of 8 mm grains would hide the effect) and few free parameters keep each case to
-//! seconds.
+//! default) unless a case says otherwise. Most cases free one to three parameters at 8 mm
+//! grains (6 mm where the specimen-to-specimen scatter of 8 mm grains would hide the effect);
+//! the `under_the_users_protocol` cases free every one from synth's initial values with the
+//! commands' default budgets.
 //!
 //! Each case replays a recorded run: `tests/data/replay/NAME` holds the recordings synth
 //! wrote and the run's simulation log (every simulation of its calibration and diagnosis).
@@ -13,8 +14,9 @@
 //! evidence and every decision of the diagnosis are computed afresh, and it insists that not
 //! one simulation was missing from the log: a replay that needs a new one means the simulator
 //! or a search's path has changed since the log was recorded. Then record the logs again:
-//! `GBM_REFRESH_REPLAYS=1 cargo test --release --test diagnosis` (about four minutes on two
-//! cores), and commit `tests/data/replay`.
+//! `GBM_REFRESH_REPLAYS=1 cargo test --release --test diagnosis` (about 25 minutes on two
+//! cores, most of it the user's-protocol cases; name tests to record only those), and commit
+//! `tests/data/replay`.
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -119,7 +121,11 @@ struct Case<'a> {
     grain_mm: &'a str,
     /// σ3 of the recorded envelope, when it has one.
     sigma3: Option<&'a str>,
-    free: &'a [&'a str],
+    /// The parameters left free; None: every one, from the initial values synth writes (the
+    /// user's protocol).
+    free: Option<&'a [&'a str]>,
+    /// The calibration's evaluations; None: the command's default (the user's protocol).
+    max_evals: Option<&'a str>,
     /// Fit on the recordings' own specimen (seed 1) instead of synth's default, another one:
     /// the cases that do not yet hold under the user's protocol (issue 22), measured there
     /// as crack closure 3.15 recovered for 6 and platen friction 0.15 not found.
@@ -160,7 +166,9 @@ fn synthesise(dir: &Path, case: &Case) {
     let text = std::fs::read_to_string(dir.join("rec.json")).unwrap();
     let mut rec: Value = serde_json::from_str(&text).unwrap();
     for p in rec["parameters"].as_array_mut().unwrap() {
-        let free = case.free.contains(&p["name"].as_str().unwrap());
+        let free = case
+            .free
+            .is_none_or(|f| f.contains(&p["name"].as_str().unwrap()));
         p["free"] = Value::Bool(free);
     }
     std::fs::write(dir.join("rec.json"), rec.to_string()).unwrap();
@@ -181,10 +189,11 @@ fn run(case: &Case) -> (Value, String) {
     ];
     let dir = recorded_run(case.name, |fresh| {
         synthesise(fresh, case);
-        calibrate(
-            fresh,
-            &words("--targets rec.json --run r --max-evals 16 --no-diagnose --quiet"),
-        );
+        let mut fit = words("--targets rec.json --run r --no-diagnose --quiet");
+        if let Some(n) = case.max_evals {
+            fit.extend(["--max-evals", n]);
+        }
+        calibrate(fresh, &fit);
         calibrate(fresh, &diagnose);
     });
     let text = std::fs::read_to_string(dir.join("rec.json")).unwrap();
@@ -282,7 +291,8 @@ fn hidden_crack_closure_is_found_and_recovered() {
         grain_mm: "8",
         tests: "ucs,poroelastic",
         sigma3: None,
-        free: &["contact.stiffness_n", "contact.tensile_mpa"],
+        free: Some(&["contact.stiffness_n", "contact.tensile_mpa"]),
+        max_evals: Some("16"),
     });
     assert!(
         !recordings.contains("closure") && !recordings.contains("physics"),
@@ -308,7 +318,8 @@ fn hidden_matrix_storage_is_found_and_recovered() {
         grain_mm: "8",
         tests: "poroelastic",
         sigma3: None,
-        free: &["contact.stiffness_n", "hydraulics.a0_um"],
+        free: Some(&["contact.stiffness_n", "hydraulics.a0_um"]),
+        max_evals: Some("16"),
     });
     assert_recovered(&d, "matrix_storage", 0.004, 0.25);
     assert!(
@@ -335,7 +346,8 @@ fn hidden_bilinear_envelope_is_found_and_recovered() {
         grain_mm: "8",
         tests: "ucs,envelope",
         sigma3: Some("5,20,40"),
-        free: &["contact.tensile_mpa", "contact.cc_tc"],
+        free: Some(&["contact.tensile_mpa", "contact.cc_tc"]),
+        max_evals: Some("16"),
     });
     assert_recovered(&d, "bilinear_envelope", 0.6, 0.25);
 }
@@ -352,7 +364,8 @@ fn hidden_platen_friction_is_found_and_recovered() {
         grain_mm: "8",
         tests: "ucs,brazilian",
         sigma3: None,
-        free: &["contact.tensile_mpa", "contact.cc_tc"],
+        free: Some(&["contact.tensile_mpa", "contact.cc_tc"]),
+        max_evals: Some("16"),
     });
     // Its evidence is the lateral strain the gripped ends hold back (ν 0.32 → 0.29), which
     // the strengths left free cannot give back.
@@ -381,7 +394,8 @@ fn hidden_heterogeneity_is_found_and_recovered() {
         grain_mm: "6",
         tests: "ucs,brazilian",
         sigma3: None,
-        free: &["contact.tensile_mpa"],
+        free: Some(&["contact.tensile_mpa"]),
+        max_evals: Some("16"),
     });
     assert_recovered(&d, "heterogeneity", 0.5, 0.25);
     // Located: cracking starts too late in the base model.
@@ -404,7 +418,8 @@ fn hidden_shear_dilation_without_a_signature_is_not_claimed() {
         grain_mm: "8",
         tests: "ucs,brazilian",
         sigma3: None,
-        free: &["contact.tensile_mpa"],
+        free: Some(&["contact.tensile_mpa"]),
+        max_evals: Some("16"),
     });
     assert!(
         d["misfit_before"].as_f64().unwrap() < 1.0,
@@ -439,7 +454,8 @@ fn nothing_hidden_changes_nothing() {
         grain_mm: "8",
         tests: "ucs,poroelastic",
         sigma3: None,
-        free: &["contact.stiffness_n", "contact.tensile_mpa"],
+        free: Some(&["contact.stiffness_n", "contact.tensile_mpa"]),
+        max_evals: Some("16"),
     });
     assert!(d["chosen"].is_null(), "{}", d["verdict"]);
     assert!(d["accepted"].as_array().unwrap().is_empty());
@@ -497,11 +513,12 @@ fn two_hidden_mechanisms_are_both_found() {
         grain_mm: "8",
         tests: "ucs,poroelastic",
         sigma3: None,
-        free: &[
+        free: Some(&[
             "contact.stiffness_n",
             "contact.tensile_mpa",
             "hydraulics.a0_um",
-        ],
+        ]),
+        max_evals: Some("16"),
     });
     let accepted: Vec<&str> = d["accepted"]
         .as_array()
@@ -521,6 +538,57 @@ fn two_hidden_mechanisms_are_both_found() {
     assert!(d["bic_after"].as_f64().unwrap() < d["bic_before"].as_f64().unwrap());
 }
 
+/// The base model's truth for the cases under the user's protocol: off every initial value
+/// synth writes (its apertures aside: synth records with the default ones).
+const TRUTH_OFF_THE_START: &str = r#"{"contact": {"stiffness_n": 4.0, "ks_kn": 0.45,
+    "tensile_mpa": 15.0, "cc_tc": 1.8, "phi_c_deg": 44.0, "phi_res_deg": 23.0,
+    "kic_scale": 1.6}}"#;
+
+/// A case under the user's protocol (issue 22): every parameter free from the initial values
+/// synth writes, the truth off them, the fit on another specimen than the recordings', and
+/// both commands with their default budgets. UCS and poroelastic recordings at 8 mm (the
+/// table in docs/diagnosis.md uses the full default set at 6 mm) keep a recording to minutes.
+fn user_case<'a>(name: &'a str, physics: &'a str) -> Case<'a> {
+    Case {
+        name,
+        max_mechanisms: "2",
+        own_specimen: false,
+        params: TRUTH_OFF_THE_START,
+        physics,
+        grain_mm: "8",
+        tests: "ucs,poroelastic",
+        sigma3: None,
+        free: None,
+        max_evals: None,
+    }
+}
+
+#[test]
+fn under_the_users_protocol_nothing_hidden_is_not_claimed() {
+    let (d, _) = run(&user_case("user-null", ""));
+    assert!(
+        d["accepted"].as_array().unwrap().is_empty(),
+        "{}",
+        d["verdict"]
+    );
+    assert_eq!(d["misfit_before"], d["misfit_after"]);
+}
+
+/// Recorded with v0.6.1: the calibration still falling after its 40 evaluations (misfit
+/// 4.77, 21 of 41 within), the base model polished, closure ranked first and accepted at
+/// 4.58 (−24 %; 95 % interval 2.34–6.76), the misfit 8.88 → 0.348, BIC 218.5 → 35.9.
+#[test]
+fn under_the_users_protocol_hidden_crack_closure_is_found_and_recovered() {
+    let (d, _) = run(&user_case("user-closure", "crack_closure=6"));
+    assert_recovered(&d, "crack_closure", 6.0, 0.25);
+}
+
+#[test]
+fn under_the_users_protocol_hidden_matrix_storage_is_found_and_recovered() {
+    let (d, _) = run(&user_case("user-storage", "matrix_storage=0.004"));
+    assert_recovered(&d, "matrix_storage", 0.004, 0.25);
+}
+
 /// The automatic diagnosis that ends a calibration keeps to the command's time budget: with
 /// none left it still locates the mismatches (no simulation), but ranks nothing, refits
 /// nothing and says how to go on.
@@ -535,14 +603,14 @@ fn the_automatic_diagnosis_keeps_to_the_time_budget() {
         grain_mm: "8",
         tests: "ucs",
         sigma3: None,
-        free: &["contact.tensile_mpa", "contact.cc_tc"],
+        free: Some(&["contact.tensile_mpa", "contact.cc_tc"]),
+        max_evals: Some("8"),
     };
     let dir = recorded_run(case.name, |fresh| {
         synthesise(fresh, &case);
-        calibrate(
-            fresh,
-            &words("--targets rec.json --run r --max-evals 8 --budget-minutes 0 --quiet"),
-        );
+        let mut main = words("--targets rec.json --run r --budget-minutes 0 --quiet");
+        main.extend(["--max-evals", case.max_evals.unwrap()]);
+        calibrate(fresh, &main);
     });
     // The main command resumed: its calibration, then the diagnosis that follows it.
     replay(&dir);
