@@ -583,10 +583,28 @@ fn under_the_users_protocol_hidden_crack_closure_is_found_and_recovered() {
     assert_recovered(&d, "crack_closure", 6.0, 0.25);
 }
 
+/// Recorded with v0.6.1: storage ranked first and accepted at 0.00380 (−5 %; 95 % interval
+/// 0.00240–0.00579), the misfit 3.24 → 0.207, BIC 95.5 → 32.0.
 #[test]
 fn under_the_users_protocol_hidden_matrix_storage_is_found_and_recovered() {
     let (d, _) = run(&user_case("user-storage", "matrix_storage=0.004"));
     assert_recovered(&d, "matrix_storage", 0.004, 0.25);
+}
+
+/// Recorded with v0.6.1: closure ranked first and accepted at 4.60 (−23 %; 2.55–6.59), then
+/// storage in round two at 0.00387 (−3 %; 0.00092–0.00756), the misfit 9.58 → 0.199, BIC
+/// 225.2 → 36.8.
+#[test]
+fn under_the_users_protocol_two_hidden_mechanisms_are_both_found() {
+    let (d, _) = run(&user_case(
+        "user-two",
+        "crack_closure=6,matrix_storage=0.004",
+    ));
+    let accepted = d["accepted"].as_array().unwrap();
+    assert_eq!(accepted.len(), 2, "{}", d["verdict"]);
+    for (id, truth) in [("crack_closure", 6.0), ("matrix_storage", 0.004)] {
+        assert_close(&d, id, truth, 0.25);
+    }
 }
 
 /// The automatic diagnosis that ends a calibration keeps to the command's time budget: with
