@@ -464,31 +464,29 @@ fn nothing_hidden_changes_nothing() {
     // It says what these recordings could have shown, and claims no blindness to a
     // magnitude the proofs find on the same tests (closure θ = 3 with 2 % noise, matrix
     // storage 0.004).
-    let limit = |id: &str| {
-        let c = d["candidates"]
+    let candidate = |id: &str| {
+        d["candidates"]
             .as_array()
             .unwrap()
             .iter()
             .find(|c| c["mechanism"] == id)
-            .unwrap();
-        c["detectable"].as_f64()
+            .unwrap()
     };
-    let closure = limit("crack_closure").expect("closure within its range");
-    let storage = limit("matrix_storage").expect("storage within its range");
-    // Each limit stated was checked by simulating its mechanism at 1.5 times it.
+    let closure = candidate("crack_closure")["detectable"]
+        .as_f64()
+        .expect("closure within its range");
+    let storage = candidate("matrix_storage")["detectable"]
+        .as_f64()
+        .expect("storage within its range");
+    // Each limit stated was checked by simulating its mechanism at 1.5 times it, and these
+    // two held.
     for c in d["candidates"].as_array().unwrap() {
         if c["detectable"].is_number() {
             assert!(c["limit_held"].is_boolean(), "{c}");
         }
     }
     for id in ["crack_closure", "matrix_storage"] {
-        let c = d["candidates"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|c| c["mechanism"] == id)
-            .unwrap();
-        assert_eq!(c["limit_held"], true, "{c}");
+        assert_eq!(candidate(id)["limit_held"], true, "{}", candidate(id));
     }
     assert!(closure > 0.0 && closure < 3.0, "closure from {closure}");
     assert!(storage > 0.0 && storage < 0.004, "storage from {storage}");
