@@ -14,7 +14,7 @@
 //! evidence and every decision of the diagnosis are computed afresh, and it insists that not
 //! one simulation was missing from the log: a replay that needs a new one means the simulator
 //! or a search's path has changed since the log was recorded. Then record the logs again:
-//! `GBM_REFRESH_REPLAYS=1 cargo test --release --test diagnosis` (about 25 minutes on two
+//! `GBM_REFRESH_REPLAYS=1 cargo test --release --test diagnosis` (about 12 minutes on two
 //! cores, most of it the user's-protocol cases; name tests to record only those), and commit
 //! `tests/data/replay`.
 
