@@ -265,6 +265,47 @@ mod tests {
         }
     }
 
+    fn ranked(id: MechanismId, p_value: f64) -> Ranked {
+        let score = score::Score {
+            lm: 0.5,
+            p_value,
+            explained: 0.05,
+            step: 0.0,
+            shift: Vec::new(),
+            shares: Vec::new(),
+        };
+        (0, candidate(id, None, None), score)
+    }
+
+    fn mismatch(z: f64) -> locate::Mismatch {
+        locate::Mismatch {
+            test: TestKind::Ucs,
+            quantity: "CD/UCS".into(),
+            range: "all".into(),
+            z,
+            points: 1,
+            run: 1,
+            systematic: z.abs() > locate::SYSTEMATIC_Z,
+            words: String::new(),
+        }
+    }
+
+    #[test]
+    fn a_systematic_mismatch_no_mechanism_explains_is_outside_the_catalogue() {
+        let ranking = [ranked(MechanismId::PlatenFriction, 0.2)];
+        let outside = none_significant(&ranking, &[mismatch(4.2)]);
+        assert!(
+            outside.starts_with(
+                "the misfit in ucs CD/UCS (all, z +4.2) is not explained by any mechanism of the catalogue"
+            ),
+            "{outside}"
+        );
+        assert!(!outside.contains("nothing missing"), "{outside}");
+        // Mismatches within the noise: nothing is missing.
+        let within = none_significant(&ranking, &[mismatch(1.5)]);
+        assert!(within.starts_with("nothing missing"), "{within}");
+    }
+
     #[test]
     fn a_limit_its_simulation_contradicts_is_not_claimed() {
         let words = detection_limits(&[
