@@ -127,8 +127,9 @@ struct Case<'a> {
     /// The calibration's evaluations; None: the command's default (the user's protocol).
     max_evals: Option<&'a str>,
     /// Fit on the recordings' own specimen (seed 1) instead of synth's default, another one:
-    /// the cases that do not yet hold under the user's protocol (issue 22), measured there
-    /// as crack closure 3.15 recovered for 6 and platen friction 0.15 not found.
+    /// two friendly cases that did not hold on another specimen with their few parameters
+    /// free (v0.5.0: closure 3.15 recovered for 6, platen friction 0.15 not found; with every
+    /// parameter free, the user's-protocol closure case below recovers 4.58).
     own_specimen: bool,
     /// Mechanisms the diagnosis may add: 1 where a second round is not asserted (it would
     /// polish the extended model and rank again, half the case's time).
