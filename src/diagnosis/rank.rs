@@ -155,8 +155,22 @@ pub(super) fn none_significant(ranked: &[Ranked], mismatches: &[locate::Mismatch
         None => "nothing missing: no mechanism explains".to_string(),
     };
     let listed: Vec<Candidate> = ranked.iter().map(|c| c.1.clone()).collect();
+    // Scores that one mechanism tested alone would pass, but the catalogue's six do not:
+    // where a user with more recordings of those tests should look first.
+    let weak: Vec<String> = listed
+        .iter()
+        .filter(|c| c.p_value < ALPHA)
+        .map(|c| format!("{} (p = {})", c.mechanism, three_figures(c.p_value)))
+        .collect();
+    let weak = match weak.as_slice() {
+        [] => String::new(),
+        w => format!(
+            "; weak evidence, short of what a claim over the catalogue needs: {}",
+            w.join(", ")
+        ),
+    };
     format!(
-        "{head} at least {:.0} % of the remaining misfit at p < {} (familywise {ALPHA}: Holm over {} mechanisms); {}",
+        "{head} at least {:.0} % of the remaining misfit at p < {} (familywise {ALPHA}: Holm over {} mechanisms){weak}; {}",
         100.0 * MIN_EXPLAINED,
         three_figures(ALPHA / ranked.len().max(1) as f64),
         ranked.len(),
@@ -274,7 +288,11 @@ mod tests {
             shift: Vec::new(),
             shares: Vec::new(),
         };
-        (0, candidate(id, None, None), score)
+        let c = Candidate {
+            p_value,
+            ..candidate(id, None, None)
+        };
+        (0, c, score)
     }
 
     fn mismatch(z: f64) -> locate::Mismatch {
@@ -304,6 +322,13 @@ mod tests {
         // Mismatches within the noise: nothing is missing.
         let within = none_significant(&ranking, &[mismatch(1.5)]);
         assert!(within.starts_with("nothing missing"), "{within}");
+        assert!(!within.contains("weak evidence"), "{within}");
+        // A score one mechanism alone would pass, short of Holm's over six, is named.
+        let weak = none_significant(&[ranked(MechanismId::ShearDilation, 0.044)], &[]);
+        assert!(
+            weak.contains("weak evidence, short of what a claim over the catalogue needs: shear_dilation (p = 0.0440)"),
+            "{weak}"
+        );
     }
 
     #[test]
