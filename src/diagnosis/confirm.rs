@@ -18,8 +18,8 @@ pub(super) struct RoundAt<'a> {
     pub current: &'a Standing,
 }
 
-/// Refits each of the `ranked` candidates that are significant in turn and records every refit as a round; the accepted
-/// trial, if any passes. The score is first order, and two mechanisms with alike signatures
+/// Refits each significant candidate of `ranked` in turn and records every refit as a
+/// round; the accepted trial, if any passes. The score is first order, and two mechanisms with alike signatures
 /// (closure's and dilation's compliance) are told apart by their fits.
 pub(super) fn confirm(
     ctx: &Context,

@@ -162,15 +162,15 @@ pub(super) fn room(targets: &Targets, x: &[f64], free: &[usize]) -> Vec<(f64, f6
         .collect()
 }
 
-/// The factor that widens intervals where a fit of `free` parameters to `n` (weighted)
-/// residuals leaves more χ² than its tolerances allow: the Birge ratio √(χ²/dof), never
-/// below 1 (a fit closer than its tolerances keeps them as they say).
 /// The rise of χ² above a fit's `chi2` (with `free` parameters) that bounds its 95 %
 /// interval: 1.96², widened by the Birge ratio.
 pub(super) fn profile_rise(ctx: &Context, chi2: f64, free: usize) -> f64 {
     (Z95 * birge(chi2, ctx.scales.effective_n(), free)).powi(2)
 }
 
+/// The factor that widens intervals where a fit of `free` parameters to `n` (weighted)
+/// residuals leaves more χ² than its tolerances allow: the Birge ratio √(χ²/dof), never
+/// below 1 (a fit closer than its tolerances keeps them as they say).
 pub(super) fn birge(chi2: f64, n: f64, free: usize) -> f64 {
     let dof = (n - free as f64).max(1.0);
     (chi2 / dof).max(1.0).sqrt()

@@ -594,8 +594,8 @@ fn search(
 }
 
 /// One round at `at`: the mechanisms not yet `active` ranked on the residuals `res`, and
-/// the significant ones tried; the rounds it adds (one saying so
-/// when none is significant), and the trial accepted.
+/// the significant ones tried; the rounds it adds (one saying so when none is significant),
+/// and the trial accepted.
 fn round(
     ctx: &Context,
     active: &[usize],
@@ -742,14 +742,13 @@ fn final_intervals(
     let needed = intervals::profile_rise(ctx, chi2, free.len());
     let mut found = magnitude_intervals(ctx, x, free, active, chi2);
     for i in &mut found {
-        let round = rounds
+        let accepted_by = rounds
             .iter()
-            .find(|r| r.accepted && r.tried == Some(i.mechanism));
+            .filter(|r| r.accepted && r.tried == Some(i.mechanism))
+            .find_map(|r| Some((r, r.after.as_ref()?)));
         let name = ParamName::Physics(i.mechanism);
         let param = ctx.targets.parameters.iter().find(|p| p.name == name);
-        if let (Some(r), Some(p), Some(after)) =
-            (round, param, round.and_then(|r| r.after.as_ref()))
-        {
+        if let (Some((r, after)), Some(p)) = (accepted_by, param) {
             i.floor_by_profile(p.bounds[0], r.before.chi2 - after.chi2, needed);
         }
     }

@@ -211,25 +211,25 @@ fn holm_significant(p_sorted: &[f64], alpha: f64) -> usize {
 /// What the recordings could have shown: each mechanism's smallest detectable magnitude,
 /// where the check by simulation did not contradict it.
 fn detection_limits(candidates: &[Candidate]) -> String {
+    // A candidate's limit in its unit, where it has one.
     let limit = |c: &Candidate| {
         let unit = match c.mechanism.mechanism().unit {
             "deg" => "°",
             "-" => "",
             u => u,
         };
-        format!("{}{unit}", three_figures(c.detectable.unwrap_or(f64::NAN)))
+        c.detectable.map(|m| format!("{}{unit}", three_figures(m)))
     };
-    let stated = |c: &&Candidate| c.detectable.is_some() && c.limit_held != Some(false);
     let mut hidden: Vec<String> = candidates
         .iter()
-        .filter(stated)
-        .map(|c| {
+        .filter(|c| c.limit_held != Some(false))
+        .filter_map(|c| {
             let unchecked = if c.limit_held.is_none() {
                 " (unchecked)"
             } else {
                 ""
             };
-            format!("{} below {}{unchecked}", c.mechanism, limit(c))
+            Some(format!("{} below {}{unchecked}", c.mechanism, limit(c)?))
         })
         .collect();
     let beyond: Vec<&str> = candidates
@@ -243,7 +243,7 @@ fn detection_limits(candidates: &[Candidate]) -> String {
     let failed: Vec<String> = candidates
         .iter()
         .filter(|c| c.limit_held == Some(false))
-        .map(|c| format!("{} (first order {})", c.mechanism, limit(c)))
+        .filter_map(|c| Some(format!("{} (first order {})", c.mechanism, limit(c)?)))
         .collect();
     let mut parts = Vec::new();
     if !hidden.is_empty() {

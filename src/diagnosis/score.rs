@@ -94,8 +94,12 @@ pub fn lm_for_p(alpha: f64) -> f64 {
 /// `room` to move) have absorbed what they can of it, to first order within their bounds:
 /// the score of a mechanism that alone made the change `d` on a perfect fit.
 pub fn unabsorbed(jac: &[Vec<f64>], room: &[(f64, f64)], d: &[f64]) -> f64 {
-    let (cols, lo, hi) = fitted_box(jac, room);
-    sq(&box_least_squares(d, &cols, &lo, &hi).0)
+    left_over(&fitted_box(jac, room), d)
+}
+
+/// [`unabsorbed`] with the fitted box already built.
+fn left_over((cols, lo, hi): &FittedBox, d: &[f64]) -> f64 {
+    sq(&box_least_squares(d, cols, lo, hi).0)
 }
 
 /// The smallest magnitude (unit of its range) at which a mechanism of signature `g` would
@@ -105,9 +109,10 @@ pub fn unabsorbed(jac: &[Vec<f64>], room: &[(f64, f64)], d: &[f64]) -> f64 {
 /// even its whole range falls short. First order: for a mechanism that acts only past a
 /// threshold, a secant measured at its probe promises detection below the threshold.
 pub fn detectable(jac: &[Vec<f64>], room: &[(f64, f64)], g: &[f64], lm_needed: f64) -> Option<f64> {
+    let fitted = fitted_box(jac, room);
     let lm = |theta: f64| {
         let e: Vec<f64> = g.iter().map(|v| v * theta).collect();
-        unabsorbed(jac, room, &e)
+        left_over(&fitted, &e)
     };
     if lm(1.0) < lm_needed {
         return None;
