@@ -154,13 +154,14 @@ fn verdict(t: &Trial, best: Option<(bool, &Trial)>, current: &Standing, full: us
         _ => "rejected".to_string(),
     };
     let mut verdict = format!(
-        "{} {outcome}: BIC {:.1} → {:.1}, held-out {} χ² {:.1} → {:.1}",
+        "{} {outcome}: BIC {:.1} → {:.1}, held-out {} χ² {:.1} → {:.1} (to fall by > {:.1}, the base model's scatter over them)",
         t.mechanism,
         current.bic,
         after.bic,
         held_out.test,
         held_out.chi2_before,
-        held_out.chi2_after
+        held_out.chi2_after,
+        held_out.margin
     );
     if t.refit.searched < full {
         let search = match t.refit.searched {
@@ -193,6 +194,8 @@ mod tests {
             test: "ucs".into(),
             chi2_before: 2.0,
             chi2_after: 1.0,
+            specimens: vec![(2.0, 1.0)],
+            margin: 0.0,
             passed: passes,
         };
         let refit = Refit {
@@ -219,6 +222,22 @@ mod tests {
             low,
             high: 0.4,
         }
+    }
+
+    #[test]
+    fn the_held_out_check_asks_more_than_another_packing_gives() {
+        // The base model's χ² on three specimens: 100, 110, 120 (standard deviation 10).
+        let judge = |after: [f64; 3]| {
+            let specimens = [100.0, 110.0, 120.0].into_iter().zip(after).collect();
+            HeldOut::judge("ucs".into(), specimens)
+        };
+        let small = judge([95.0, 105.0, 115.0]);
+        assert!((small.margin - 10.0 * 3f64.sqrt()).abs() < 1e-12);
+        assert!(!small.passed, "a fall of 15 is within the specimens' scatter");
+        // A fall far beyond it passes even where one specimen gets worse.
+        let large = judge([10.0, 130.0, 20.0]);
+        assert_eq!((large.chi2_before, large.chi2_after), (330.0, 160.0));
+        assert!(large.passed);
     }
 
     #[test]

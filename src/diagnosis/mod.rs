@@ -120,7 +120,46 @@ pub struct HeldOut {
     pub test: String,
     pub chi2_before: f64,
     pub chi2_after: f64,
+    /// χ² before and after on each unseen specimen.
+    #[serde(default)]
+    pub specimens: Vec<(f64, f64)>,
+    /// The fall that another packing alone could give: √n times the standard deviation of
+    /// the base model's χ² across the specimens.
+    #[serde(default)]
+    pub margin: f64,
     pub passed: bool,
+}
+
+impl HeldOut {
+    /// Passed when χ², summed over the specimens, falls by more than its margin. The margin
+    /// is the base model's scatter, not that of the per-specimen falls: with three specimens
+    /// one odd fall sets the latter alone (a closure refit with storage still missing fell
+    /// on two by 49 and 171 and rose on one by 69, and would have been rejected).
+    fn judge(test: String, specimens: Vec<(f64, f64)>) -> Self {
+        let n = specimens.len() as f64;
+        let (chi2_before, chi2_after) = specimens
+            .iter()
+            .fold((0.0, 0.0), |(sb, sa), (b, a)| (sb + b, sa + a));
+        let margin = if specimens.len() < 2 {
+            0.0
+        } else {
+            let mean = chi2_before / n;
+            let var = specimens
+                .iter()
+                .map(|(b, _)| (b - mean).powi(2))
+                .sum::<f64>()
+                / (n - 1.0);
+            (n * var).sqrt()
+        };
+        HeldOut {
+            test,
+            chi2_before,
+            chi2_after,
+            specimens,
+            margin,
+            passed: chi2_before - chi2_after > margin,
+        }
+    }
 }
 
 /// One round: the ranking, the candidate tried, and what its refit gave.
@@ -319,16 +358,19 @@ impl Context<'_> {
         (s, res)
     }
 
-    /// χ² at `a` and at `b` summed over the [`FRESH_SEEDS`] unseen specimens from `first`
+    /// χ² at `a` and at `b` on each of the [`FRESH_SEEDS`] unseen specimens from `first`
     /// (simulated side by side).
-    fn chi2_pair_unseen(&self, a: &[f64], b: &[f64], first: u64, name: ParamName) -> (f64, f64) {
-        let pairs: Vec<(f64, f64)> = (first..first + FRESH_SEEDS)
+    fn chi2_pairs_unseen(
+        &self,
+        a: &[f64],
+        b: &[f64],
+        first: u64,
+        name: ParamName,
+    ) -> Vec<(f64, f64)> {
+        (first..first + FRESH_SEEDS)
             .into_par_iter()
             .map(|seed| self.chi2_pair_on(a, b, seed, name))
-            .collect();
-        pairs
-            .iter()
-            .fold((0.0, 0.0), |(sa, sb), (pa, pb)| (sa + pa, sb + pb))
+            .collect()
     }
 
     /// χ² at `a` and at `b` on the specimens of `seed`, over the targets of the tests that

@@ -122,16 +122,13 @@ pub(super) fn refit(
     // most: a mechanism that resolves a conflict between two tests (closure: the UCS test's
     // E against the hydrostatic K) has no evidence left in either alone.
     let fresh = targets.seed + FRESH_SEED_OFFSET;
-    let (before, after) = ctx.chi2_pair_unseen(x, &polished, fresh, p.name);
-    let held_out = HeldOut {
-        test: format!(
+    let held_out = HeldOut::judge(
+        format!(
             "the tests it acts on, on {FRESH_SEEDS} unseen specimens (seeds {fresh}–{})",
             fresh + FRESH_SEEDS - 1
         ),
-        chi2_before: before,
-        chi2_after: after,
-        passed: after < before,
-    };
+        ctx.chi2_pairs_unseen(x, &polished, fresh, p.name),
+    );
     let (after, res) = ctx.standing(&polished, all_free.len());
     Ok(Refit {
         value: polished[m],
