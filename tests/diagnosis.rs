@@ -495,7 +495,7 @@ fn nothing_hidden_changes_nothing() {
         d["verdict"]
             .as_str()
             .unwrap()
-            .contains("could not have shown"),
+            .contains("would show, nine times in ten,"),
         "{}",
         d["verdict"]
     );
@@ -590,20 +590,20 @@ fn under_the_users_protocol_hidden_matrix_storage_is_found_and_recovered() {
     assert_recovered(&d, "matrix_storage", 0.004, 0.25);
 }
 
-/// "These recordings could not have shown X below m" must mean X at 1.5·m is found (issue 22,
-/// item 4): the nothing-hidden case under this protocol states closure from 1.25 and storage
-/// from 0.00197 (both checked by simulation), so each is hidden here at 1.5 times that.
-/// Recorded with v0.6.1: closure 1.9 found first (p = 0.0013) and accepted at 1.49 (0.02–2.96),
-/// storage 0.003 at 0.00299 (0.00166–0.00497).
+/// "These recordings would show X, nine times in ten, from m" must mean X at 1.5·m is found
+/// (issue 22, item 4): the nothing-hidden case under this protocol states closure from 1.93
+/// and storage from 0.00233 (both checked by simulation, v0.6.2), so each is hidden here at
+/// 1.5 times that. Recorded with v0.6.2: closure 2.9 accepted at 1.92 (0.67–3.17), storage
+/// 0.0035 at 0.00342 (0.00205–0.00560).
 #[test]
 fn under_the_users_protocol_closure_at_one_and_a_half_times_its_stated_limit_is_found() {
-    let (d, _) = run(&user_case("user-closure-limit", "crack_closure=1.9"));
+    let (d, _) = run(&user_case("user-closure-limit", "crack_closure=2.9"));
     assert_found(&d, "crack_closure");
 }
 
 #[test]
 fn under_the_users_protocol_storage_at_one_and_a_half_times_its_stated_limit_is_found() {
-    let (d, _) = run(&user_case("user-storage-limit", "matrix_storage=0.003"));
+    let (d, _) = run(&user_case("user-storage-limit", "matrix_storage=0.0035"));
     assert_found(&d, "matrix_storage");
 }
 

@@ -233,7 +233,10 @@ mod tests {
         };
         let small = judge([95.0, 105.0, 115.0]);
         assert!((small.margin - 10.0 * 3f64.sqrt()).abs() < 1e-12);
-        assert!(!small.passed, "a fall of 15 is within the specimens' scatter");
+        assert!(
+            !small.passed,
+            "a fall of 15 is within the specimens' scatter"
+        );
         // A fall far beyond it passes even where one specimen gets worse.
         let large = judge([10.0, 130.0, 20.0]);
         assert_eq!((large.chi2_before, large.chi2_after), (330.0, 160.0));

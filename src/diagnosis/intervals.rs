@@ -144,8 +144,9 @@ pub(super) fn reach(jac: &[Vec<f64>], room: &[(f64, f64)], k: usize, needed: f64
         .map(|row| others.iter().map(|&c| row[c]).collect())
         .collect();
     let partner_room: Vec<(f64, f64)> = others.iter().map(|&c| room[c]).collect();
+    // Moving k by +t misses as a mechanism of signature −J_k would at t.
     let side = |sign: f64, own: f64| {
-        let g: Vec<f64> = jac.iter().map(|row| sign * row[k]).collect();
+        let g: Vec<f64> = jac.iter().map(|row| -sign * row[k]).collect();
         score::detectable(&partners, &partner_room, &g, needed).map_or(own, |d| d.min(own))
     };
     (side(-1.0, room[k].0), side(1.0, room[k].1))

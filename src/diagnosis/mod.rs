@@ -88,9 +88,9 @@ pub struct Candidate {
     /// Tests whose residuals carry its evidence, largest share first.
     pub evidence: Vec<(TestKind, f64)>,
     pub words: String,
-    /// The smallest magnitude (its own unit) that could score enough to be tried, had it made
-    /// these recordings alone, to first order: a lower bound on what they can show (another
-    /// specimen and the free parameters can hide more); None beyond its range.
+    /// The smallest magnitude (its own unit) that would score enough to be tried nine times
+    /// in ten, had it made these recordings alone, to first order (another specimen and the
+    /// free parameters can hide more); None beyond its range.
     #[serde(default)]
     pub detectable: Option<f64>,
     /// Whether that limit held when checked by simulation (the mechanism on at

@@ -10,6 +10,8 @@ use crate::lab::TestKind;
 use crate::model::physics::MechanismId;
 use crate::targets::misfit::Residual;
 use crate::targets::space::{from_unit, to_unit};
+use crate::targets::Target;
+use rayon::prelude::*;
 
 /// A candidate of the ranking: its parameter's index, what it says, and its score.
 pub(super) type Ranked = (usize, Candidate, score::Score);
@@ -49,6 +51,10 @@ pub(super) fn rank(
     // the grown misfit large enough.
     let lm_needed = score::lm_for_p(ALPHA / idle.len().max(1) as f64)
         .max(score::sq(&e) * MIN_EXPLAINED / (1.0 - MIN_EXPLAINED));
+    // A limit is where the mechanism's noise-free score makes the noisy one pass
+    // `lm_needed` nine times in ten: the score's root is then normal about its noise-free
+    // value with unit spread.
+    let lm_shown = (lm_needed.sqrt() + POWER_Z).powi(2);
     let mut candidates: Vec<Ranked> = idle
         .iter()
         .enumerate()
@@ -56,7 +62,7 @@ pub(super) fn rank(
             let g: Vec<f64> = sens.iter().map(|row| row[c]).collect();
             let s = score::score(&e, &jac, &room, &g);
             let p = &targets.parameters[i];
-            let detectable = score::detectable(&jac, &room, &g, lm_needed).map(|u| from_unit(p, u));
+            let detectable = score::detectable(&jac, &room, &g, lm_shown).map(|u| from_unit(p, u));
             let mut evidence: Vec<(TestKind, f64)> = Vec::new();
             for (share, t) in s.shares.iter().zip(&targets.targets) {
                 match evidence.iter_mut().find(|(n, _)| *n == t.test) {
@@ -87,29 +93,45 @@ pub(super) fn rank(
         .collect();
     candidates.sort_by(|a, b| b.1.score.total_cmp(&a.1.score));
     // A round with nothing to try ends in a verdict that states the limits: check them.
-    if significant(&candidates).is_empty() && ctx.in_time(idle.len()) {
-        check_limits(ctx, x, &mut candidates, &jac, &room, lm_needed);
+    // Its secants and its steps: two evaluations per mechanism.
+    if significant(&candidates).is_empty() && ctx.in_time(2 * idle.len()) {
+        let fit = Fitted {
+            free,
+            jac: &jac,
+            room: &room,
+            lm_shown,
+        };
+        check_limits(ctx, x, &e, &mut candidates, &fit);
     }
     candidates
 }
+
+/// The fitted parameters at a round's fit: which, their sensitivities and room, and the
+/// noise-free score at which a mechanism is shown nine times in ten.
+struct Fitted<'a> {
+    free: &'a [usize],
+    jac: &'a [Vec<f64>],
+    room: &'a [(f64, f64)],
+    lm_shown: f64,
+}
+
+/// The normal quantile of a detection limit's power: a mechanism at its limit scores
+/// enough to be tried nine times in ten (the remaining one in ten is its miss rate).
+const POWER_Z: f64 = 1.281_551_565_545;
 
 /// Factor over a first-order detection limit m at which it is checked: "these recordings
 /// would have shown it from m" is tested by a mechanism hidden at 1.5·m.
 pub(super) const LIMIT_CHECK: f64 = 1.5;
 
-/// Checks each candidate's first-order detection limit by simulation: the mechanism on at
-/// [`LIMIT_CHECK`] times its limit (at most its bound) at `x`, the residual change it makes,
-/// as far as the fitted parameters (`jac`, `room`) cannot absorb it, must still score
-/// `lm_needed`. The first-order limit rests on a secant at the mechanism's probe; a
-/// mechanism whose effect is not proportional to its magnitude can fall short of it.
-fn check_limits(
-    ctx: &Context,
-    x: &[f64],
-    candidates: &mut [Ranked],
-    jac: &[Vec<f64>],
-    room: &[(f64, f64)],
-    lm_needed: f64,
-) {
+/// Checks each candidate's first-order detection limit by simulation, as a calibration
+/// would meet it: recordings made at `x` (residuals `e`) with the mechanism on at
+/// [`LIMIT_CHECK`] times its limit (at most its bound); the free parameters then take the
+/// step that absorbs the most of it to first order (`jac`, `room`), simulated; what is
+/// left there, after a further first-order step, must still score `lm_shown`. The
+/// first-order limit rests on a secant at the mechanism's probe and on the free
+/// parameters absorbing linearly; a mechanism whose effect is not proportional to its
+/// magnitude, or that the parameters mimic better than linearly, can fall short of it.
+fn check_limits(ctx: &Context, x: &[f64], e: &[f64], candidates: &mut [Ranked], fit: &Fitted) {
     let checks: Vec<(usize, usize, f64)> = candidates
         .iter()
         .enumerate()
@@ -125,10 +147,48 @@ fn check_limits(
     let secants = ctx
         .scales
         .rows(jacobian_with_steps(&ctx.eval, x, &columns, &steps));
-    for (col, &(k, _, step)) in checks.iter().enumerate() {
-        let change: Vec<f64> = secants.iter().map(|row| row[col] * step).collect();
-        candidates[k].1.limit_held = Some(score::unabsorbed(jac, room, &change) >= lm_needed);
+    // The model without the mechanism misses its recordings by −Δ, Δ its change.
+    let misses: Vec<Vec<f64>> = (0..checks.len())
+        .map(|col| {
+            secants
+                .iter()
+                .map(|row| -row[col] * checks[col].2)
+                .collect()
+        })
+        .collect();
+    let absorbing: Vec<(f64, Vec<f64>)> = misses
+        .iter()
+        .map(|miss| score::absorbed(fit.jac, fit.room, miss))
+        .collect();
+    let all: Vec<&Target> = ctx.targets.targets.iter().collect();
+    let moved: Vec<Vec<f64>> = absorbing
+        .iter()
+        .map(|(_, moves)| moved_by(ctx, x, fit.free, moves))
+        .collect();
+    let there: Vec<Vec<f64>> = moved
+        .par_iter()
+        .map(|y| ctx.scales.e(&ctx.eval.residuals(y, &all)))
+        .collect();
+    for (col, &(k, _, _)) in checks.iter().enumerate() {
+        let linear = absorbing[col].0;
+        // Where the step took the base model, against the recordings the mechanism made.
+        let left: Vec<f64> = (0..e.len())
+            .map(|j| there[col][j] - e[j] + misses[col][j])
+            .collect();
+        let room = super::intervals::room(ctx.targets, &moved[col], fit.free);
+        let (stepped, _) = score::absorbed(fit.jac, &room, &left);
+        candidates[k].1.limit_held = Some(linear.min(stepped) >= fit.lm_shown);
     }
+}
+
+/// `x` with the free parameters moved by `moves` (unit of each range), inside their bounds.
+fn moved_by(ctx: &Context, x: &[f64], free: &[usize], moves: &[f64]) -> Vec<f64> {
+    let mut y = x.to_vec();
+    for (&i, d) in free.iter().zip(moves) {
+        let p = &ctx.targets.parameters[i];
+        y[i] = from_unit(p, (to_unit(p, x[i]) + d).clamp(0.0, 1.0));
+    }
+    y
 }
 
 /// The candidates to try, in order: those Holm's step-down over the ranking finds
@@ -229,7 +289,7 @@ fn detection_limits(candidates: &[Candidate]) -> String {
             } else {
                 ""
             };
-            Some(format!("{} below {}{unchecked}", c.mechanism, limit(c)?))
+            Some(format!("{} from {}{unchecked}", c.mechanism, limit(c)?))
         })
         .collect();
     let beyond: Vec<&str> = candidates
@@ -238,7 +298,7 @@ fn detection_limits(candidates: &[Candidate]) -> String {
         .map(|c| c.mechanism.name())
         .collect();
     if !beyond.is_empty() {
-        hidden.push(format!("{} anywhere in its range", beyond.join(" or ")));
+        hidden.push(format!("{} nowhere in its range", beyond.join(" or ")));
     }
     let failed: Vec<String> = candidates
         .iter()
@@ -248,13 +308,13 @@ fn detection_limits(candidates: &[Candidate]) -> String {
     let mut parts = Vec::new();
     if !hidden.is_empty() {
         parts.push(format!(
-            "to first order these recordings could not have shown {} (each limit checked by simulating the mechanism at {LIMIT_CHECK} times it on this specimen; another specimen may hide more)",
+            "to first order these recordings would show, nine times in ten, {} (each limit checked by simulating the mechanism at {LIMIT_CHECK} times it on this specimen and one refitting step of the free parameters; another specimen may hide more)",
             hidden.join(", ")
         ));
     }
     if !failed.is_empty() {
         parts.push(format!(
-            "no detection limit is claimed for {}: simulated at {LIMIT_CHECK} times that limit, its effect fell short of what a candidate must score",
+            "no detection limit is claimed for {}: simulated at {LIMIT_CHECK} times that limit, what the free parameters left of its effect fell short of it",
             failed.join(", ")
         ));
     }
@@ -339,25 +399,25 @@ mod tests {
             candidate(MechanismId::MatrixStorage, None, None),
         ]);
         assert!(
-            words.contains("could not have shown crack_closure below 0.972,"),
+            words.contains("would show, nine times in ten, crack_closure from 0.972,"),
             "{words}"
         );
-        assert!(!words.contains("shear_dilation below"), "{words}");
+        assert!(!words.contains("shear_dilation from"), "{words}");
         assert!(
             words.contains("no detection limit is claimed for shear_dilation"),
             "{words}"
         );
         assert!(
-            words.contains("matrix_storage anywhere in its range"),
+            words.contains("matrix_storage nowhere in its range"),
             "{words}"
         );
-        // Only contradicted limits: nothing is said to be hidden below them.
+        // Only contradicted limits: nothing is said to be shown.
         let words = detection_limits(&[candidate(
             MechanismId::ShearDilation,
             Some(3.5),
             Some(false),
         )]);
-        assert!(!words.contains("could not have shown"), "{words}");
+        assert!(!words.contains("would show"), "{words}");
     }
 
     #[test]

@@ -67,7 +67,7 @@ pub fn markdown(d: &Diagnosis) -> String {
             "\nRanking after confirmation by refitting: {}.",
             ranking.join(", ")
         );
-        let _ = writeln!(s, "\n\"Not below\": the smallest magnitude of each mechanism that, had it made these recordings alone, would score enough to be tried (to first order, from the secant to its probe). A lower bound: below it these recordings cannot show the mechanism; above it another specimen and the free parameters may still hide it.");
+        let _ = writeln!(s, "\n\"Shown from\": the smallest magnitude of each mechanism that, had it made these recordings alone, would score enough to be tried nine times in ten (to first order, from the secant to its probe; \"(checked)\" where simulating it at 1.5 times that, the free parameters refitted one step, bore it out). Another specimen and the free parameters may still hide more.");
     }
     for (k, r) in d.rounds.iter().enumerate() {
         round_section(&mut s, k, r);
@@ -122,7 +122,7 @@ fn effort_section(s: &mut String, e: &super::Effort) {
 /// A candidate's first-order detection limit, and what its check by simulation said.
 fn detectable_cell(c: &super::Candidate) -> String {
     match (c.detectable, c.limit_held) {
-        (None, _) => "beyond its range".into(),
+        (None, _) => "nowhere in its range".into(),
         (Some(m), Some(false)) => format!("not claimed (first order {})", super::three_figures(m)),
         (Some(m), Some(true)) => format!("{} (checked)", super::three_figures(m)),
         (Some(m), None) => super::three_figures(m),
@@ -133,7 +133,7 @@ fn detectable_cell(c: &super::Candidate) -> String {
 fn round_section(s: &mut String, k: usize, r: &super::Round) {
     let _ = writeln!(s, "\n### Round {}: which physics is missing", k + 1);
     if !r.candidates.is_empty() {
-        let _ = writeln!(s, "\n| rank | mechanism | LM score | p | explains | evidence | not below |\n|---|---|---|---|---|---|---|");
+        let _ = writeln!(s, "\n| rank | mechanism | LM score | p | explains | evidence | shown from |\n|---|---|---|---|---|---|---|");
     }
     for (i, c) in r.candidates.iter().enumerate() {
         let ev: Vec<String> = c

@@ -90,28 +90,32 @@ pub fn lm_for_p(alpha: f64) -> f64 {
     hi
 }
 
-/// χ² of the residual change `d` left once the fitted parameters (sensitivities `jac`,
-/// `room` to move) have absorbed what they can of it, to first order within their bounds:
-/// the score of a mechanism that alone made the change `d` on a perfect fit.
-pub fn unabsorbed(jac: &[Vec<f64>], room: &[(f64, f64)], d: &[f64]) -> f64 {
-    left_over(&fitted_box(jac, room), d)
+/// χ² of the residual `d` left once the fitted parameters (sensitivities `jac`, `room` to
+/// move) have absorbed what they can of it, to first order within their bounds, and the
+/// moves (unit of each range) that absorb it: the score of a mechanism whose absence alone
+/// left `d` on a perfect fit.
+pub fn absorbed(jac: &[Vec<f64>], room: &[(f64, f64)], d: &[f64]) -> (f64, Vec<f64>) {
+    let (cols, lo, hi) = fitted_box(jac, room);
+    let (left, moves) = box_least_squares(d, &cols, &lo, &hi);
+    (sq(&left), moves)
 }
 
-/// [`unabsorbed`] with the fitted box already built.
+/// [`absorbed`]'s χ² with the fitted box already built.
 fn left_over((cols, lo, hi): &FittedBox, d: &[f64]) -> f64 {
     sq(&box_least_squares(d, cols, lo, hi).0)
 }
 
-/// The smallest magnitude (unit of its range) at which a mechanism of signature `g` would
-/// score `lm_needed` on recordings it alone made: its residual is then gθ, of which the
-/// fitted parameters absorb what they can within their bounds, so LM(θ) = min |gθ + Jδ|²,
-/// which never falls as θ grows (B convex and holding 0: LM(tθ) ≤ t²·LM(θ)). None when
-/// even its whole range falls short. First order: for a mechanism that acts only past a
-/// threshold, a secant measured at its probe promises detection below the threshold.
+/// The smallest magnitude (unit of its range) at which a mechanism of signature `g` (the
+/// residuals' sensitivity to it) would score `lm_needed` on recordings it alone made: the
+/// model without it then misses them by −gθ, of which the fitted parameters absorb what
+/// they can within their bounds, so LM(θ) = min |−gθ + Jδ|², which never falls as θ grows
+/// (B convex and holding 0: LM(tθ) ≤ t²·LM(θ)). None when even its whole range falls
+/// short. First order: for a mechanism that acts only past a threshold, a secant measured
+/// at its probe promises detection below the threshold.
 pub fn detectable(jac: &[Vec<f64>], room: &[(f64, f64)], g: &[f64], lm_needed: f64) -> Option<f64> {
     let fitted = fitted_box(jac, room);
     let lm = |theta: f64| {
-        let e: Vec<f64> = g.iter().map(|v| v * theta).collect();
+        let e: Vec<f64> = g.iter().map(|v| -v * theta).collect();
         left_over(&fitted, &e)
     };
     if lm(1.0) < lm_needed {
@@ -211,9 +215,11 @@ mod tests {
         assert!((theta - 0.75).abs() < 1e-9, "{theta}");
         // The fitted parameter's own signature is absorbed at any magnitude...
         assert_eq!(detectable(&jac, &room, &[1.0, 2.0, 0.0], 9.0), None);
-        // ...unless its bound stops it: with 0.25 of its range left below, what it cannot
-        // absorb is 5(θ − 0.25)² (|g|² = 5): 0.3125 at θ = 0.5, at most 2.8125 (θ = 1).
-        let held = [(0.25, 1.0)];
+        // ...unless its bound stops it: the model without the mechanism misses by −gθ,
+        // which the parameter absorbs by moving up; with 0.25 of its range left above,
+        // what it cannot absorb is 5(θ − 0.25)² (|g|² = 5): 0.3125 at θ = 0.5, at most
+        // 2.8125 (θ = 1).
+        let held = [(1.0, 0.25)];
         let theta = detectable(&jac, &held, &[1.0, 2.0, 0.0], 0.3125).unwrap();
         assert!((theta - 0.5).abs() < 1e-9, "{theta}");
         assert_eq!(detectable(&jac, &held, &[1.0, 2.0, 0.0], 3.0), None);
