@@ -8,7 +8,7 @@ use super::{
 use crate::calibrate::evidence::{jacobian, jacobian_with_steps};
 use crate::lab::TestKind;
 use crate::model::physics::MechanismId;
-use crate::targets::misfit::Residual;
+use crate::targets::misfit::{Residual, FAILED_Z};
 use crate::targets::space::{from_unit, to_unit};
 use crate::targets::Target;
 use rayon::prelude::*;
@@ -165,18 +165,26 @@ fn check_limits(ctx: &Context, x: &[f64], e: &[f64], candidates: &mut [Ranked], 
         .iter()
         .map(|(_, moves)| moved_by(ctx, x, fit.free, moves))
         .collect();
-    let there: Vec<Vec<f64>> = moved
+    // A step into a failed simulation is one no calibration would take: the first-order
+    // absorption then stands alone.
+    let there: Vec<Option<Vec<f64>>> = moved
         .par_iter()
-        .map(|y| ctx.scales.e(&ctx.eval.residuals(y, &all)))
+        .map(|y| {
+            let res = ctx.eval.residuals(y, &all);
+            let failed = res.iter().any(|r| r.z.abs() >= FAILED_Z);
+            (!failed).then(|| ctx.scales.e(&res))
+        })
         .collect();
     for (col, &(k, _, _)) in checks.iter().enumerate() {
         let linear = absorbing[col].0;
-        // Where the step took the base model, against the recordings the mechanism made.
-        let left: Vec<f64> = (0..e.len())
-            .map(|j| there[col][j] - e[j] + misses[col][j])
-            .collect();
-        let room = super::intervals::room(ctx.targets, &moved[col], fit.free);
-        let (stepped, _) = score::absorbed(fit.jac, &room, &left);
+        let stepped = there[col].as_ref().map_or(linear, |at| {
+            // Where the step took the base model, against the recordings the mechanism made.
+            let left: Vec<f64> = (0..e.len())
+                .map(|j| at[j] - e[j] + misses[col][j])
+                .collect();
+            let room = super::intervals::room(ctx.targets, &moved[col], fit.free);
+            score::absorbed(fit.jac, &room, &left).0
+        });
         candidates[k].1.limit_held = Some(linear.min(stepped) >= fit.lm_shown);
     }
 }
