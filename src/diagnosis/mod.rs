@@ -133,8 +133,7 @@ pub struct HeldOut {
 impl HeldOut {
     /// Passed when χ², summed over the specimens, falls by more than its margin. The margin
     /// is the base model's scatter, not that of the per-specimen falls: with three specimens
-    /// one odd fall sets the latter alone (a closure refit with storage still missing fell
-    /// on two by 49 and 171 and rose on one by 69, and would have been rejected).
+    /// one odd fall sets the latter alone and rejects a true mechanism (docs/diagnosis.md).
     fn judge(test: String, specimens: Vec<(f64, f64)>) -> Self {
         let n = specimens.len() as f64;
         let (chi2_before, chi2_after) = specimens
