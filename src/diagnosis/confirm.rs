@@ -62,7 +62,9 @@ pub(super) fn confirm(
         trials.push(Trial {
             index: *m_idx,
             mechanism: top.mechanism,
-            passes: refitted.after.bic < at.current.bic && refitted.held_out.passed,
+            // BIC must fall by more than a difference barely worth a mention: the χ² in
+            // it is already scaled by the specimens' spread (`Scales`).
+            passes: refitted.after.bic < at.current.bic - DECISIVE_BIC && refitted.held_out.passed,
             refit: refitted,
             reaches_none: None,
         });

@@ -44,7 +44,8 @@ use std::time::{Duration, Instant};
 pub const ALPHA: f64 = 0.06;
 /// Share of the remaining χ² a mechanism must explain before it is tried.
 pub const MIN_EXPLAINED: f64 = 0.1;
-/// A BIC difference below this is barely worth a mention (Kass & Raftery 1995).
+/// A BIC difference below this is barely worth a mention (Kass & Raftery 1995): a refit
+/// must lower BIC by more to pass.
 pub const DECISIVE_BIC: f64 = 2.0;
 /// Candidates refitted per round before concluding that none is missing.
 pub const TRIES_PER_ROUND: usize = 3;
