@@ -26,6 +26,7 @@ use crate::error::{Error, Result};
 use crate::lab::TestKind;
 use crate::model::physics::{MechanismId, MECHANISMS};
 use crate::targets::misfit::{misfit, residual, Residual, FAILED_Z};
+use crate::targets::space::{from_unit, to_unit};
 use crate::targets::{tests_of, ParamName, Parameter, Scale, Targets};
 use budget::{polish_and_rank_evals, RANK_EVALS};
 use intervals::{magnitude_intervals, Interval};
@@ -387,6 +388,17 @@ impl Context<'_> {
         let sum = |e: &[f64]| -> f64 { (0..e.len()).filter(both).map(|j| e[j] * e[j]).sum() };
         (sum(&ea), sum(&eb))
     }
+}
+
+/// `x` with the `free` parameters moved by `moves` (unit of each range), inside their
+/// bounds.
+fn moved_by(targets: &Targets, x: &[f64], free: &[usize], moves: &[f64]) -> Vec<f64> {
+    let mut y = x.to_vec();
+    for (&i, d) in free.iter().zip(moves) {
+        let p = &targets.parameters[i];
+        y[i] = from_unit(p, to_unit(p, x[i]) + d);
+    }
+    y
 }
 
 /// The laboratory CI and CD (MPa) where the targets give them, to cut the UCS curves.

@@ -3,7 +3,8 @@
 //! are significant over the catalogue (Holm).
 
 use super::{
-    locate, score, three_figures, Candidate, Context, ALPHA, MIN_EXPLAINED, TRIES_PER_ROUND,
+    locate, moved_by, score, three_figures, Candidate, Context, ALPHA, MIN_EXPLAINED,
+    TRIES_PER_ROUND,
 };
 use crate::calibrate::evidence::{jacobian, jacobian_with_steps};
 use crate::lab::TestKind;
@@ -120,7 +121,7 @@ struct Fitted<'a> {
 const POWER_Z: f64 = 1.281_551_565_545;
 
 /// Factor over a first-order detection limit m at which it is checked: "these recordings
-/// would have shown it from m" is tested by a mechanism hidden at 1.5·m.
+/// would show it from m" is tested by a mechanism hidden at 1.5·m.
 pub(super) const LIMIT_CHECK: f64 = 1.5;
 
 /// Checks each candidate's first-order detection limit by simulation, as a calibration
@@ -163,7 +164,7 @@ fn check_limits(ctx: &Context, x: &[f64], e: &[f64], candidates: &mut [Ranked], 
     let all: Vec<&Target> = ctx.targets.targets.iter().collect();
     let moved: Vec<Vec<f64>> = absorbing
         .iter()
-        .map(|(_, moves)| moved_by(ctx, x, fit.free, moves))
+        .map(|(_, moves)| moved_by(ctx.targets, x, fit.free, moves))
         .collect();
     // A step into a failed simulation is one no calibration would take: the first-order
     // absorption then stands alone.
@@ -187,16 +188,6 @@ fn check_limits(ctx: &Context, x: &[f64], e: &[f64], candidates: &mut [Ranked], 
         });
         candidates[k].1.limit_held = Some(linear.min(stepped) >= fit.lm_shown);
     }
-}
-
-/// `x` with the free parameters moved by `moves` (unit of each range), inside their bounds.
-fn moved_by(ctx: &Context, x: &[f64], free: &[usize], moves: &[f64]) -> Vec<f64> {
-    let mut y = x.to_vec();
-    for (&i, d) in free.iter().zip(moves) {
-        let p = &ctx.targets.parameters[i];
-        y[i] = from_unit(p, (to_unit(p, x[i]) + d).clamp(0.0, 1.0));
-    }
-    y
 }
 
 /// The candidates to try, in order: those Holm's step-down over the ranking finds

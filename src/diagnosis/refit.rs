@@ -3,12 +3,12 @@
 
 use super::budget::{polish_budget, refit_share};
 use super::intervals::Interval;
-use super::{score, Context, HeldOut, Options, Standing, FRESH_SEEDS, FRESH_SEED_OFFSET};
+use super::{moved_by, score, Context, HeldOut, Options, Standing, FRESH_SEEDS, FRESH_SEED_OFFSET};
 use crate::calibrate::{calibrate, Method, Stage};
 use crate::error::{Error, Result};
 use crate::model::physics::MechanismId;
 use crate::targets::misfit::Residual;
-use crate::targets::space::{from_unit, to_unit};
+use crate::targets::space::from_unit;
 use crate::targets::Target;
 use std::time::Instant;
 
@@ -81,11 +81,7 @@ pub(super) fn refit(
     alone[m] = step;
     let mut kept = unpolished.to_vec();
     kept[m] = step;
-    let mut joint = alone.clone();
-    for (&i, d) in free.iter().zip(&s.shift) {
-        let q = &targets.parameters[i];
-        joint[i] = from_unit(q, (to_unit(q, x[i]) + d).clamp(0.0, 1.0));
-    }
+    let joint = moved_by(targets, &alone, free, &s.shift);
     let mut all_free: Vec<usize> = free.to_vec();
     all_free.push(m);
     let all: Vec<&Target> = targets.targets.iter().collect();
