@@ -5,8 +5,14 @@ use super::budget::{refit_budget, REFIT_OVERHEAD};
 use super::intervals::{magnitude_intervals, profile_rise, Interval};
 use super::rank::{significant, Ranked};
 use super::refit::{refit, Trial};
-use super::{Candidate, Context, Options, Round, Standing, DECISIVE_BIC, FRESH_SEEDS};
+use super::{
+    three_figures, Candidate, Context, Options, Round, Standing, DECISIVE_BIC, FRESH_SEEDS,
+};
 use crate::error::Result;
+use crate::targets::space::to_unit;
+
+/// A refitted magnitude this far up its range (as the search maps it to [0, 1]) is at its top.
+const AT_TOP: f64 = 0.99;
 
 /// Where a round stands when its candidates are confirmed.
 pub(super) struct RoundAt<'a> {
@@ -59,12 +65,18 @@ pub(super) fn confirm(
         }
         say(&format!("trying {}", top.words));
         let refitted = refit(ctx, [at.x, at.unpolished], at.free, *m_idx, top_score, full)?;
+        // A mechanism driven to the top of its range stands in for more than it can be:
+        // its fit says something is missing, not that this is it.
+        let at_top = to_unit(&ctx.targets.parameters[*m_idx], refitted.value) >= AT_TOP;
         trials.push(Trial {
             index: *m_idx,
             mechanism: top.mechanism,
             // BIC must fall by more than a difference barely worth a mention: the χ² in
             // it is already scaled by the specimens' spread (`Scales`).
-            passes: refitted.after.bic < at.current.bic - DECISIVE_BIC && refitted.held_out.passed,
+            passes: refitted.after.bic < at.current.bic - DECISIVE_BIC
+                && refitted.held_out.passed
+                && !at_top,
+            at_top,
             refit: refitted,
             reaches_none: None,
         });
@@ -149,6 +161,10 @@ fn verdict(t: &Trial, best: Option<(bool, &Trial)>, current: &Standing, full: us
     let outcome = match (best, t.passes, &t.reaches_none) {
         (Some((true, _)), _, _) => "accepted".to_string(),
         (Some((false, b)), true, _) => format!("passes, but {} fits better", b.mechanism),
+        _ if t.at_top => format!(
+            "rejected: its refit stops at the top of its range ({}), standing in for more than it can be: what these recordings need is outside the catalogue, or more of it than its range allows",
+            three_figures(t.refit.value)
+        ),
         (_, _, Some(i)) => format!(
             "rejected: its magnitude {} reaches none, so these recordings cannot tell it from its absence",
             i.words()
@@ -213,6 +229,7 @@ mod tests {
             mechanism,
             refit,
             passes,
+            at_top: false,
             reaches_none: None,
         }
     }
@@ -243,6 +260,20 @@ mod tests {
         let large = judge([10.0, 130.0, 20.0]);
         assert_eq!((large.chi2_before, large.chi2_after), (330.0, 160.0));
         assert!(large.passed);
+    }
+
+    #[test]
+    fn a_refit_at_the_top_of_its_range_is_rejected_in_words() {
+        let mut t = trial(0, MechanismId::BilinearEnvelope, 10.0, false);
+        (t.at_top, t.refit.value) = (true, 0.9);
+        let current = t.refit.after.clone();
+        let words = verdict(&t, None, &current, 12);
+        assert!(
+            words.starts_with(
+                "bilinear_envelope rejected: its refit stops at the top of its range (0.900)"
+            ),
+            "{words}"
+        );
     }
 
     #[test]

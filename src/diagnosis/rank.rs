@@ -191,16 +191,23 @@ fn check_limits(ctx: &Context, x: &[f64], e: &[f64], candidates: &mut [Ranked], 
 }
 
 /// The candidates to try, in order: those Holm's step-down over the ranking finds
-/// significant that explain enough, at most [`TRIES_PER_ROUND`]. The scores have one degree
-/// of freedom each, so best score first is smallest p first.
+/// significant that explain enough, at most [`TRIES_PER_ROUND`]; where none explains
+/// enough, the most significant alone (a share that small beside a larger one is a rival
+/// the larger absorbs; alone, only its refit can tell). The scores have one degree of
+/// freedom each, so best score first is smallest p first.
 pub(super) fn significant(ranked: &[Ranked]) -> Vec<&Ranked> {
     let p_sorted: Vec<f64> = ranked.iter().map(|c| c.2.p_value).collect();
-    ranked
+    let passing = &ranked[..holm_significant(&p_sorted, ALPHA)];
+    let enough: Vec<&Ranked> = passing
         .iter()
-        .take(holm_significant(&p_sorted, ALPHA))
         .filter(|c| c.2.explained >= MIN_EXPLAINED)
         .take(TRIES_PER_ROUND)
-        .collect()
+        .collect();
+    if enough.is_empty() {
+        passing.iter().take(1).collect()
+    } else {
+        enough
+    }
 }
 
 /// The verdict of a round where no candidate is significant. Systematic mismatches left
@@ -229,8 +236,7 @@ pub(super) fn none_significant(ranked: &[Ranked], mismatches: &[locate::Mismatch
         ),
     };
     format!(
-        "{head} at least {:.0} % of the remaining misfit at p < {} (familywise {ALPHA}: Holm over {} mechanisms){weak}; {}",
-        100.0 * MIN_EXPLAINED,
+        "{head} the remaining misfit at p < {} (familywise {ALPHA}: Holm over {} mechanisms){weak}; {}",
         three_figures(ALPHA / ranked.len().max(1) as f64),
         ranked.len(),
         detection_limits(&listed)
@@ -388,6 +394,31 @@ mod tests {
             weak.contains("weak evidence, short of what a claim over the catalogue needs: shear_dilation (p = 0.0440)"),
             "{weak}"
         );
+    }
+
+    #[test]
+    fn a_small_share_is_tried_only_where_nothing_larger_passes() {
+        let with_share = |id, p_value, explained| {
+            let mut r = ranked(id, p_value);
+            r.2.explained = explained;
+            r
+        };
+        let ids = |tried: Vec<&Ranked>| tried.iter().map(|r| r.1.mechanism).collect::<Vec<_>>();
+        // Alone, the most significant small share is tried; the one behind it is not.
+        let small = [
+            with_share(MechanismId::Heterogeneity, 1e-6, 0.05),
+            with_share(MechanismId::BilinearEnvelope, 1e-5, 0.04),
+        ];
+        assert_eq!(ids(significant(&small)), [MechanismId::Heterogeneity]);
+        // Beside a large share, the small one is its rival and is not tried.
+        let mixed = [
+            with_share(MechanismId::CrackClosure, 1e-9, 0.4),
+            with_share(MechanismId::BilinearEnvelope, 1e-6, 0.05),
+        ];
+        assert_eq!(ids(significant(&mixed)), [MechanismId::CrackClosure]);
+        // Nothing significant: nothing is tried, whatever its share.
+        let weak = [with_share(MechanismId::Heterogeneity, 0.2, 0.5)];
+        assert!(significant(&weak).is_empty());
     }
 
     #[test]
