@@ -65,17 +65,15 @@ pub(super) fn confirm(
         }
         say(&format!("trying {}", top.words));
         let refitted = refit(ctx, [at.x, at.unpolished], at.free, *m_idx, top_score, full)?;
-        // A mechanism driven to the top of its range stands in for more than it can be:
-        // its fit says something is missing, not that this is it.
+        // A mechanism driven to the top of its range may stand in for more than it can be:
+        // said, not rejected (hidden heterogeneity 0.6 was refitted at its top, 0.8).
         let at_top = to_unit(&ctx.targets.parameters[*m_idx], refitted.value) >= AT_TOP;
         trials.push(Trial {
             index: *m_idx,
             mechanism: top.mechanism,
             // BIC must fall by more than a difference barely worth a mention: the χ² in
             // it is already scaled by the specimens' spread (`Scales`).
-            passes: refitted.after.bic < at.current.bic - DECISIVE_BIC
-                && refitted.held_out.passed
-                && !at_top,
+            passes: refitted.after.bic < at.current.bic - DECISIVE_BIC && refitted.held_out.passed,
             at_top,
             refit: refitted,
             reaches_none: None,
@@ -161,10 +159,6 @@ fn verdict(t: &Trial, best: Option<(bool, &Trial)>, current: &Standing, full: us
     let outcome = match (best, t.passes, &t.reaches_none) {
         (Some((true, _)), _, _) => "accepted".to_string(),
         (Some((false, b)), true, _) => format!("passes, but {} fits better", b.mechanism),
-        _ if t.at_top => format!(
-            "rejected: its refit stops at the top of its range ({}), standing in for more than it can be: what these recordings need is outside the catalogue, or more of it than its range allows",
-            three_figures(t.refit.value)
-        ),
         (_, _, Some(i)) => format!(
             "rejected: its magnitude {} reaches none, so these recordings cannot tell it from its absence",
             i.words()
@@ -181,6 +175,12 @@ fn verdict(t: &Trial, best: Option<(bool, &Trial)>, current: &Standing, full: us
         held_out.chi2_after,
         held_out.margin
     );
+    if t.at_top {
+        verdict += &format!(
+            "; its refit stops at the top of its range ({}): these recordings may ask for more of it than the range allows, or for physics outside the catalogue that it stands in for",
+            three_figures(t.refit.value)
+        );
+    }
     if t.refit.searched < full {
         let search = match t.refit.searched {
             0 => format!("its best start, without the search's {full} evaluations"),
@@ -263,15 +263,16 @@ mod tests {
     }
 
     #[test]
-    fn a_refit_at_the_top_of_its_range_is_rejected_in_words() {
-        let mut t = trial(0, MechanismId::BilinearEnvelope, 10.0, false);
-        (t.at_top, t.refit.value) = (true, 0.9);
+    fn a_refit_at_the_top_of_its_range_says_so() {
+        let mut t = trial(0, MechanismId::Heterogeneity, 10.0, true);
         let current = t.refit.after.clone();
-        let words = verdict(&t, None, &current, 12);
+        let inside = verdict(&t, Some((true, &t)), &current, 12);
+        assert!(!inside.contains("top of its range"), "{inside}");
+        (t.at_top, t.refit.value) = (true, 0.8);
+        let words = verdict(&t, Some((true, &t)), &current, 12);
+        assert!(words.starts_with("heterogeneity accepted: BIC"), "{words}");
         assert!(
-            words.starts_with(
-                "bilinear_envelope rejected: its refit stops at the top of its range (0.900)"
-            ),
+            words.contains("; its refit stops at the top of its range (0.800): these recordings may ask for more"),
             "{words}"
         );
     }

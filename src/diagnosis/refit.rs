@@ -43,7 +43,7 @@ pub(super) struct Trial {
     pub mechanism: MechanismId,
     pub refit: Refit,
     pub passes: bool,
-    /// Whether its magnitude stopped at the top of its range, which failed it.
+    /// Whether its magnitude stopped at the top of its range (said in its verdict).
     pub at_top: bool,
     /// Its magnitude's 95 % interval where that reaches none, which failed it.
     pub reaches_none: Option<Interval>,
