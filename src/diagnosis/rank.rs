@@ -94,8 +94,8 @@ pub(super) fn rank(
         .collect();
     candidates.sort_by(|a, b| b.1.score.total_cmp(&a.1.score));
     // A round with nothing to try ends in a verdict that states the limits: check them.
-    // Its secants and its steps: two evaluations per mechanism.
-    if significant(&candidates).is_empty() && ctx.in_time(2 * idle.len()) {
+    // Its secants and its steps: an evaluation each per mechanism.
+    if significant(&candidates).is_empty() && ctx.in_time((1 + LIMIT_STEPS) * idle.len()) {
         let fit = Fitted {
             free,
             jac: &jac,
@@ -124,11 +124,16 @@ const POWER_Z: f64 = 1.281_551_565_545;
 /// would show it from m" is tested by a mechanism hidden at 1.5·m.
 pub(super) const LIMIT_CHECK: f64 = 1.5;
 
+/// Simulated steps of the free parameters with which a limit's check absorbs the
+/// mechanism: one left a hidden bilinear envelope 2.3 times its stated limit to a
+/// calibration that absorbed the whole of it (docs/diagnosis.md).
+const LIMIT_STEPS: usize = 3;
+
 /// Checks each candidate's first-order detection limit by simulation, as a calibration
 /// would meet it: recordings made at `x` (residuals `e`) with the mechanism on at
-/// [`LIMIT_CHECK`] times its limit (at most its bound); the free parameters then take the
-/// step that absorbs the most of it to first order (`jac`, `room`), simulated; what is
-/// left there, after a further first-order step, must still score `lm_shown`. The
+/// [`LIMIT_CHECK`] times its limit (at most its bound); the free parameters then take
+/// [`LIMIT_STEPS`] steps, each simulated, that absorb the most of it to first order (`jac`,
+/// `room`); what is left, after a further first-order step, must still score `lm_shown`. The
 /// first-order limit rests on a secant at the mechanism's probe and on the free
 /// parameters absorbing linearly; a mechanism whose effect is not proportional to its
 /// magnitude, or that the parameters mimic better than linearly, can fall short of it.
@@ -162,31 +167,41 @@ fn check_limits(ctx: &Context, x: &[f64], e: &[f64], candidates: &mut [Ranked], 
         .map(|miss| score::absorbed(fit.jac, fit.room, miss))
         .collect();
     let all: Vec<&Target> = ctx.targets.targets.iter().collect();
-    let moved: Vec<Vec<f64>> = absorbing
+    let mut held: Vec<f64> = absorbing.iter().map(|a| a.0).collect();
+    let mut moved: Vec<Option<Vec<f64>>> = absorbing
         .iter()
-        .map(|(_, moves)| moved_by(ctx.targets, x, fit.free, moves))
+        .map(|(_, moves)| Some(moved_by(ctx.targets, x, fit.free, moves)))
         .collect();
-    // A step into a failed simulation is one no calibration would take: the first-order
-    // absorption then stands alone.
-    let there: Vec<Option<Vec<f64>>> = moved
-        .par_iter()
-        .map(|y| {
-            let res = ctx.eval.residuals(y, &all);
-            let failed = res.iter().any(|r| r.z.abs() >= FAILED_Z);
-            (!failed).then(|| ctx.scales.e(&res))
-        })
-        .collect();
-    for (col, &(k, _, _)) in checks.iter().enumerate() {
-        let linear = absorbing[col].0;
-        let stepped = there[col].as_ref().map_or(linear, |at| {
+    // Each simulated step is a chord step of a calibration (the fit's sensitivities kept),
+    // so what is left after a few of them is what a converged refit would leave.
+    for _ in 0..LIMIT_STEPS {
+        // A step into a failed simulation is one no calibration would take: the search
+        // stops where it was.
+        let there: Vec<Option<Vec<f64>>> = moved
+            .par_iter()
+            .map(|y| {
+                let res = ctx.eval.residuals(y.as_ref()?, &all);
+                let failed = res.iter().any(|r| r.z.abs() >= FAILED_Z);
+                (!failed).then(|| ctx.scales.e(&res))
+            })
+            .collect();
+        for (col, at) in there.iter().enumerate() {
+            let (Some(at), Some(y)) = (at, &moved[col]) else {
+                moved[col] = None;
+                continue;
+            };
             // Where the step took the base model, against the recordings the mechanism made.
             let left: Vec<f64> = (0..e.len())
                 .map(|j| at[j] - e[j] + misses[col][j])
                 .collect();
-            let room = super::intervals::room(ctx.targets, &moved[col], fit.free);
-            score::absorbed(fit.jac, &room, &left).0
-        });
-        candidates[k].1.limit_held = Some(linear.min(stepped) >= fit.lm_shown);
+            let room = super::intervals::room(ctx.targets, y, fit.free);
+            let (chi2, moves) = score::absorbed(fit.jac, &room, &left);
+            held[col] = held[col].min(chi2);
+            moved[col] = Some(moved_by(ctx.targets, y, fit.free, &moves));
+        }
+    }
+    for (col, &(k, _, _)) in checks.iter().enumerate() {
+        candidates[k].1.limit_held = Some(held[col] >= fit.lm_shown);
     }
 }
 
@@ -313,7 +328,7 @@ fn detection_limits(candidates: &[Candidate]) -> String {
     let mut parts = Vec::new();
     if !hidden.is_empty() {
         parts.push(format!(
-            "to first order these recordings would show, nine times in ten, {} (each limit checked by simulating the mechanism at {LIMIT_CHECK} times it on this specimen and one refitting step of the free parameters; another specimen may hide more)",
+            "to first order these recordings would show, nine times in ten, {} (each limit checked by simulating the mechanism at {LIMIT_CHECK} times it on this specimen and {LIMIT_STEPS} refitting steps of the free parameters; another specimen may hide more)",
             hidden.join(", ")
         ));
     }
