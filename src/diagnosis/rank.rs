@@ -125,8 +125,7 @@ const POWER_Z: f64 = 1.281_551_565_545;
 pub(super) const LIMIT_CHECK: f64 = 1.5;
 
 /// Simulated steps of the free parameters with which a limit's check absorbs the
-/// mechanism: one left a hidden bilinear envelope 2.3 times its stated limit to a
-/// calibration that absorbed the whole of it (docs/diagnosis.md).
+/// mechanism (one was v0.6.2's; three withdrew one replayed claim, docs/diagnosis.md).
 const LIMIT_STEPS: usize = 3;
 
 /// Checks each candidate's first-order detection limit by simulation, as a calibration
@@ -173,7 +172,8 @@ fn check_limits(ctx: &Context, x: &[f64], e: &[f64], candidates: &mut [Ranked], 
         .map(|(_, moves)| Some(moved_by(ctx.targets, x, fit.free, moves)))
         .collect();
     // Each simulated step is a chord step of a calibration (the fit's sensitivities kept),
-    // so what is left after a few of them is what a converged refit would leave.
+    // so what is left after a few is what a refit from this fit would leave; a calibration
+    // from far off may absorb more on its way (docs/diagnosis.md, item 6).
     for _ in 0..LIMIT_STEPS {
         // A step into a failed simulation is one no calibration would take: the search
         // stops where it was.
