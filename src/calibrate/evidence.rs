@@ -65,6 +65,16 @@ pub fn affects(name: ParamName, test: TestKind) -> bool {
     }
 }
 
+/// The sample variance of `values` (n − 1 in the denominator; zero for fewer than two).
+pub fn sample_variance(values: &[f64]) -> f64 {
+    let n = values.len() as f64;
+    if values.len() < 2 {
+        return 0.0;
+    }
+    let mean = values.iter().sum::<f64>() / n;
+    values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)
+}
+
 /// Every target's achieved value at `params` on the run's seed and [`SPREAD_SEEDS`] more.
 pub fn spread(eval: &Evaluator, params: &[f64]) -> Vec<Spread> {
     let targets = &eval.targets.targets;
@@ -78,9 +88,8 @@ pub fn spread(eval: &Evaluator, params: &[f64]) -> Vec<Spread> {
         .iter()
         .map(|t| {
             let values: Vec<f64> = props.iter().map(|p| residual(t, p).achieved).collect();
-            let n = values.len() as f64;
-            let mean = values.iter().sum::<f64>() / n;
-            let std = (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+            let mean = values.iter().sum::<f64>() / values.len() as f64;
+            let std = sample_variance(&values).sqrt();
             let tol = residual(t, &props[0]).tol;
             Spread {
                 name: t.name.clone(),

@@ -6,6 +6,7 @@
 //! The number of movers is a property of the run, never of the thread count, so the path is
 //! the same on any machine.
 
+use super::evidence::sample_variance;
 use argmin::core::{
     CostFunction, Error, IterState, Problem, Solver, SyncAlias, TerminationReason,
     TerminationStatus, KV,
@@ -187,15 +188,8 @@ where
     }
 
     fn terminate(&mut self, _state: &Iterate) -> TerminationStatus {
-        let n = self.vertices.len() as f64;
-        let mean = self.vertices.iter().map(|v| v.1).sum::<f64>() / n;
-        let var = self
-            .vertices
-            .iter()
-            .map(|v| (v.1 - mean).powi(2))
-            .sum::<f64>()
-            / (n - 1.0);
-        if var.sqrt() < self.sd_tolerance {
+        let costs: Vec<f64> = self.vertices.iter().map(|v| v.1).collect();
+        if sample_variance(&costs).sqrt() < self.sd_tolerance {
             TerminationStatus::Terminated(TerminationReason::SolverConverged)
         } else {
             TerminationStatus::NotTerminated

@@ -20,7 +20,7 @@ pub mod score;
 
 use crate::calibrate::convergence::Convergence;
 use crate::calibrate::evaluator::{log_path, read_log, Evaluator};
-use crate::calibrate::evidence::affects;
+use crate::calibrate::evidence::{affects, sample_variance};
 use crate::calibrate::record::Best;
 use crate::error::{Error, Result};
 use crate::lab::TestKind;
@@ -141,17 +141,8 @@ impl HeldOut {
         let (chi2_before, chi2_after) = specimens
             .iter()
             .fold((0.0, 0.0), |(sb, sa), (b, a)| (sb + b, sa + a));
-        let margin = if specimens.len() < 2 {
-            0.0
-        } else {
-            let mean = chi2_before / n;
-            let var = specimens
-                .iter()
-                .map(|(b, _)| (b - mean).powi(2))
-                .sum::<f64>()
-                / (n - 1.0);
-            (n * var).sqrt()
-        };
+        let before: Vec<f64> = specimens.iter().map(|(b, _)| *b).collect();
+        let margin = (n * sample_variance(&before)).sqrt();
         HeldOut {
             test,
             chi2_before,
@@ -360,7 +351,13 @@ impl Context<'_> {
     }
 
     /// χ² at `a` and at `b` on each of the [`FRESH_SEEDS`] unseen specimens from `first`
-    /// (simulated side by side).
+    /// (simulated side by side), over the targets of the tests that parameter `name` acts on
+    /// and that both produced on every specimen: a simulation that fails on one specimen
+    /// says nothing about the physics. Each residual is scaled by the larger of two
+    /// seed-to-seed spreads: the evidence's at the calibrated fit, and the one these
+    /// specimens show around either model. A prediction on another specimen carries that
+    /// specimen's scatter; a point near a peak, where one packing fails a little earlier,
+    /// would otherwise outweigh every target the mechanism changes (docs/diagnosis.md).
     fn chi2_pairs_unseen(
         &self,
         a: &[f64],
@@ -368,25 +365,98 @@ impl Context<'_> {
         first: u64,
         name: ParamName,
     ) -> Vec<(f64, f64)> {
-        (first..first + FRESH_SEEDS)
+        let res: Vec<[Vec<Residual>; 2]> = (first..first + FRESH_SEEDS)
             .into_par_iter()
-            .map(|seed| self.chi2_pair_on(a, b, seed, name))
+            .map(|seed| [self.residuals_on(a, seed), self.residuals_on(b, seed)])
+            .collect();
+        self.scales
+            .unseen_pairs(&res, |j| affects(name, self.targets.targets[j].test))
+    }
+}
+
+impl Scales {
+    /// χ² of each specimen's residuals pair `res` (two models on one unseen specimen), over
+    /// the targets `counted` that both models produced on every specimen, each scaled by
+    /// the larger of the evidence's spread and the spread `res` shows around either model.
+    fn unseen_pairs(
+        &self,
+        res: &[[Vec<Residual>; 2]],
+        counted: impl Fn(usize) -> bool,
+    ) -> Vec<(f64, f64)> {
+        let kept: Vec<usize> = (0..self.noise.len())
+            .filter(|&j| counted(j) && res.iter().flatten().all(|r| r[j].z.abs() < FAILED_Z))
+            .collect();
+        let scale: Vec<f64> = (0..self.noise.len())
+            .map(|j| {
+                let around = |m: usize| {
+                    let z: Vec<f64> = res.iter().map(|r| r[m][j].z).collect();
+                    sample_variance(&z)
+                };
+                let unseen = 0.5 * (around(0) + around(1));
+                self.noise[j].max((1.0 + unseen).sqrt())
+            })
+            .collect();
+        let chi2 = |r: &[Residual]| -> f64 {
+            kept.iter()
+                .map(|&j| self.weight[j] * (r[j].z / scale[j]).powi(2))
+                .sum()
+        };
+        res.iter().map(|[ra, rb]| (chi2(ra), chi2(rb))).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn residuals(z: &[f64]) -> Vec<Residual> {
+        z.iter()
+            .map(|&z| Residual {
+                name: String::new(),
+                target: 0.0,
+                tol: 1.0,
+                achieved: z,
+                within: z.abs() <= 1.0,
+                z,
+                weight: 1.0,
+            })
             .collect()
     }
 
-    /// χ² at `a` and at `b` on the specimens of `seed`, over the targets of the tests that
-    /// parameter `name` acts on and that both produced: a simulation that fails on one
-    /// specimen says nothing about the physics.
-    fn chi2_pair_on(&self, a: &[f64], b: &[f64], seed: u64, name: ParamName) -> (f64, f64) {
-        let (ra, rb) = (self.residuals_on(a, seed), self.residuals_on(b, seed));
-        let (ea, eb) = (self.scales.e(&ra), self.scales.e(&rb));
-        let both = |j: &usize| {
-            affects(name, self.targets.targets[*j].test)
-                && ra[*j].z.abs() < FAILED_Z
-                && rb[*j].z.abs() < FAILED_Z
+    #[test]
+    fn a_point_that_scatters_over_the_unseen_specimens_counts_for_less() {
+        let scales = Scales {
+            weight: vec![1.0; 2],
+            noise: vec![1.0; 2],
         };
-        let sum = |e: &[f64]| -> f64 { (0..e.len()).filter(both).map(|j| e[j] * e[j]).sum() };
-        (sum(&ea), sum(&eb))
+        // Target 0 is stable and the second model mends it (z 5 → 0); target 1 is a point
+        // near a peak that the second model's third specimen passes early (z 1 → −30).
+        let res: Vec<[Vec<Residual>; 2]> = [1.0, 1.0, -30.0]
+            .into_iter()
+            .map(|odd| [residuals(&[5.0, 1.0]), residuals(&[0.0, odd])])
+            .collect();
+        let pairs = scales.unseen_pairs(&res, |_| true);
+        // The variance around the second model on target 1 is 320⅓, pooled with the first's
+        // (zero) 160⅙.
+        let s2 = 1.0 + (320.0 + 1.0 / 3.0) / 2.0;
+        assert!((pairs[2].1 - 900.0 / s2).abs() < 1e-9, "{pairs:?}");
+        let fall: f64 = pairs.iter().map(|(b, a)| b - a).sum();
+        assert!(fall > 69.0, "the mended target decides: {pairs:?}");
+        // Scaled by the noise alone, the odd point would outweigh it.
+        let unscaled: f64 = res.iter().map(|[b, a]| sq(b) - sq(a)).sum();
+        assert!(unscaled < 0.0);
+        // A target that failed on one specimen is left out on every specimen.
+        let mut failed = res.clone();
+        failed[2][1][0].z = FAILED_Z;
+        let pairs = scales.unseen_pairs(&failed, |_| true);
+        assert!(
+            pairs.iter().all(|(b, _)| (b - 1.0 / s2).abs() < 1e-9),
+            "{pairs:?}"
+        );
+    }
+
+    fn sq(r: &[Residual]) -> f64 {
+        r.iter().map(|r| r.z * r.z).sum()
     }
 }
 
