@@ -479,11 +479,15 @@ fn nothing_hidden_changes_nothing() {
     let storage = candidate("matrix_storage")["detectable"]
         .as_f64()
         .expect("storage within its range");
-    // Each limit stated was checked by simulating its mechanism at 1.5 times it, and these
-    // two held.
+    // Only the limits measured to hold under the user's protocol (these two) are stated,
+    // each checked by simulating its mechanism at 1.5 times it; the others are not said.
+    let verdict = d["verdict"].as_str().unwrap();
     for c in d["candidates"].as_array().unwrap() {
-        if c["detectable"].is_number() {
+        let id = c["mechanism"].as_str().unwrap();
+        if ["crack_closure", "matrix_storage"].contains(&id) {
             assert!(c["limit_held"].is_boolean(), "{c}");
+        } else {
+            assert!(!verdict.contains(&format!("{id} from")), "{verdict}");
         }
     }
     for id in ["crack_closure", "matrix_storage"] {

@@ -95,7 +95,11 @@ pub(super) fn rank(
     candidates.sort_by(|a, b| b.1.score.total_cmp(&a.1.score));
     // A round with nothing to try ends in a verdict that states the limits: check them.
     // Its secants and its steps: an evaluation each per mechanism.
-    if significant(&candidates).is_empty() && ctx.in_time((1 + LIMIT_STEPS) * idle.len()) {
+    let checked = candidates
+        .iter()
+        .filter(|c| LIMITS_MEASURED.contains(&c.1.mechanism))
+        .count();
+    if significant(&candidates).is_empty() && ctx.in_time((1 + LIMIT_STEPS) * checked) {
         let fit = Fitted {
             free,
             jac: &jac,
@@ -128,6 +132,14 @@ pub(super) const LIMIT_CHECK: f64 = 1.5;
 /// mechanism (one was v0.6.2's; three withdrew one replayed claim, docs/diagnosis.md).
 const LIMIT_STEPS: usize = 3;
 
+/// The mechanisms whose detection limits are stated. "These recordings would show X from
+/// m" was measured under the user's protocol (X hidden at [`LIMIT_CHECK`]·m on another
+/// specimen, every parameter free, tests/diagnosis.rs) and held for these two; for the
+/// bilinear envelope it was contradicted twice and for shear dilation once, and the others'
+/// were never measured (docs/diagnosis.md, item 4). A limit not measured is not said.
+pub(super) const LIMITS_MEASURED: [MechanismId; 2] =
+    [MechanismId::CrackClosure, MechanismId::MatrixStorage];
+
 /// Checks each candidate's first-order detection limit by simulation, as a calibration
 /// would meet it: recordings made at `x` (residuals `e`) with the mechanism on at
 /// [`LIMIT_CHECK`] times its limit (at most its bound); the free parameters then take
@@ -140,6 +152,7 @@ fn check_limits(ctx: &Context, x: &[f64], e: &[f64], candidates: &mut [Ranked], 
     let checks: Vec<(usize, usize, f64)> = candidates
         .iter()
         .enumerate()
+        .filter(|(_, (_, c, _))| LIMITS_MEASURED.contains(&c.mechanism))
         .filter_map(|(k, (i, c, _))| {
             let p = &ctx.targets.parameters[*i];
             let at = (LIMIT_CHECK * c.detectable?).min(p.bounds[1]);
@@ -300,8 +313,10 @@ fn detection_limits(candidates: &[Candidate]) -> String {
         };
         c.detectable.map(|m| format!("{}{unit}", three_figures(m)))
     };
+    let measured = |c: &&Candidate| LIMITS_MEASURED.contains(&c.mechanism);
     let mut hidden: Vec<String> = candidates
         .iter()
+        .filter(measured)
         .filter(|c| c.limit_held != Some(false))
         .filter_map(|c| {
             let unchecked = if c.limit_held.is_none() {
@@ -325,6 +340,11 @@ fn detection_limits(candidates: &[Candidate]) -> String {
         .filter(|c| c.limit_held == Some(false))
         .filter_map(|c| Some(format!("{} (first order {})", c.mechanism, limit(c)?)))
         .collect();
+    let unmeasured: Vec<&str> = candidates
+        .iter()
+        .filter(|c| !measured(c) && c.detectable.is_some())
+        .map(|c| c.mechanism.name())
+        .collect();
     let mut parts = Vec::new();
     if !hidden.is_empty() {
         parts.push(format!(
@@ -336,6 +356,12 @@ fn detection_limits(candidates: &[Candidate]) -> String {
         parts.push(format!(
             "no detection limit is claimed for {}: simulated at {LIMIT_CHECK} times that limit, what the free parameters left of its effect fell short of it",
             failed.join(", ")
+        ));
+    }
+    if !unmeasured.is_empty() {
+        parts.push(format!(
+            "no detection limit is stated for {}: none has been shown to hold on recordings made with it ({LIMIT_CHECK} times the limit, another specimen, every parameter free)",
+            unmeasured.join(", ")
         ));
     }
     parts.join("; ")
@@ -437,31 +463,36 @@ mod tests {
     }
 
     #[test]
-    fn a_limit_its_simulation_contradicts_is_not_claimed() {
+    fn a_limit_its_simulation_contradicts_or_never_measured_is_not_claimed() {
         let words = detection_limits(&[
             candidate(MechanismId::CrackClosure, Some(0.972), Some(true)),
-            candidate(MechanismId::ShearDilation, Some(3.5), Some(false)),
-            candidate(MechanismId::MatrixStorage, None, None),
+            candidate(MechanismId::MatrixStorage, Some(0.002), Some(false)),
+            candidate(MechanismId::BilinearEnvelope, Some(0.256), None),
+            candidate(MechanismId::PlatenFriction, None, None),
         ]);
         assert!(
             words.contains("would show, nine times in ten, crack_closure from 0.972,"),
             "{words}"
         );
-        assert!(!words.contains("shear_dilation from"), "{words}");
+        assert!(!words.contains("matrix_storage from"), "{words}");
         assert!(
-            words.contains("no detection limit is claimed for shear_dilation"),
+            words.contains("no detection limit is claimed for matrix_storage"),
+            "{words}"
+        );
+        assert!(!words.contains("bilinear_envelope from"), "{words}");
+        assert!(
+            words.contains(
+                "no detection limit is stated for bilinear_envelope: none has been shown to hold"
+            ),
             "{words}"
         );
         assert!(
-            words.contains("matrix_storage nowhere in its range"),
+            words.contains("platen_friction nowhere in its range"),
             "{words}"
         );
         // Only contradicted limits: nothing is said to be shown.
-        let words = detection_limits(&[candidate(
-            MechanismId::ShearDilation,
-            Some(3.5),
-            Some(false),
-        )]);
+        let words =
+            detection_limits(&[candidate(MechanismId::CrackClosure, Some(3.5), Some(false))]);
         assert!(!words.contains("would show"), "{words}");
     }
 
