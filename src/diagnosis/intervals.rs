@@ -96,22 +96,40 @@ pub(super) fn magnitude_intervals(
 /// Per free parameter (unit of its range): the standard deviation of its estimate from one
 /// specimen to another. Each unseen specimen's residuals at `x` differ from the fit's own by
 /// δe; the Gauss–Newton step (JᵀJ)⁻¹Jᵀδe is how far a refit to that specimen would move the
-/// parameters. The shifts' root mean square over √2 (two draws apart) is the spread; zero
-/// where the sensitivities leave a parameter unseen (its interval is then the recordings').
+/// parameters. The shifts' root mean square over √2 (two draws apart) is the spread. A
+/// parameter no residual sees (the Brazilian's KIc scale where only the UCS test was
+/// recorded) is left out of the step, and its spread is zero: its interval is then the
+/// recordings'. Were it kept, JᵀJ would be singular and every parameter's spread lost.
 fn specimen_spread(ctx: &Context, x: &[f64], jac: &[Vec<f64>]) -> Vec<f64> {
-    let n = jac.first().map_or(0, |r| r.len());
-    let Some(cov) = covariance(jac, n) else {
-        return vec![0.0; n];
-    };
     let own = ctx.scales.e(&ctx.residuals(x));
     let first = ctx.targets.seed + FRESH_SEED_OFFSET;
-    let shifts: Vec<Vec<f64>> = (first..first + FRESH_SEEDS)
+    let others: Vec<Vec<f64>> = (first..first + FRESH_SEEDS)
         .into_par_iter()
-        .map(|seed| {
-            let other = ctx.scales.e(&ctx.residuals_on(x, seed));
+        .map(|seed| ctx.scales.e(&ctx.residuals_on(x, seed)))
+        .collect();
+    spread_of_refits(jac, &own, &others)
+}
+
+/// [`specimen_spread`] from the fit's residuals `own` and each other specimen's `others`.
+fn spread_of_refits(jac: &[Vec<f64>], own: &[f64], others: &[Vec<f64>]) -> Vec<f64> {
+    let n = jac.first().map_or(0, |r| r.len());
+    let seen: Vec<usize> = (0..n)
+        .filter(|&c| jac.iter().any(|row| row[c] != 0.0))
+        .collect();
+    let sub: Vec<Vec<f64>> = jac
+        .iter()
+        .map(|row| seen.iter().map(|&c| row[c]).collect())
+        .collect();
+    let mut spread = vec![0.0; n];
+    let Some(cov) = covariance(&sub, seen.len()) else {
+        return spread;
+    };
+    let shifts: Vec<Vec<f64>> = others
+        .iter()
+        .map(|other| {
             // Jᵀδe over the targets both specimens produced.
-            let mut gradient = vec![0.0; n];
-            for ((row, a), b) in jac.iter().zip(&own).zip(&other) {
+            let mut gradient = vec![0.0; seen.len()];
+            for ((row, a), b) in sub.iter().zip(own).zip(other) {
                 let delta = b - a;
                 if delta.is_finite() && a.abs() < FAILED_Z && b.abs() < FAILED_Z {
                     for (g, r) in gradient.iter_mut().zip(row) {
@@ -124,12 +142,11 @@ fn specimen_spread(ctx: &Context, x: &[f64], jac: &[Vec<f64>]) -> Vec<f64> {
                 .collect()
         })
         .collect();
-    (0..n)
-        .map(|k| {
-            let ms = shifts.iter().map(|s| s[k] * s[k]).sum::<f64>() / shifts.len() as f64;
-            (0.5 * ms).sqrt()
-        })
-        .collect()
+    for (s, &c) in seen.iter().enumerate() {
+        let ms = shifts.iter().map(|v| v[s] * v[s]).sum::<f64>() / shifts.len() as f64;
+        spread[c] = (0.5 * ms).sqrt();
+    }
+    spread
 }
 
 /// How far column `k` of the sensitivities `jac` may move down and up (unit of its range,
@@ -180,6 +197,19 @@ pub(super) fn birge(chi2: f64, n: f64, free: usize) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_parameter_no_residual_sees_leaves_the_others_their_specimen_spread() {
+        // Two residuals, both moved alike by the first parameter and not at all by the
+        // second (the Brazilian's KIc scale without a Brazilian test).
+        let jac = vec![vec![1.0, 0.0], vec![1.0, 0.0]];
+        let own = [0.0, 0.0];
+        // Three specimens whose refits move the first parameter by +1, −1, +1.
+        let others = vec![vec![1.0, 1.0], vec![-1.0, -1.0], vec![1.0, 1.0]];
+        let spread = spread_of_refits(&jac, &own, &others);
+        assert!((spread[0] - 0.5f64.sqrt()).abs() < 1e-12, "{spread:?}");
+        assert_eq!(spread[1], 0.0);
+    }
 
     #[test]
     fn a_profile_far_above_at_none_lifts_the_low_end_off_none() {

@@ -405,61 +405,6 @@ impl Scales {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn residuals(z: &[f64]) -> Vec<Residual> {
-        z.iter()
-            .map(|&z| Residual {
-                name: String::new(),
-                target: 0.0,
-                tol: 1.0,
-                achieved: z,
-                within: z.abs() <= 1.0,
-                z,
-                weight: 1.0,
-            })
-            .collect()
-    }
-
-    #[test]
-    fn a_point_that_scatters_over_the_unseen_specimens_counts_for_less() {
-        let scales = Scales {
-            weight: vec![1.0; 2],
-            noise: vec![1.0; 2],
-        };
-        // Target 0 is stable and the second model mends it (z 5 → 0); target 1 is a point
-        // near a peak that the second model's third specimen passes early (z 1 → −30).
-        let res: Vec<[Vec<Residual>; 2]> = [1.0, 1.0, -30.0]
-            .into_iter()
-            .map(|odd| [residuals(&[5.0, 1.0]), residuals(&[0.0, odd])])
-            .collect();
-        let pairs = scales.unseen_pairs(&res, |_| true);
-        // The variance around the second model on target 1 is 320⅓, pooled with the first's
-        // (zero) 160⅙.
-        let s2 = 1.0 + (320.0 + 1.0 / 3.0) / 2.0;
-        assert!((pairs[2].1 - 900.0 / s2).abs() < 1e-9, "{pairs:?}");
-        let fall: f64 = pairs.iter().map(|(b, a)| b - a).sum();
-        assert!(fall > 69.0, "the mended target decides: {pairs:?}");
-        // Scaled by the noise alone, the odd point would outweigh it.
-        let unscaled: f64 = res.iter().map(|[b, a]| sq(b) - sq(a)).sum();
-        assert!(unscaled < 0.0);
-        // A target that failed on one specimen is left out on every specimen.
-        let mut failed = res.clone();
-        failed[2][1][0].z = FAILED_Z;
-        let pairs = scales.unseen_pairs(&failed, |_| true);
-        assert!(
-            pairs.iter().all(|(b, _)| (b - 1.0 / s2).abs() < 1e-9),
-            "{pairs:?}"
-        );
-    }
-
-    fn sq(r: &[Residual]) -> f64 {
-        r.iter().map(|r| r.z * r.z).sum()
-    }
-}
-
 /// `x` with the `free` parameters moved by `moves` (unit of each range), inside their
 /// bounds.
 fn moved_by(targets: &Targets, x: &[f64], free: &[usize], moves: &[f64]) -> Vec<f64> {
@@ -916,4 +861,59 @@ fn confirmed_ranking(rounds: &[Round], accepted: &[MechanismId]) -> Vec<Candidat
     // Stable: within a class the score order stays.
     out.sort_by_key(order);
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn residuals(z: &[f64]) -> Vec<Residual> {
+        z.iter()
+            .map(|&z| Residual {
+                name: String::new(),
+                target: 0.0,
+                tol: 1.0,
+                achieved: z,
+                within: z.abs() <= 1.0,
+                z,
+                weight: 1.0,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_point_that_scatters_over_the_unseen_specimens_counts_for_less() {
+        let scales = Scales {
+            weight: vec![1.0; 2],
+            noise: vec![1.0; 2],
+        };
+        // Target 0 is stable and the second model mends it (z 5 → 0); target 1 is a point
+        // near a peak that the second model's third specimen passes early (z 1 → −30).
+        let res: Vec<[Vec<Residual>; 2]> = [1.0, 1.0, -30.0]
+            .into_iter()
+            .map(|odd| [residuals(&[5.0, 1.0]), residuals(&[0.0, odd])])
+            .collect();
+        let pairs = scales.unseen_pairs(&res, |_| true);
+        // The variance around the second model on target 1 is 320⅓, pooled with the first's
+        // (zero) 160⅙.
+        let s2 = 1.0 + (320.0 + 1.0 / 3.0) / 2.0;
+        assert!((pairs[2].1 - 900.0 / s2).abs() < 1e-9, "{pairs:?}");
+        let fall: f64 = pairs.iter().map(|(b, a)| b - a).sum();
+        assert!(fall > 69.0, "the mended target decides: {pairs:?}");
+        // Scaled by the noise alone, the odd point would outweigh it.
+        let unscaled: f64 = res.iter().map(|[b, a]| sq(b) - sq(a)).sum();
+        assert!(unscaled < 0.0);
+        // A target that failed on one specimen is left out on every specimen.
+        let mut failed = res.clone();
+        failed[2][1][0].z = FAILED_Z;
+        let pairs = scales.unseen_pairs(&failed, |_| true);
+        assert!(
+            pairs.iter().all(|(b, _)| (b - 1.0 / s2).abs() < 1e-9),
+            "{pairs:?}"
+        );
+    }
+
+    fn sq(r: &[Residual]) -> f64 {
+        r.iter().map(|r| r.z * r.z).sum()
+    }
 }
