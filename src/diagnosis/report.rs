@@ -127,7 +127,7 @@ fn detectable_cell(c: &super::Candidate) -> String {
         (Some(m), Some(true)) => format!("{} (checked)", super::three_figures(m)),
         (Some(m), None) if !super::rank::LIMITS_MEASURED.contains(&c.mechanism) => {
             format!(
-                "not stated (first order {}; never measured)",
+                "not stated (first order {}; unverified)",
                 super::three_figures(m)
             )
         }
