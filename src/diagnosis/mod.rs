@@ -383,22 +383,21 @@ impl Scales {
         res: &[[Vec<Residual>; 2]],
         counted: impl Fn(usize) -> bool,
     ) -> Vec<(f64, f64)> {
-        let kept: Vec<usize> = (0..self.noise.len())
+        // Each target counted, with its scale.
+        let kept: Vec<(usize, f64)> = (0..self.noise.len())
             .filter(|&j| counted(j) && res.iter().flatten().all(|r| r[j].z.abs() < FAILED_Z))
-            .collect();
-        let scale: Vec<f64> = (0..self.noise.len())
             .map(|j| {
                 let around = |m: usize| {
                     let z: Vec<f64> = res.iter().map(|r| r[m][j].z).collect();
                     sample_variance(&z)
                 };
                 let unseen = 0.5 * (around(0) + around(1));
-                self.noise[j].max((1.0 + unseen).sqrt())
+                (j, self.noise[j].max((1.0 + unseen).sqrt()))
             })
             .collect();
         let chi2 = |r: &[Residual]| -> f64 {
             kept.iter()
-                .map(|&j| self.weight[j] * (r[j].z / scale[j]).powi(2))
+                .map(|&(j, scale)| self.weight[j] * (r[j].z / scale).powi(2))
                 .sum()
         };
         res.iter().map(|[ra, rb]| (chi2(ra), chi2(rb))).collect()

@@ -97,7 +97,7 @@ pub(super) fn rank(
     // Its secants and its steps: an evaluation each per mechanism.
     let checked = candidates
         .iter()
-        .filter(|c| LIMITS_MEASURED.contains(&c.1.mechanism))
+        .filter(|c| limit_stated(c.1.mechanism))
         .count();
     if significant(&candidates).is_empty() && ctx.in_time((1 + LIMIT_STEPS) * checked) {
         let fit = Fitted {
@@ -137,8 +137,12 @@ const LIMIT_STEPS: usize = 3;
 /// specimen, every parameter free, tests/diagnosis.rs) and held for these two; for the
 /// bilinear envelope it was contradicted twice and for shear dilation once, and the others'
 /// were never measured (docs/diagnosis.md, item 4). A limit not measured is not said.
-pub(super) const LIMITS_MEASURED: [MechanismId; 2] =
-    [MechanismId::CrackClosure, MechanismId::MatrixStorage];
+const LIMITS_MEASURED: [MechanismId; 2] = [MechanismId::CrackClosure, MechanismId::MatrixStorage];
+
+/// Whether a detection limit of mechanism `id` is stated (and checked): [`LIMITS_MEASURED`].
+pub(super) fn limit_stated(id: MechanismId) -> bool {
+    LIMITS_MEASURED.contains(&id)
+}
 
 /// Checks each candidate's first-order detection limit by simulation, as a calibration
 /// would meet it: recordings made at `x` (residuals `e`) with the mechanism on at
@@ -152,7 +156,7 @@ fn check_limits(ctx: &Context, x: &[f64], e: &[f64], candidates: &mut [Ranked], 
     let checks: Vec<(usize, usize, f64)> = candidates
         .iter()
         .enumerate()
-        .filter(|(_, (_, c, _))| LIMITS_MEASURED.contains(&c.mechanism))
+        .filter(|(_, (_, c, _))| limit_stated(c.mechanism))
         .filter_map(|(k, (i, c, _))| {
             let p = &ctx.targets.parameters[*i];
             let at = (LIMIT_CHECK * c.detectable?).min(p.bounds[1]);
@@ -313,11 +317,9 @@ fn detection_limits(candidates: &[Candidate]) -> String {
         };
         c.detectable.map(|m| format!("{}{unit}", three_figures(m)))
     };
-    let measured = |c: &&Candidate| LIMITS_MEASURED.contains(&c.mechanism);
     let mut hidden: Vec<String> = candidates
         .iter()
-        .filter(measured)
-        .filter(|c| c.limit_held != Some(false))
+        .filter(|c| limit_stated(c.mechanism) && c.limit_held != Some(false))
         .filter_map(|c| {
             let unchecked = if c.limit_held.is_none() {
                 " (unchecked)"
@@ -342,7 +344,7 @@ fn detection_limits(candidates: &[Candidate]) -> String {
         .collect();
     let unmeasured: Vec<&str> = candidates
         .iter()
-        .filter(|c| !measured(c) && c.detectable.is_some())
+        .filter(|c| !limit_stated(c.mechanism) && c.detectable.is_some())
         .map(|c| c.mechanism.name())
         .collect();
     let mut parts = Vec::new();

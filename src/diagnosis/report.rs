@@ -125,7 +125,7 @@ fn detectable_cell(c: &super::Candidate) -> String {
         (None, _) => "nowhere in its range".into(),
         (Some(m), Some(false)) => format!("not claimed (first order {})", super::three_figures(m)),
         (Some(m), Some(true)) => format!("{} (checked)", super::three_figures(m)),
-        (Some(m), None) if !super::rank::LIMITS_MEASURED.contains(&c.mechanism) => {
+        (Some(m), None) if !super::rank::limit_stated(c.mechanism) => {
             format!(
                 "not stated (first order {}; unverified)",
                 super::three_figures(m)
