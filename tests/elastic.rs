@@ -20,27 +20,14 @@ fn platen_solver(model: Model) -> Solver {
 }
 
 /// Compresses to a total platen travel `travel` and relaxes; returns (axial stress, axial
-/// strain, lateral strain) with strains from the specimen's own outline (extension negative).
-fn compress(s: &mut Solver, travel: f64, width: f64, height: f64) -> (f64, f64, f64) {
+/// strain, lateral strain) with strains from the specimen's own outline (extension
+/// negative). The specimen is [`small_rectangle`]'s.
+fn compress(s: &mut Solver, travel: f64) -> (f64, f64, f64) {
     for p in &mut s.platens {
         p.advance = 0.5 * travel;
     }
     assert!(s.relax(1e-5, 50_000), "equilibrium reached");
-    let stress = 0.5 * (s.platens[0].force + s.platens[1].force) / width;
-    let axial = -(gauge(&s.platens[0].points, &s.u, End::Top.outward())
-        + gauge(&s.platens[1].points, &s.u, End::Bottom.outward()))
-        / height;
-    let side = |sign: f64| {
-        let pts =
-            gbm_calibrate::solver::boundary::outline_points(&s.model, |_, n| n.x * sign > 0.9);
-        gauge(
-            &pts,
-            &s.u,
-            gbm_calibrate::specimen::geometry::Vec2::new(sign, 0.0),
-        )
-    };
-    let lateral = -(side(1.0) + side(-1.0)) / width;
-    (stress, axial, lateral)
+    read(s)
 }
 
 fn small_rectangle() -> LabSetup {
@@ -56,8 +43,8 @@ fn small_rectangle() -> LabSetup {
 fn unbreakable_assembly_is_linear() {
     let setup = small_rectangle();
     let mut s = platen_solver(setup.model(setup.rectangle()));
-    let (s1, e1, _) = compress(&mut s, 1e-5, 0.03, 0.06);
-    let (s2, e2, _) = compress(&mut s, 3e-5, 0.03, 0.06);
+    let (s1, e1, _) = compress(&mut s, 1e-5);
+    let (s2, e2, _) = compress(&mut s, 3e-5);
     let (m1, m2) = (s1 / e1, s2 / e2);
     assert!(s2 > 2.5 * s1, "the load grows with the travel");
     assert!(
@@ -67,13 +54,83 @@ fn unbreakable_assembly_is_linear() {
     assert!(s.model.crack_counts() == (0, 0, 0));
 }
 
+/// Equilibrium without time steps (the loading machine's pre-load) is the state the time
+/// steps relax to: the same platen force and strains, for uniform-strain and zoned grains,
+/// with the contacts' nonlinear pre-peak law and crack closure on.
+#[test]
+fn equilibrium_without_time_steps_is_where_the_time_steps_relax_to() {
+    use gbm_calibrate::solver::implicit::InitialStiffness;
+    for zones in [0, 1] {
+        let mut setup = small_rectangle();
+        setup.params = Default::default();
+        setup.params.physics.crack_closure = 3.0;
+        setup.zone_divisions = zones;
+        let model = setup.model(setup.rectangle());
+        let travel = 1.2e-5;
+        let mut stepped = platen_solver(model.clone());
+        // Slowly, as the loading machine does: a sudden travel would crack contacts.
+        let relaxed = {
+            let steps = 20_000;
+            for _ in 0..steps {
+                for p in &mut stepped.platens {
+                    p.advance += 0.5 * travel / steps as f64;
+                }
+                stepped.step();
+            }
+            assert!(stepped.relax(1e-7, 400_000), "the time steps relax");
+            assert_eq!(stepped.cracks.len(), 0);
+            read(&stepped)
+        };
+        let mut implicit = platen_solver(model);
+        let stiffness = InitialStiffness::of(&implicit).expect("K0 factorises");
+        for p in &mut implicit.platens {
+            p.advance = 0.5 * travel;
+        }
+        assert!(
+            implicit.equilibrate(&stiffness, 1e-7, 100),
+            "Newton converges"
+        );
+        let at_rest = read(&implicit);
+        assert_eq!(implicit.cracks.len(), 0);
+        assert!(
+            relaxed.0 > 10e6,
+            "a load well into the pre-peak law: {relaxed:?}"
+        );
+        let (a, b) = (relaxed, at_rest);
+        for (a, b) in [(a.0, b.0), (a.1, b.1), (a.2, b.2)] {
+            assert!(
+                (a / b - 1.0).abs() < 1e-4,
+                "zones {zones}: stepped {a:e}, at rest {b:e}"
+            );
+        }
+    }
+}
+
+/// Axial stress, axial and lateral strain of a [`small_rectangle`] solver as it stands.
+fn read(s: &Solver) -> (f64, f64, f64) {
+    let stress = 0.5 * (s.platens[0].force + s.platens[1].force) / 0.03;
+    let axial = -(gauge(&s.platens[0].points, &s.u, End::Top.outward())
+        + gauge(&s.platens[1].points, &s.u, End::Bottom.outward()))
+        / 0.06;
+    let side = |sign: f64| {
+        let pts =
+            gbm_calibrate::solver::boundary::outline_points(&s.model, |_, n| n.x * sign > 0.9);
+        gauge(
+            &pts,
+            &s.u,
+            gbm_calibrate::specimen::geometry::Vec2::new(sign, 0.0),
+        )
+    };
+    (stress, axial, -(side(1.0) + side(-1.0)) / 0.03)
+}
+
 #[test]
 fn stiff_contacts_recover_the_grains_plane_strain_modulus() {
     let mut setup = small_rectangle();
     setup.mineral = Some(Mineral::Quartz);
     setup.params.contact.stiffness_n = 2000.0;
     let mut s = platen_solver(setup.model(setup.rectangle()));
-    let (stress, axial, lateral) = compress(&mut s, 2e-5, 0.03, 0.06);
+    let (stress, axial, lateral) = compress(&mut s, 2e-5);
     let q = Mineral::Quartz.data();
     let plane_strain = q.young / (1.0 - q.poisson * q.poisson);
     let e = stress / axial;

@@ -99,6 +99,26 @@ fn biaxial_peak_rises_with_confinement() {
     assert!((30.0..75.0).contains(&phi), "φ {phi}");
 }
 
+/// Up to its first microcrack the UCS test is loaded without time steps: its record starts
+/// with states at rest (no step taken), and the time steps take over just below the first
+/// crack.
+#[test]
+fn a_ucs_test_is_loaded_at_rest_up_to_its_first_microcrack() {
+    let out = run(TestKind::Ucs, &LabSetup::default(), &[]);
+    let r = &out.records[0];
+    let at_rest: Vec<_> = r.samples.iter().take_while(|s| s.step == 0).collect();
+    assert!(at_rest.len() >= 4, "{} states at rest", at_rest.len());
+    assert!(at_rest.iter().all(|s| s.unbalanced < 1e-5), "{at_rest:?}");
+    let (last, first_crack) = (at_rest[at_rest.len() - 1], r.cracks[0]);
+    assert!(
+        first_crack.axial_stress > last.axial_stress
+            && first_crack.axial_stress < 1.05 * last.axial_stress,
+        "first crack at {} MPa, the last state at rest {} MPa",
+        first_crack.axial_stress / 1e6,
+        last.axial_stress / 1e6
+    );
+}
+
 /// Halving the loading velocity (the nominal rate and the servo's equilibrium target, which
 /// sets the actual speed) changes the UCS and the crack damage stress by less than 3 %.
 #[test]

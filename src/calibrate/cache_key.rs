@@ -13,7 +13,7 @@ use std::str::FromStr;
 /// move a property a test reports at given parameters and seed (the guard is
 /// `tests::a_simulation_the_cache_holds_is_what_the_simulator_gives`); changes to the
 /// optimisers, the diagnosis or the reports leave it, and the caches of earlier runs stay good.
-pub const SIMULATOR_VERSION: &str = "0.6.0";
+pub const SIMULATOR_VERSION: &str = "0.7.0";
 
 /// One coordinate of the parameter point.
 #[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -173,7 +173,7 @@ mod tests {
             grain_size: 8e-3,
             ..LabSetup::default()
         };
-        let bits: Vec<(String, u64)> = [TestKind::Brazilian, TestKind::Undrained]
+        let bits: Vec<(String, u64)> = [TestKind::Brazilian, TestKind::Ucs, TestKind::Undrained]
             .into_iter()
             .flat_map(|test| run(test, &setup, &Conditions::default()).properties)
             .map(|(k, v)| (k, v.to_bits()))

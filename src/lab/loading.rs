@@ -4,7 +4,8 @@
 use crate::model::contact_law::CrackMode;
 use crate::model::Model;
 use crate::solver::boundary::{gauge, outline_points, End, OutlinePoint, Platen, Pressure};
-use crate::solver::Solver;
+use crate::solver::implicit::InitialStiffness;
+use crate::solver::{Saved, Solver};
 use crate::specimen::geometry::Vec2;
 use serde::{Deserialize, Serialize};
 
@@ -31,6 +32,19 @@ const SERVO_SMOOTHING: f64 = 0.2;
 const MAX_SPEED: f64 = 4.0;
 /// Slowest platen speed of the equilibrium servo, as a fraction of full speed.
 const MIN_SPEED: f64 = 0.02;
+
+/// The implicit pre-load ([`preload`]): axial strain per increment, how often one that
+/// cracks a contact is halved, the unbalanced ratio each increment is solved to (a hundredth
+/// of the servo's), the most iterations per increment and the most increments.
+const PRELOAD_STRAIN: f64 = 1e-4;
+const PRELOAD_HALVINGS: u32 = 4;
+const PRELOAD_TOL: f64 = 5e-6;
+const PRELOAD_ITERATIONS: usize = 200;
+const MAX_PRELOAD_INCREMENTS: usize = 200;
+/// Confinement at rest ([`confine_at_rest`]): the most platen positions tried, and how close
+/// their stress must come to the side pressure.
+const CONFINEMENT_SECANTS: usize = 20;
+const CONFINEMENT_TOL: f64 = 1e-3;
 
 /// Fall of the load below its peak (in deviatoric stress) that marks a compression
 /// specimen's failure, after which the peak stays: the strength is the load at failure, as a
@@ -196,7 +210,7 @@ pub fn run_observed(
     mut observe: impl FnMut(&mut Solver, &Sample),
 ) -> Record {
     let rate = loading.strain_per_step * height;
-    let (mut solver, gauges) = mounted(model, width, height, confinement, rate);
+    let (mut solver, gauges, stiffness) = mounted(model, width, height, confinement, rate);
     let mut samples: Vec<Sample> = Vec::new();
     let mut cracks = Cracks::new(&solver);
     let mut peak = Peak {
@@ -206,9 +220,39 @@ pub fn run_observed(
         settled_after: solver.steps as f64 + SETTLE_STEPS,
     };
     let mut stop = StopReason::StepLimit;
+    // One reading: the sample is pushed, observed and judged; why the test stops, if it does.
+    let mut read = |solver: &mut Solver, cracks: &Cracks, force: f64| {
+        let (axial, lateral) = gauges.strains(solver);
+        samples.push(Sample {
+            step: solver.steps,
+            axial_strain: axial,
+            lateral_strain: lateral,
+            volumetric_strain: axial + lateral,
+            force,
+            axial_stress: force / width,
+            tensile_cracks: cracks.counts[0],
+            shear_cracks: cracks.counts[1],
+            mixed_cracks: cracks.counts[2],
+            unbalanced: solver.unbalanced_ratio(),
+        });
+        observe(solver, &samples[samples.len() - 1]);
+        peak.stop(loading, &samples, confinement)
+    };
+    if let Some(stiffness) = &stiffness {
+        preload(&mut solver, stiffness, height, |solver| {
+            let force = 0.5 * (solver.platens[0].force + solver.platens[1].force);
+            stop = read(solver, &cracks, force).unwrap_or(StopReason::StepLimit);
+            stop == StopReason::StepLimit
+        });
+    }
     let mut speed = 1.0;
     let mut force_sum = 0.0;
-    for k in 1..=MAX_LOADING_STEPS {
+    let steps = if stop == StopReason::StepLimit {
+        MAX_LOADING_STEPS
+    } else {
+        0
+    };
+    for k in 1..=steps {
         // Platens accelerate smoothly: a sudden start sends a stress wave through the sample.
         let ramp = (k as f64 / RAMP_STEPS).min(1.0);
         for p in &mut solver.platens {
@@ -225,27 +269,13 @@ pub fn run_observed(
         // sample's vibrations, and the peak of a noisy record would be biased upwards.
         let force = force_sum / loading.sample_every as f64;
         force_sum = 0.0;
-        let unbalanced = solver.unbalanced_ratio();
         if k as f64 > RAMP_STEPS {
             // Low-pass: a speed that jumps with every reading would itself shake the sample.
-            let wanted = (loading.equilibrium_ratio / unbalanced).clamp(MIN_SPEED, MAX_SPEED);
+            let wanted =
+                (loading.equilibrium_ratio / solver.unbalanced_ratio()).clamp(MIN_SPEED, MAX_SPEED);
             speed += SERVO_SMOOTHING * (wanted - speed);
         }
-        let (axial, lateral) = gauges.strains(&solver);
-        samples.push(Sample {
-            step: solver.steps,
-            axial_strain: axial,
-            lateral_strain: lateral,
-            volumetric_strain: axial + lateral,
-            force,
-            axial_stress: force / width,
-            tensile_cracks: cracks.counts[0],
-            shear_cracks: cracks.counts[1],
-            mixed_cracks: cracks.counts[2],
-            unbalanced,
-        });
-        observe(&mut solver, &samples[samples.len() - 1]);
-        if let Some(reason) = peak.stop(loading, &samples, confinement) {
+        if let Some(reason) = read(&mut solver, &cracks, force) {
             stop = reason;
             break;
         }
@@ -259,9 +289,97 @@ pub fn run_observed(
     }
 }
 
-/// `model` in the machine: between its platens, its sides under `confinement` (applied at
-/// the platens' `rate`), and its gauges zeroed there, where loading starts.
-fn mounted(model: Model, width: f64, height: f64, confinement: f64, rate: f64) -> (Solver, Gauges) {
+/// The loading stage before the first microcrack, without time steps: the platens close by
+/// [`PRELOAD_STRAIN`] at a time and the specimen is brought to equilibrium there
+/// ([`Solver::equilibrate`]); an increment that would crack a contact is halved, down to
+/// [`PRELOAD_HALVINGS`] times, and the time steps take over from the last state at rest,
+/// the first microcrack just ahead of them. `reading` takes the starting state and each
+/// equilibrium state and says whether to go on.
+fn preload(
+    solver: &mut Solver,
+    stiffness: &InitialStiffness,
+    height: f64,
+    mut reading: impl FnMut(&mut Solver) -> bool,
+) {
+    // The state loading starts from, at rest: the record's origin.
+    solver.compute_forces();
+    if !reading(solver) {
+        return;
+    }
+    let mut increment = PRELOAD_STRAIN * height;
+    let mut halvings = 0;
+    for _ in 0..MAX_PRELOAD_INCREMENTS {
+        let before = solver.save();
+        for p in &mut solver.platens {
+            p.advance += 0.5 * increment;
+        }
+        if !at_rest_intact(solver, stiffness, &before) {
+            solver.restore(before);
+            if halvings == PRELOAD_HALVINGS {
+                return;
+            }
+            (increment, halvings) = (0.5 * increment, halvings + 1);
+            continue;
+        }
+        if !reading(solver) {
+            return;
+        }
+    }
+}
+
+/// Brings `solver` to equilibrium without time steps; whether it got there with no contact
+/// cracked since `before`.
+fn at_rest_intact(solver: &mut Solver, stiffness: &InitialStiffness, before: &Saved) -> bool {
+    solver.equilibrate(stiffness, PRELOAD_TOL, PRELOAD_ITERATIONS) && !before.cracked_since(solver)
+}
+
+/// The hydrostatic state `p` without time steps: the side pressure at once, the platens
+/// moved (secants on their stress) until they carry it too; false, the solver as it was, if
+/// that cracks a contact or does not converge.
+fn confine_at_rest(
+    solver: &mut Solver,
+    stiffness: &InitialStiffness,
+    p: f64,
+    width: f64,
+    height: f64,
+) -> bool {
+    let before = solver.save();
+    solver.pressures[0].magnitude = p;
+    let stress = |s: &Solver| 0.5 * (s.platens[0].force + s.platens[1].force) / width;
+    let mut last: Option<(f64, f64)> = None;
+    let mut advance = 0.0;
+    for _ in 0..CONFINEMENT_SECANTS {
+        for pl in &mut solver.platens {
+            pl.advance = 0.5 * advance;
+        }
+        if !at_rest_intact(solver, stiffness, &before) {
+            break;
+        }
+        let now = stress(solver);
+        if (p - now).abs() < CONFINEMENT_TOL * p {
+            return true;
+        }
+        let slope = match last {
+            Some((a, s)) if advance != a => (now - s) / (advance - a),
+            _ => SERVO_MODULUS / height,
+        };
+        last = Some((advance, now));
+        advance += (p - now) / slope;
+    }
+    solver.restore(before);
+    false
+}
+
+/// `model` in the machine: between its platens, its sides under `confinement` (at rest, or
+/// else applied at the platens' `rate`), and its gauges zeroed there, where loading starts;
+/// with its initial stiffness where the time steps need not take it from rest.
+fn mounted(
+    model: Model,
+    width: f64,
+    height: f64,
+    confinement: f64,
+    rate: f64,
+) -> (Solver, Gauges, Option<InitialStiffness>) {
     let platens = platens(&model);
     let left = outline_points(&model, |_, n| n.x < -0.9);
     let right = outline_points(&model, |_, n| n.x > 0.9);
@@ -271,11 +389,19 @@ fn mounted(model: Model, width: f64, height: f64, confinement: f64, rate: f64) -
         magnitude: confinement,
     }];
     let mut solver = Solver::new(model, platens, pressures);
-    if confinement > 0.0 {
+    // Contacts broken from the start keep a history of their path (friction): the time
+    // steps take such a model from rest.
+    let intact = solver.model.points.state.iter().all(|s| s.damage == 0.0);
+    let stiffness = intact.then(|| InitialStiffness::of(&solver)).flatten();
+    if confinement > 0.0
+        && !stiffness
+            .as_ref()
+            .is_some_and(|k| confine_at_rest(&mut solver, k, confinement, width, height))
+    {
         apply_confinement(&mut solver, confinement, width, height, rate);
     }
     let gauges = Gauges::zeroed(left, right, width, height, &solver);
-    (solver, gauges)
+    (solver, gauges, stiffness)
 }
 
 /// The strain gauges, zeroed where loading starts: the platens' points for the axial

@@ -7,10 +7,12 @@
 //! says how close the assembly is to one.
 
 pub mod boundary;
+pub mod implicit;
 
 use crate::model::detection::DETECTION_INTERVAL;
 use crate::model::{CrackEvent, Model};
 use boundary::{Platen, Pressure};
+use implicit::InitialStiffness;
 
 /// Bound on λmax(M⁻¹K) the masses are scaled to. The step Δt = 1 needs ω ≤ 2, and local
 /// damping amplifies a decelerating force by (1 + α): λ ≤ 4/(1 + α) = 2.35 for α = 0.7.
@@ -58,20 +60,42 @@ fn scaled_masses(n: usize, blocks: impl Fn(&mut BlockVisitor)) -> Vec<f64> {
     mass.iter().map(|m| m * bound / STABLE_EIGENVALUE).collect()
 }
 
+/// Visits the stiffest springs of the model and its platens as rank-1 pieces k·g·gᵀ over the
+/// degrees of freedom the solver integrates.
+fn stiffness_blocks(model: &Model, platens: &[Platen], visit: &mut BlockVisitor) {
+    model.for_each_stiffness_block(&mut *visit);
+    for p in platens {
+        p.for_each_stiffness_block(|dofs, g, k| {
+            let (dofs, g) = model.kinematics.restrict_row(dofs, g);
+            visit(&dofs, &g, k);
+        });
+    }
+}
+
 /// Inverse density-scaled masses of the model's degrees of freedom with its platens.
 fn inverse_masses(model: &Model, platens: &[Platen]) -> Vec<f64> {
     scaled_masses(model.dof_count(), |visit| {
-        model.for_each_stiffness_block(&mut *visit);
-        for p in platens {
-            p.for_each_stiffness_block(|dofs, g, k| {
-                let (dofs, g) = model.kinematics.restrict_row(dofs, g);
-                visit(&dofs, &g, k);
-            });
-        }
+        stiffness_blocks(model, platens, visit)
     })
     .iter()
     .map(|&m| if m > 0.0 { 1.0 / m } else { 0.0 })
     .collect()
+}
+
+/// A solver's state saved by [`Solver::save`].
+pub struct Saved {
+    model: Model,
+    q: Vec<f64>,
+    platens: Vec<Platen>,
+    pressures: Vec<Pressure>,
+    cracks: usize,
+}
+
+impl Saved {
+    /// Whether `solver` has cracked a contact since this was saved.
+    pub fn cracked_since(&self, solver: &Solver) -> bool {
+        solver.cracks.len() > self.cracks
+    }
 }
 
 /// The dynamic state of a model under its boundary conditions.
@@ -212,6 +236,50 @@ impl Solver {
         // Each grain on a load path carries about the applied force over the grains across.
         let across = (n as f64).sqrt();
         (unbalanced / n as f64) / (applied / across).max(f64::MIN_POSITIVE)
+    }
+
+    /// Iterates to equilibrium at the present boundary conditions without time steps (a
+    /// modified Newton iteration on `stiffness`) until the unbalanced ratio is below `tol`;
+    /// false if `max_iterations` do not reach it. The state is left at rest.
+    pub fn equilibrate(
+        &mut self,
+        stiffness: &InitialStiffness,
+        tol: f64,
+        max_iterations: usize,
+    ) -> bool {
+        self.v.fill(0.0);
+        for _ in 0..max_iterations {
+            self.compute_forces();
+            if self.unbalanced_ratio() < tol {
+                return true;
+            }
+            for (q, dq) in self.q.iter_mut().zip(stiffness.solve(&self.f)) {
+                *q += dq;
+            }
+        }
+        self.compute_forces();
+        false
+    }
+
+    /// What an attempt that may fail changes: see [`Solver::restore`].
+    pub fn save(&self) -> Saved {
+        Saved {
+            model: self.model.clone(),
+            q: self.q.clone(),
+            platens: self.platens.clone(),
+            pressures: self.pressures.clone(),
+            cracks: self.cracks.len(),
+        }
+    }
+
+    /// Back to the `saved` state: the contacts' histories, displacements, boundaries and
+    /// cracks as they were, at rest.
+    pub fn restore(&mut self, saved: Saved) {
+        (self.model, self.q) = (saved.model, saved.q);
+        (self.platens, self.pressures) = (saved.platens, saved.pressures);
+        self.cracks.truncate(saved.cracks);
+        self.v.fill(0.0);
+        self.compute_forces();
     }
 
     /// Steps without moving the boundaries until equilibrium (`tol`) or `max_steps`.
