@@ -59,7 +59,8 @@ fn unbreakable_assembly_is_linear() {
 /// with the contacts' nonlinear pre-peak law and crack closure on.
 #[test]
 fn equilibrium_without_time_steps_is_where_the_time_steps_relax_to() {
-    use gbm_calibrate::solver::implicit::InitialStiffness;
+    use gbm_calibrate::model::Springs;
+    use gbm_calibrate::solver::implicit::Stiffness;
     for zones in [0, 1] {
         let mut setup = small_rectangle();
         setup.params = Default::default();
@@ -82,12 +83,12 @@ fn equilibrium_without_time_steps_is_where_the_time_steps_relax_to() {
             read(&stepped)
         };
         let mut implicit = platen_solver(model);
-        let stiffness = InitialStiffness::of(&implicit).expect("K0 factorises");
+        let mut stiffness = Stiffness::of(&implicit, Springs::Stiffest).expect("K0 factorises");
         for p in &mut implicit.platens {
             p.advance = 0.5 * travel;
         }
         assert!(
-            implicit.equilibrate(&stiffness, 1e-7, 100),
+            implicit.equilibrate(&mut stiffness, 1e-7, 100),
             "Newton converges"
         );
         let at_rest = read(&implicit);

@@ -19,8 +19,9 @@ use super::{LabSetup, Outcome, TestKind};
 use crate::flow::network::FlowNetwork;
 use crate::flow::steady::joint_volume;
 use crate::lab::analysis::basis;
-use crate::model::Model;
+use crate::model::{Model, Springs};
 use crate::solver::boundary::{gauge, outline_points, OutlinePoint, Pressure};
+use crate::solver::implicit::Stiffness;
 use crate::solver::Solver;
 use crate::specimen::geometry::Vec2;
 use crate::specimen::Shape;
@@ -91,6 +92,7 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> Path {
     let grains_shear = grains_shear(&model);
     // The x faces and the y faces, loaded alike but for the shear increment.
     let mut solver = Solver::new(model, vec![], vec![pair(0, 1), pair(2, 3)]);
+    let mut stiffness = Stiffness::of(&solver, Springs::Stiffest);
     let volume = |m: &Model| joint_volume(&network, m, &setup.hydraulics);
     let v0 = volume(&solver.model);
     // Fluid in the grains' own (rigid) pores shares the joints' pressure: more fluid for the
@@ -117,15 +119,15 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> Path {
                 // too stiff to update inside the explicit steps: its pressure is found by a
                 // bracketed iteration on the mass balance P = Kw·ln(V0/V(P)), the assembly in
                 // equilibrium at each trial pressure.
-                let residual = |solver: &mut Solver, p: f64| {
-                    settle(solver, p);
+                let mut residual = |solver: &mut Solver, p: f64| {
+                    settle(solver, stiffness.as_mut(), p);
                     p - WATER_BULK_MODULUS * ((v0 + stored) / (volume(&solver.model) + stored)).ln()
                 };
                 undrained_pressure(pore, stress, |p| residual(&mut solver, p))
             }
         };
         // (For the undrained test, at the pressure found: its last trial may be another.)
-        settle(&mut solver, pore);
+        settle(&mut solver, stiffness.as_mut(), pore);
         let (exx, eyy) = strains(&solver);
         states.push(State {
             stress,
@@ -137,7 +139,7 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> Path {
     let shear = if drainage == Drainage::Unjacketed {
         grains_shear
     } else {
-        frame_shear(&mut solver, &faces, side, pore)
+        frame_shear(&mut solver, stiffness.as_mut(), &faces, side, pore)
     };
     Path {
         states,
@@ -146,10 +148,10 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> Path {
     }
 }
 
-/// Relaxes the assembly with the joints at pressure `p`.
-fn settle(solver: &mut Solver, p: f64) {
+/// Brings the assembly to equilibrium with the joints at pressure `p`.
+fn settle(solver: &mut Solver, stiffness: Option<&mut Stiffness>, p: f64) {
     solver.model.joint_pressure.fill(p);
-    solver.relax(TOL, MAX_STEPS);
+    solver.settle(stiffness, TOL, MAX_STEPS);
 }
 
 /// The Hill average of the grains' own shear moduli (Pa).
@@ -164,6 +166,7 @@ fn grains_shear(model: &Model) -> f64 {
 /// σxx − σyy = 2G·(εxx − εyy), so the increment ±τ moves εxx − εyy by τ/G.
 fn frame_shear(
     solver: &mut Solver,
+    stiffness: Option<&mut Stiffness>,
     faces: &[(Vec<OutlinePoint>, Vec2); 4],
     side: f64,
     pore: f64,
@@ -171,7 +174,7 @@ fn frame_shear(
     let (exx, eyy) = normal_strains(faces, solver, side);
     solver.pressures[0].magnitude = MAX_STRESS + SHEAR_STRESS;
     solver.pressures[1].magnitude = MAX_STRESS - SHEAR_STRESS;
-    settle(solver, pore);
+    settle(solver, stiffness, pore);
     let (sxx, syy) = normal_strains(faces, solver, side);
     SHEAR_STRESS / ((sxx - syy) - (exx - eyy))
 }

@@ -2,9 +2,9 @@
 //! confining pressure on its sides, recording until a post-peak drop or a strain limit.
 
 use crate::model::contact_law::CrackMode;
-use crate::model::Model;
+use crate::model::{Model, Springs};
 use crate::solver::boundary::{gauge, outline_points, End, OutlinePoint, Platen, Pressure};
-use crate::solver::implicit::InitialStiffness;
+use crate::solver::implicit::Stiffness;
 use crate::solver::{Saved, Solver};
 use crate::specimen::geometry::Vec2;
 use serde::{Deserialize, Serialize};
@@ -210,7 +210,7 @@ pub fn run_observed(
     mut observe: impl FnMut(&mut Solver, &Sample),
 ) -> Record {
     let rate = loading.strain_per_step * height;
-    let (mut solver, gauges, stiffness) = mounted(model, width, height, confinement, rate);
+    let (mut solver, gauges, mut stiffness) = mounted(model, width, height, confinement, rate);
     let mut samples: Vec<Sample> = Vec::new();
     let mut cracks = Cracks::new(&solver);
     let mut peak = Peak {
@@ -238,7 +238,7 @@ pub fn run_observed(
         observe(solver, &samples[samples.len() - 1]);
         peak.stop(loading, &samples, confinement)
     };
-    if let Some(stiffness) = &stiffness {
+    if let Some(stiffness) = &mut stiffness {
         preload(&mut solver, stiffness, height, |solver| {
             let force = 0.5 * (solver.platens[0].force + solver.platens[1].force);
             stop = read(solver, &cracks, force).unwrap_or(StopReason::StepLimit);
@@ -297,7 +297,7 @@ pub fn run_observed(
 /// equilibrium state and says whether to go on.
 fn preload(
     solver: &mut Solver,
-    stiffness: &InitialStiffness,
+    stiffness: &mut Stiffness,
     height: f64,
     mut reading: impl FnMut(&mut Solver) -> bool,
 ) {
@@ -329,7 +329,7 @@ fn preload(
 
 /// Brings `solver` to equilibrium without time steps; whether it got there with no contact
 /// cracked since `before`.
-fn at_rest_intact(solver: &mut Solver, stiffness: &InitialStiffness, before: &Saved) -> bool {
+fn at_rest_intact(solver: &mut Solver, stiffness: &mut Stiffness, before: &Saved) -> bool {
     solver.equilibrate(stiffness, PRELOAD_TOL, PRELOAD_ITERATIONS) && !before.cracked_since(solver)
 }
 
@@ -338,7 +338,7 @@ fn at_rest_intact(solver: &mut Solver, stiffness: &InitialStiffness, before: &Sa
 /// that cracks a contact or does not converge.
 fn confine_at_rest(
     solver: &mut Solver,
-    stiffness: &InitialStiffness,
+    stiffness: &mut Stiffness,
     p: f64,
     width: f64,
     height: f64,
@@ -379,7 +379,7 @@ fn mounted(
     height: f64,
     confinement: f64,
     rate: f64,
-) -> (Solver, Gauges, Option<InitialStiffness>) {
+) -> (Solver, Gauges, Option<Stiffness>) {
     let platens = platens(&model);
     let left = outline_points(&model, |_, n| n.x < -0.9);
     let right = outline_points(&model, |_, n| n.x > 0.9);
@@ -389,13 +389,10 @@ fn mounted(
         magnitude: confinement,
     }];
     let mut solver = Solver::new(model, platens, pressures);
-    // Contacts broken from the start keep a history of their path (friction): the time
-    // steps take such a model from rest.
-    let intact = solver.model.points.state.iter().all(|s| s.damage == 0.0);
-    let stiffness = intact.then(|| InitialStiffness::of(&solver)).flatten();
+    let mut stiffness = Stiffness::of(&solver, Springs::Stiffest);
     if confinement > 0.0
         && !stiffness
-            .as_ref()
+            .as_mut()
             .is_some_and(|k| confine_at_rest(&mut solver, k, confinement, width, height))
     {
         apply_confinement(&mut solver, confinement, width, height, rate);

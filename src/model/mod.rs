@@ -239,6 +239,17 @@ fn slit_faces(contacts: &[Contact], laws: &mut Vec<ContactLaw>, points: &mut Poi
     }
 }
 
+/// Which stiffness the contacts' springs have in [`Model::for_each_stiffness_block`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Springs {
+    /// kn and ks: the stiffest any state gives them.
+    Stiffest,
+    /// Their tangent under the normal stress they carried at the last evaluation of the
+    /// contact forces, the open microcracks closed by it (the pre-peak shape's softening
+    /// left out).
+    Current,
+}
+
 /// Grains, contacts and contact points of one specimen with one set of micro-parameters.
 #[derive(Clone, Debug)]
 pub struct Model {
@@ -488,25 +499,38 @@ impl Model {
         sum.map(|s| s / area)
     }
 
-    /// Calls `visit(dofs, gradient, stiffness)` for rank-1 pieces k·g·gᵀ whose sum bounds the
-    /// initial stiffness matrix entry by entry over the degrees of freedom the solver
-    /// integrates: the normal and shear springs of every contact point, and the zones'
-    /// elasticity (split into positive rank-1 parts).
-    pub fn for_each_stiffness_block(&self, mut visit: impl FnMut(&[usize], &[f64], f64)) {
-        self.for_each_nodal_stiffness_block(|dofs, g, k| {
+    /// Calls `visit(dofs, gradient, stiffness)` for rank-1 pieces k·g·gᵀ whose sum is the
+    /// stiffness matrix over the degrees of freedom the solver integrates, with the contacts'
+    /// `springs`: the normal and shear springs of every contact point, and the zones'
+    /// elasticity (split into positive rank-1 parts). With their stiffest springs the sum
+    /// bounds the stiffness of every state entry by entry.
+    pub fn for_each_stiffness_block(
+        &self,
+        springs: Springs,
+        mut visit: impl FnMut(&[usize], &[f64], f64),
+    ) {
+        self.for_each_nodal_stiffness_block(springs, |dofs, g, k| {
             let (dofs, g) = self.kinematics.restrict_row(dofs, g);
             visit(&dofs, &g, k);
         });
     }
 
     /// [`Model::for_each_stiffness_block`] over the nodal degrees of freedom.
-    fn for_each_nodal_stiffness_block(&self, mut visit: impl FnMut(&[usize], &[f64], f64)) {
+    fn for_each_nodal_stiffness_block(
+        &self,
+        springs: Springs,
+        mut visit: impl FnMut(&[usize], &[f64], f64),
+    ) {
         let p = &self.points;
         for k in 0..p.contact.len() {
             let law = &self.laws[p.law[k] as usize];
             let n = p.normal[k];
             // Open microcracks only soften a contact: kn and ks are its stiffest.
-            for (dir, stiff) in [(n, law.kn), (n.perp(), law.ks)] {
+            let factor = match springs {
+                Springs::Stiffest => 1.0,
+                Springs::Current => law.closure_factor((-p.sigma[k]).max(0.0)),
+            };
+            for (dir, stiff) in [(n, factor * law.kn), (n.perp(), factor * law.ks)] {
                 let (da, ga) = p.anchor_a[k].gradient(dir);
                 let (db, gb) = p.anchor_b[k].gradient(dir);
                 let dofs: [usize; 8] =

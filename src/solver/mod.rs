@@ -10,13 +10,24 @@ pub mod boundary;
 pub mod implicit;
 
 use crate::model::detection::DETECTION_INTERVAL;
-use crate::model::{CrackEvent, Model};
+use crate::model::{CrackEvent, Model, Springs};
 use boundary::{Platen, Pressure};
-use implicit::InitialStiffness;
+use implicit::Stiffness;
 
 /// Bound on λmax(M⁻¹K) the masses are scaled to. The step Δt = 1 needs ω ≤ 2, and local
 /// damping amplifies a decelerating force by (1 + α): λ ≤ 4/(1 + α) = 2.35 for α = 0.7.
 const STABLE_EIGENVALUE: f64 = 2.6;
+
+/// A correction's energy, relative to the first, at which [`Solver::equilibrate`] has
+/// converged: displacements to about a millionth of their change.
+const CORRECTION_ENERGY_TOL: f64 = 1e-12;
+/// Iterations of [`Solver::equilibrate`] after which its stiffness is taken afresh, and
+/// the share of the first correction's energy below which a growing one is roundoff, not
+/// divergence.
+const REFRESH_ITERATIONS: usize = 10;
+const DIVERGENCE_FLOOR: f64 = 1e-6;
+/// Most iterations of [`Solver::settle`] without time steps before it takes them.
+const SETTLE_ITERATIONS: usize = 200;
 
 /// Cundall's local damping coefficient.
 pub const LOCAL_DAMPING: f64 = 0.3;
@@ -60,10 +71,10 @@ fn scaled_masses(n: usize, blocks: impl Fn(&mut BlockVisitor)) -> Vec<f64> {
     mass.iter().map(|m| m * bound / STABLE_EIGENVALUE).collect()
 }
 
-/// Visits the stiffest springs of the model and its platens as rank-1 pieces k·g·gᵀ over the
+/// Visits the `springs` of the model and the platens' as rank-1 pieces k·g·gᵀ over the
 /// degrees of freedom the solver integrates.
-fn stiffness_blocks(model: &Model, platens: &[Platen], visit: &mut BlockVisitor) {
-    model.for_each_stiffness_block(&mut *visit);
+fn stiffness_blocks(model: &Model, springs: Springs, platens: &[Platen], visit: &mut BlockVisitor) {
+    model.for_each_stiffness_block(springs, &mut *visit);
     for p in platens {
         p.for_each_stiffness_block(|dofs, g, k| {
             let (dofs, g) = model.kinematics.restrict_row(dofs, g);
@@ -75,7 +86,7 @@ fn stiffness_blocks(model: &Model, platens: &[Platen], visit: &mut BlockVisitor)
 /// Inverse density-scaled masses of the model's degrees of freedom with its platens.
 fn inverse_masses(model: &Model, platens: &[Platen]) -> Vec<f64> {
     scaled_masses(model.dof_count(), |visit| {
-        stiffness_blocks(model, platens, visit)
+        stiffness_blocks(model, Springs::Stiffest, platens, visit)
     })
     .iter()
     .map(|&m| if m > 0.0 { 1.0 / m } else { 0.0 })
@@ -238,27 +249,69 @@ impl Solver {
         (unbalanced / n as f64) / (applied / across).max(f64::MIN_POSITIVE)
     }
 
-    /// Iterates to equilibrium at the present boundary conditions without time steps (a
-    /// modified Newton iteration on `stiffness`) until the unbalanced ratio is below `tol`;
-    /// false if `max_iterations` do not reach it. The state is left at rest.
+    /// Iterates to equilibrium at the present boundary conditions without time steps, by a
+    /// modified Newton iteration on `stiffness`: until the unbalanced ratio is below `tol`
+    /// and a correction's energy Δq·f has fallen below [`CORRECTION_ENERGY_TOL`] of the
+    /// first's (the ratio weighs only the grains' net forces, which a uniform pressure on
+    /// every face of every grain leaves at zero while it strains them); false if
+    /// `max_iterations` do not get there. Where [`REFRESH_ITERATIONS`] have not, the
+    /// stiffness is taken afresh at the state reached (open microcracks stiffen as they
+    /// close, and the stiffest springs would converge as slowly as they are too stiff); where
+    /// a correction's energy then grows, the state's stiffness was too soft for the way left
+    /// and the stiffest springs, which cannot overshoot, take over again. The state is left
+    /// at rest.
     pub fn equilibrate(
         &mut self,
-        stiffness: &InitialStiffness,
+        stiffness: &mut Stiffness,
         tol: f64,
         max_iterations: usize,
     ) -> bool {
         self.v.fill(0.0);
-        for _ in 0..max_iterations {
+        // Only open microcracks make the state's springs other than the stiffest.
+        let softened = self.model.laws.iter().any(|l| l.crack_compliance > 0.0);
+        let (mut first, mut last) = (None, f64::INFINITY);
+        for k in 1..=max_iterations {
             self.compute_forces();
-            if self.unbalanced_ratio() < tol {
+            let dq = stiffness.solve(&self.f);
+            let energy: f64 = dq.iter().zip(&self.f).map(|(d, f)| d * f).sum();
+            let first = *first.get_or_insert(energy);
+            if energy <= CORRECTION_ENERGY_TOL * first && self.unbalanced_ratio() < tol {
                 return true;
             }
-            for (q, dq) in self.q.iter_mut().zip(stiffness.solve(&self.f)) {
-                *q += dq;
+            let diverging = energy > last && energy > DIVERGENCE_FLOOR * first;
+            if diverging && stiffness.springs() == Springs::Current {
+                *stiffness = Stiffness::of(self, Springs::Stiffest).unwrap_or_else(|| {
+                    unreachable!("the stiffest springs factorised where the softer did")
+                });
+                last = f64::INFINITY;
+                continue;
+            }
+            last = energy;
+            for (q, d) in self.q.iter_mut().zip(dq) {
+                *q += d;
+            }
+            if softened && k % REFRESH_ITERATIONS == 0 {
+                if let Some(current) = Stiffness::of(self, Springs::Current) {
+                    *stiffness = current;
+                }
             }
         }
         self.compute_forces();
         false
+    }
+
+    /// Equilibrium at the present boundary conditions to an unbalanced ratio `tol`: without
+    /// time steps where `stiffness` gets there with no contact cracked, else (from where
+    /// it started) by at most `max_steps` steps; whether it got there.
+    pub fn settle(&mut self, stiffness: Option<&mut Stiffness>, tol: f64, max_steps: u64) -> bool {
+        if let Some(k) = stiffness {
+            let before = self.save();
+            if self.equilibrate(k, tol, SETTLE_ITERATIONS) && !before.cracked_since(self) {
+                return true;
+            }
+            self.restore(before);
+        }
+        self.relax(tol, max_steps)
     }
 
     /// What an attempt that may fail changes: see [`Solver::restore`].
