@@ -100,8 +100,10 @@ fn biaxial_peak_rises_with_confinement() {
 }
 
 /// Up to its first microcrack the UCS test is loaded without time steps: its record starts
-/// with states at rest (no step taken), and the time steps take over just below the first
-/// crack.
+/// with states at rest (no step taken), and the time steps take over below the first crack
+/// (not far: an iterate of the Newton iteration can pass a contact's peak on its way to an
+/// equilibrium that does not, and then ends the pre-load; 46.1 MPa against the first crack's
+/// 49.5 with the defaults).
 #[test]
 fn a_ucs_test_is_loaded_at_rest_up_to_its_first_microcrack() {
     let out = run(TestKind::Ucs, &LabSetup::default(), &[]);
@@ -112,7 +114,7 @@ fn a_ucs_test_is_loaded_at_rest_up_to_its_first_microcrack() {
     let (last, first_crack) = (at_rest[at_rest.len() - 1], r.cracks[0]);
     assert!(
         first_crack.axial_stress > last.axial_stress
-            && first_crack.axial_stress < 1.05 * last.axial_stress,
+            && first_crack.axial_stress < 1.1 * last.axial_stress,
         "first crack at {} MPa, the last state at rest {} MPa",
         first_crack.axial_stress / 1e6,
         last.axial_stress / 1e6

@@ -28,8 +28,11 @@ const SETTLE_STEPS: f64 = 4.0 * RAMP_STEPS;
 const MAX_LOADING_STEPS: u64 = 150_000;
 /// Fraction of the gap to the wanted speed the equilibrium servo closes per sample.
 const SERVO_SMOOTHING: f64 = 0.2;
-/// Fastest platen speed of the servo (while the sample is far inside equilibrium).
-const MAX_SPEED: f64 = 4.0;
+/// Fastest platen speed of the servo (while the sample is far inside equilibrium): the
+/// nominal rate. From a pre-load at rest the servo ran at up to 4× between crack bursts, and
+/// the confined peaks lost their rate independence (σ3 = 10 MPa: 336 MPa, 306 at half the
+/// rate; 309 and 312 capped at 1×, with 3 % more steps).
+const MAX_SPEED: f64 = 1.0;
 /// Slowest platen speed of the equilibrium servo, as a fraction of full speed.
 const MIN_SPEED: f64 = 0.02;
 
