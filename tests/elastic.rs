@@ -59,7 +59,6 @@ fn unbreakable_assembly_is_linear() {
 /// with the contacts' nonlinear pre-peak law and crack closure on.
 #[test]
 fn equilibrium_without_time_steps_is_where_the_time_steps_relax_to() {
-    use gbm_calibrate::model::Springs;
     use gbm_calibrate::solver::implicit::Stiffness;
     for zones in [0, 1] {
         let mut setup = small_rectangle();
@@ -83,7 +82,7 @@ fn equilibrium_without_time_steps_is_where_the_time_steps_relax_to() {
             read(&stepped)
         };
         let mut implicit = platen_solver(model);
-        let mut stiffness = Stiffness::of(&implicit, Springs::Stiffest).expect("K0 factorises");
+        let mut stiffness = Stiffness::of_intact(&implicit).expect("K0 factorises");
         for p in &mut implicit.platens {
             p.advance = 0.5 * travel;
         }
@@ -104,6 +103,28 @@ fn equilibrium_without_time_steps_is_where_the_time_steps_relax_to() {
                 "zones {zones}: stepped {a:e}, at rest {b:e}"
             );
         }
+    }
+}
+
+/// An equilibrium the iteration cannot reach without cracking a contact is refused (the
+/// loading machine then hands the state to the time steps), with open microcracks too, whose
+/// stiffness the iteration takes afresh: an iterate that cracked a contact once made that
+/// stiffness unavailable and the iteration panicked (v0.7.0 before its release).
+#[test]
+fn an_equilibrium_beyond_the_first_crack_is_refused() {
+    use gbm_calibrate::solver::implicit::Stiffness;
+    for theta in [0.0, 5.0] {
+        let mut setup = small_rectangle();
+        setup.params = Default::default();
+        setup.params.contact.stiffness_n = 1.25;
+        setup.params.physics.crack_closure = theta;
+        let mut s = platen_solver(setup.model(setup.rectangle()));
+        let mut stiffness = Stiffness::of_intact(&s).expect("an intact model's stiffness");
+        for p in &mut s.platens {
+            p.advance = 0.5 * 4e-4;
+        }
+        assert!(!s.equilibrate(&mut stiffness, 1e-7, 200), "θ {theta}");
+        assert!(!s.cracks.is_empty(), "θ {theta}: refused for its crack");
     }
 }
 

@@ -19,7 +19,7 @@ use super::{LabSetup, Outcome, TestKind};
 use crate::flow::network::FlowNetwork;
 use crate::flow::steady::joint_volume;
 use crate::lab::analysis::basis;
-use crate::model::{Model, Springs};
+use crate::model::Model;
 use crate::solver::boundary::{gauge, outline_points, OutlinePoint, Pressure};
 use crate::solver::implicit::Stiffness;
 use crate::solver::Solver;
@@ -92,7 +92,7 @@ fn run_path(setup: &LabSetup, drainage: Drainage) -> Path {
     let grains_shear = grains_shear(&model);
     // The x faces and the y faces, loaded alike but for the shear increment.
     let mut solver = Solver::new(model, vec![], vec![pair(0, 1), pair(2, 3)]);
-    let mut stiffness = Stiffness::of(&solver, Springs::Stiffest);
+    let mut stiffness = Stiffness::of_intact(&solver);
     let volume = |m: &Model| joint_volume(&network, m, &setup.hydraulics);
     let v0 = volume(&solver.model);
     // Fluid in the grains' own (rigid) pores shares the joints' pressure: more fluid for the

@@ -2,7 +2,7 @@
 //! confining pressure on its sides, recording until a post-peak drop or a strain limit.
 
 use crate::model::contact_law::CrackMode;
-use crate::model::{Model, Springs};
+use crate::model::Model;
 use crate::solver::boundary::{gauge, outline_points, End, OutlinePoint, Platen, Pressure};
 use crate::solver::implicit::Stiffness;
 use crate::solver::{Saved, Solver};
@@ -392,7 +392,7 @@ fn mounted(
         magnitude: confinement,
     }];
     let mut solver = Solver::new(model, platens, pressures);
-    let mut stiffness = Stiffness::of(&solver, Springs::Stiffest);
+    let mut stiffness = Stiffness::of_intact(&solver);
     if confinement > 0.0
         && !stiffness
             .as_mut()

@@ -31,13 +31,19 @@ pub struct Stiffness {
 }
 
 impl Stiffness {
+    /// The stiffest springs' stiffness of a model none of whose contacts has cracked: a
+    /// cracked one keeps a history of its path (softening, friction) that only the time
+    /// steps follow, so such a model gets none.
+    pub fn of_intact(solver: &Solver) -> Option<Self> {
+        let intact = solver.model.points.state.iter().all(|s| s.damage == 0.0);
+        intact
+            .then(|| Self::of(solver, Springs::Stiffest))
+            .flatten()
+    }
+
     /// The stiffness of `solver`'s model with its contacts' `springs`, and of its platens;
-    /// None where a contact is broken (its friction keeps a history of its path, which only
-    /// the time steps follow) or it does not factorise.
+    /// None where it does not factorise.
     pub fn of(solver: &Solver, springs: Springs) -> Option<Self> {
-        if solver.model.points.state.iter().any(|s| s.damage > 0.0) {
-            return None;
-        }
         let mut row = vec![None; solver.q.len()];
         let mut unknowns = 0;
         for (r, &fixed) in row.iter_mut().zip(&solver.fixed) {

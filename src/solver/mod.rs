@@ -254,7 +254,9 @@ impl Solver {
     /// and a correction's energy Δq·f has fallen below [`CORRECTION_ENERGY_TOL`] of the
     /// first's (the ratio weighs only the grains' net forces, which a uniform pressure on
     /// every face of every grain leaves at zero while it strains them); false if
-    /// `max_iterations` do not get there. Where [`REFRESH_ITERATIONS`] have not, the
+    /// `max_iterations` do not get there or a contact cracks on the way (the caller takes
+    /// such a state back: a crack's history is the time steps'). Where
+    /// [`REFRESH_ITERATIONS`] have not converged, the
     /// stiffness is taken afresh at the state reached (open microcracks stiffen as they
     /// close, and the stiffest springs would converge as slowly as they are too stiff); where
     /// a correction's energy then grows, the state's stiffness was too soft for the way left
@@ -269,9 +271,13 @@ impl Solver {
         self.v.fill(0.0);
         // Only open microcracks make the state's springs other than the stiffest.
         let softened = self.model.laws.iter().any(|l| l.crack_compliance > 0.0);
+        let cracks = self.cracks.len();
         let (mut first, mut last) = (None, f64::INFINITY);
         for k in 1..=max_iterations {
             self.compute_forces();
+            if self.cracks.len() > cracks {
+                return false;
+            }
             let dq = stiffness.solve(&self.f);
             let energy: f64 = dq.iter().zip(&self.f).map(|(d, f)| d * f).sum();
             let first = *first.get_or_insert(energy);
@@ -280,10 +286,10 @@ impl Solver {
             }
             let diverging = energy > last && energy > DIVERGENCE_FLOOR * first;
             if diverging && stiffness.springs() == Springs::Current {
-                *stiffness = Stiffness::of(self, Springs::Stiffest).unwrap_or_else(|| {
-                    unreachable!("the stiffest springs factorised where the softer did")
-                });
-                last = f64::INFINITY;
+                let Some(stiffest) = Stiffness::of(self, Springs::Stiffest) else {
+                    return false;
+                };
+                (*stiffness, last) = (stiffest, f64::INFINITY);
                 continue;
             }
             last = energy;
