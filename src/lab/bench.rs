@@ -15,10 +15,14 @@ pub struct Throughput {
     pub contacts: usize,
     pub points: usize,
     pub steps: u64,
+    /// Force evaluations of the iterations to equilibrium without time steps.
+    pub iterations: u64,
     pub wall_s: f64,
-    /// Contact integration-point updates per second on one thread.
+    /// Contact integration-point updates per second on one thread, a step's or an
+    /// iteration's.
     pub point_updates_per_s: f64,
-    /// Its inverse per step: the cost of one point's update, grains and solver included.
+    /// Its inverse: the cost of one point's update, grains, solver and the iterations'
+    /// sparse solves included.
     pub ns_per_point_step: f64,
     pub ucs_mpa: f64,
 }
@@ -30,6 +34,7 @@ pub fn ucs_throughput(setup: &LabSetup) -> Throughput {
     let r = &out.records[0];
     let m = &r.solver.model;
     let points = m.points.contact.len();
+    let updates = points as f64 * (r.solver.steps + r.solver.iterations) as f64;
     Throughput {
         test: "ucs",
         grains: m.grain_count(),
@@ -38,9 +43,10 @@ pub fn ucs_throughput(setup: &LabSetup) -> Throughput {
         contacts: m.contacts.len(),
         points,
         steps: r.solver.steps,
+        iterations: r.solver.iterations,
         wall_s,
-        point_updates_per_s: points as f64 * r.solver.steps as f64 / wall_s,
-        ns_per_point_step: wall_s * 1e9 / (points as f64 * r.solver.steps as f64),
+        point_updates_per_s: updates / wall_s,
+        ns_per_point_step: wall_s * 1e9 / updates,
         ucs_mpa: out.properties["UCS_MPa"],
     }
 }

@@ -130,6 +130,8 @@ pub struct Solver {
     /// Cracks since the start, in order.
     pub cracks: Vec<CrackEvent>,
     pub steps: u64,
+    /// Force evaluations of the iterations to equilibrium without time steps.
+    pub iterations: u64,
 }
 
 impl Solver {
@@ -151,6 +153,7 @@ impl Solver {
             pressures,
             cracks: Vec::new(),
             steps: 0,
+            iterations: 0,
         }
     }
 
@@ -275,6 +278,7 @@ impl Solver {
         let (mut first, mut last) = (None, f64::INFINITY);
         for k in 1..=max_iterations {
             self.compute_forces();
+            self.iterations += 1;
             if self.cracks.len() > cracks {
                 return false;
             }
