@@ -5,7 +5,7 @@ use crate::model::contact_law::CrackMode;
 use crate::model::Model;
 use crate::solver::boundary::{gauge, outline_points, End, OutlinePoint, Platen, Pressure};
 use crate::solver::implicit::Stiffness;
-use crate::solver::{Saved, Solver};
+use crate::solver::Solver;
 use crate::specimen::geometry::Vec2;
 use serde::{Deserialize, Serialize};
 
@@ -222,7 +222,6 @@ pub fn run_observed(
         failed: false,
         settled_after: solver.steps as f64 + SETTLE_STEPS,
     };
-    let mut stop = StopReason::StepLimit;
     // One reading: the sample is pushed, observed and judged; why the test stops, if it does.
     let mut read = |solver: &mut Solver, cracks: &Cracks, force: f64| {
         let (axial, lateral) = gauges.strains(solver);
@@ -241,20 +240,17 @@ pub fn run_observed(
         observe(solver, &samples[samples.len() - 1]);
         peak.stop(loading, &samples, confinement)
     };
+    let mut stop = None;
     if let Some(stiffness) = &mut stiffness {
         preload(&mut solver, stiffness, height, |solver| {
             let force = 0.5 * (solver.platens[0].force + solver.platens[1].force);
-            stop = read(solver, &cracks, force).unwrap_or(StopReason::StepLimit);
-            stop == StopReason::StepLimit
+            stop = read(solver, &cracks, force);
+            stop.is_none()
         });
     }
     let mut speed = 1.0;
     let mut force_sum = 0.0;
-    let steps = if stop == StopReason::StepLimit {
-        MAX_LOADING_STEPS
-    } else {
-        0
-    };
+    let steps = if stop.is_none() { MAX_LOADING_STEPS } else { 0 };
     for k in 1..=steps {
         // Platens accelerate smoothly: a sudden start sends a stress wave through the sample.
         let ramp = (k as f64 / RAMP_STEPS).min(1.0);
@@ -278,8 +274,8 @@ pub fn run_observed(
                 (loading.equilibrium_ratio / solver.unbalanced_ratio()).clamp(MIN_SPEED, MAX_SPEED);
             speed += SERVO_SMOOTHING * (wanted - speed);
         }
-        if let Some(reason) = read(&mut solver, &cracks, force) {
-            stop = reason;
+        stop = read(&mut solver, &cracks, force);
+        if stop.is_some() {
             break;
         }
     }
@@ -288,7 +284,7 @@ pub fn run_observed(
         cracks: cracks.records,
         solver,
         peak: peak.index,
-        stop,
+        stop: stop.unwrap_or(StopReason::StepLimit),
     }
 }
 
@@ -316,7 +312,7 @@ fn preload(
         for p in &mut solver.platens {
             p.advance += 0.5 * increment;
         }
-        if !at_rest_intact(solver, stiffness, &before) {
+        if !solver.equilibrate(stiffness, PRELOAD_TOL, PRELOAD_ITERATIONS) {
             solver.restore(before);
             if halvings == PRELOAD_HALVINGS {
                 return;
@@ -328,12 +324,6 @@ fn preload(
             return;
         }
     }
-}
-
-/// Brings `solver` to equilibrium without time steps; whether it got there with no contact
-/// cracked since `before`.
-fn at_rest_intact(solver: &mut Solver, stiffness: &mut Stiffness, before: &Saved) -> bool {
-    solver.equilibrate(stiffness, PRELOAD_TOL, PRELOAD_ITERATIONS) && !before.cracked_since(solver)
 }
 
 /// The hydrostatic state `p` without time steps: the side pressure at once, the platens
@@ -355,7 +345,7 @@ fn confine_at_rest(
         for pl in &mut solver.platens {
             pl.advance = 0.5 * advance;
         }
-        if !at_rest_intact(solver, stiffness, &before) {
+        if !solver.equilibrate(stiffness, PRELOAD_TOL, PRELOAD_ITERATIONS) {
             break;
         }
         let now = stress(solver);

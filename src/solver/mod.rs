@@ -102,13 +102,6 @@ pub struct Saved {
     cracks: usize,
 }
 
-impl Saved {
-    /// Whether `solver` has cracked a contact since this was saved.
-    pub fn cracked_since(&self, solver: &Solver) -> bool {
-        solver.cracks.len() > self.cracks
-    }
-}
-
 /// The dynamic state of a model under its boundary conditions.
 pub struct Solver {
     pub model: Model,
@@ -316,7 +309,7 @@ impl Solver {
     pub fn settle(&mut self, stiffness: Option<&mut Stiffness>, tol: f64, max_steps: u64) -> bool {
         if let Some(k) = stiffness {
             let before = self.save();
-            if self.equilibrate(k, tol, SETTLE_ITERATIONS) && !before.cracked_since(self) {
+            if self.equilibrate(k, tol, SETTLE_ITERATIONS) {
                 return true;
             }
             self.restore(before);
