@@ -54,6 +54,14 @@ fn unbreakable_assembly_is_linear() {
     assert!(s.model.crack_counts() == (0, 0, 0));
 }
 
+/// [`small_rectangle`] with the default, breakable contacts and crack closure θ.
+fn breakable_rectangle(theta: f64) -> LabSetup {
+    let mut setup = small_rectangle();
+    setup.params = Default::default();
+    setup.params.physics.crack_closure = theta;
+    setup
+}
+
 /// Equilibrium without time steps (the loading machine's pre-load) is the state the time
 /// steps relax to: the same platen force and strains, for uniform-strain and zoned grains,
 /// with the contacts' nonlinear pre-peak law and crack closure on.
@@ -61,9 +69,7 @@ fn unbreakable_assembly_is_linear() {
 fn equilibrium_without_time_steps_is_where_the_time_steps_relax_to() {
     use gbm_calibrate::solver::implicit::Stiffness;
     for zones in [0, 1] {
-        let mut setup = small_rectangle();
-        setup.params = Default::default();
-        setup.params.physics.crack_closure = 3.0;
+        let mut setup = breakable_rectangle(3.0);
         setup.zone_divisions = zones;
         let model = setup.model(setup.rectangle());
         let travel = 1.2e-5;
@@ -114,10 +120,8 @@ fn equilibrium_without_time_steps_is_where_the_time_steps_relax_to() {
 fn an_equilibrium_beyond_the_first_crack_is_refused() {
     use gbm_calibrate::solver::implicit::Stiffness;
     for theta in [0.0, 5.0] {
-        let mut setup = small_rectangle();
-        setup.params = Default::default();
+        let mut setup = breakable_rectangle(theta);
         setup.params.contact.stiffness_n = 1.25;
-        setup.params.physics.crack_closure = theta;
         let mut s = platen_solver(setup.model(setup.rectangle()));
         let mut stiffness = Stiffness::of_intact(&s).expect("an intact model's stiffness");
         for p in &mut s.platens {
