@@ -243,7 +243,7 @@ pub fn run_observed(
     let mut stop = None;
     if let Some(stiffness) = &mut stiffness {
         preload(&mut solver, stiffness, height, |solver| {
-            let force = 0.5 * (solver.platens[0].force + solver.platens[1].force);
+            let force = platen_force(solver);
             stop = read(solver, &cracks, force);
             stop.is_none()
         });
@@ -258,7 +258,7 @@ pub fn run_observed(
             p.advance += 0.5 * rate * ramp * speed;
         }
         solver.step();
-        let now = 0.5 * (solver.platens[0].force + solver.platens[1].force);
+        let now = platen_force(&solver);
         force_sum += now;
         cracks.hear(&solver, now / width);
         if !k.is_multiple_of(loading.sample_every) {
@@ -338,7 +338,6 @@ fn confine_at_rest(
 ) -> bool {
     let before = solver.save();
     solver.pressures[0].magnitude = p;
-    let stress = |s: &Solver| 0.5 * (s.platens[0].force + s.platens[1].force) / width;
     let mut last: Option<(f64, f64)> = None;
     let mut advance = 0.0;
     for _ in 0..CONFINEMENT_SECANTS {
@@ -348,7 +347,7 @@ fn confine_at_rest(
         if !solver.equilibrate(stiffness, PRELOAD_TOL, PRELOAD_ITERATIONS) {
             break;
         }
-        let now = stress(solver);
+        let now = platen_force(solver) / width;
         if (p - now).abs() < CONFINEMENT_TOL * p {
             return true;
         }
@@ -361,6 +360,11 @@ fn confine_at_rest(
     }
     solver.restore(before);
     false
+}
+
+/// The load the machine's two platens carry: their mean force (N per m of thickness).
+fn platen_force(solver: &Solver) -> f64 {
+    0.5 * (solver.platens[0].force + solver.platens[1].force)
 }
 
 /// `model` in the machine: between its platens, its sides under `confinement` (at rest, or
@@ -548,7 +552,7 @@ fn apply_confinement(solver: &mut Solver, p: f64, width: f64, height: f64, max_r
         let target = p * (k as f64 / CONFINEMENT_RAMP_STEPS).min(1.0);
         solver.pressures[0].magnitude = target;
         solver.step();
-        let stress = 0.5 * (solver.platens[0].force + solver.platens[1].force) / width;
+        let stress = platen_force(solver) / width;
         // The servo closes the stress gap over SERVO_STEPS, slower than the sample's own
         // response, so it neither overshoots nor oscillates.
         let advance =
