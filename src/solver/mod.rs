@@ -251,13 +251,12 @@ impl Solver {
     /// first's (the ratio weighs only the grains' net forces, which a uniform pressure on
     /// every face of every grain leaves at zero while it strains them); false if
     /// `max_iterations` do not get there or a contact cracks on the way (the caller takes
-    /// such a state back: a crack's history is the time steps'). Where
-    /// [`REFRESH_ITERATIONS`] have not converged, the
-    /// stiffness is taken afresh at the state reached (open microcracks stiffen as they
-    /// close, and the stiffest springs would converge as slowly as they are too stiff); where
-    /// a correction's energy then grows, the state's stiffness was too soft for the way left
-    /// and the stiffest springs, which cannot overshoot, take over again. The state is left
-    /// at rest.
+    /// such a state back: a crack's history is the time steps'). Where [`REFRESH_ITERATIONS`]
+    /// have not converged, the stiffness is taken afresh at the state reached (open
+    /// microcracks stiffen as they close, and the stiffest springs would converge as slowly as
+    /// they are too stiff); where a correction's energy then grows, the state's stiffness was
+    /// too soft for the way left and the stiffest springs, which cannot overshoot, take over
+    /// again. The state is left at rest.
     pub fn equilibrate(
         &mut self,
         stiffness: &mut Stiffness,
