@@ -121,6 +121,28 @@ fn a_ucs_test_is_loaded_at_rest_up_to_its_first_microcrack() {
     );
 }
 
+/// A confined specimen is brought to its hydrostatic state without time steps, even where
+/// the first platen position tried overshoots the pressure and the secant steps back: with
+/// LdB's calibrated contacts (4 mm grains, σ3 = 20 MPa) stepping back from the overshoot
+/// used to stall the iteration, and 50 000 time steps then left the specimen 1 % out of
+/// balance before loading began.
+#[test]
+fn a_confinement_is_applied_at_rest() {
+    let mut setup = LabSetup {
+        grain_size: 0.004,
+        ..LabSetup::default()
+    };
+    let c = &mut setup.params.contact;
+    (c.stiffness_n, c.ks_kn, c.tensile_mpa, c.cc_tc) = (17.85, 0.587, 35.7, 0.974);
+    (c.phi_c_deg, c.phi_res_deg, c.kic_scale) = (36.0, 23.1, 2.04);
+    // Loading stops at once: only the mounted state is wanted.
+    setup.loading.max_strain = 1e-5;
+    let out = run(TestKind::Biaxial, &setup, &[20e6]);
+    let start = out.records[0].samples[0];
+    assert_eq!(start.step, 0, "{start:?}");
+    assert!(start.unbalanced < 1e-5, "{start:?}");
+}
+
 /// Halving the loading velocity (the nominal rate and the servo's equilibrium target, which
 /// sets the actual speed) changes the UCS and the crack damage stress by less than 3 %.
 #[test]

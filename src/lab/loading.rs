@@ -337,10 +337,14 @@ fn confine_at_rest(
     height: f64,
 ) -> bool {
     let before = solver.save();
-    solver.pressures[0].magnitude = p;
     let mut last: Option<(f64, f64)> = None;
     let mut advance = 0.0;
     for _ in 0..CONFINEMENT_SECANTS {
+        // Each platen position is tried from rest, not from the last trial: back from a
+        // trial past the pressure the iteration crawled (the LdB fit at σ3 = 20 MPa: 1.6 %
+        // out of balance after 200 iterations, where from rest 4 reach equilibrium).
+        solver.restore(before.clone());
+        solver.pressures[0].magnitude = p;
         for pl in &mut solver.platens {
             pl.advance = 0.5 * advance;
         }

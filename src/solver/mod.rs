@@ -94,6 +94,7 @@ fn inverse_masses(model: &Model, platens: &[Platen]) -> Vec<f64> {
 }
 
 /// A solver's state saved by [`Solver::save`].
+#[derive(Clone)]
 pub struct Saved {
     model: Model,
     q: Vec<f64>,
