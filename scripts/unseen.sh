@@ -7,7 +7,8 @@
 #   scripts/unseen.sh [CASE ...]        (default: every case)
 # from the repository root after `cargo build --release` (or CALIBRATE=path/to/binary);
 # GRAIN=mm sets the grain size (default 6: no coarser for the table). Results in
-# target/unseen/CASE/, one summary line per case on stdout, the tally at the end.
+# target/unseen/CASE/, one summary line per case on stdout, the tally of the cases run at
+# the end.
 set -euo pipefail
 bin=${CALIBRATE:-$(pwd)/target/release/calibrate}
 root=$(pwd)/target/unseen
@@ -34,9 +35,11 @@ cases=(
   "storage-at-limit|matrix_storage=0.00315|0.02"
 )
 
+ran=()
 for line in "${cases[@]}"; do
   IFS='|' read -r name physics noise <<<"$line"
   if [ $# -gt 0 ] && [[ ! " $* " =~ " $name " ]]; then continue; fi
+  ran+=("$name")
   dir=$root/$name
   rm -rf "$dir" && mkdir -p "$dir" && cd "$dir"
   echo "$truth" > truth.json
@@ -77,9 +80,10 @@ PY
   cd - > /dev/null
 done
 
-python3 - "$root" <<'PY'
-import glob, json, sys
-t = [json.load(open(f)) for f in sorted(glob.glob(sys.argv[1] + "/*/tally.json"))]
+# The tally of the cases this invocation ran (older results under target/unseen stay out).
+python3 - "$root" "${ran[@]}" <<'PY'
+import json, sys
+t = [json.load(open(f"{sys.argv[1]}/{name}/tally.json")) for name in sys.argv[2:]]
 hidden = [x for x in t if x["hidden"]]
 print(f"tally over {len(t)} cases: hidden mechanism ranked first and accepted in "
       f"{sum(x['found_first'] for x in hidden)} of {len(hidden)}; false alarms "
