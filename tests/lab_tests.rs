@@ -143,6 +143,27 @@ fn a_confinement_is_applied_at_rest() {
     assert!(start.unbalanced < 1e-5, "{start:?}");
 }
 
+/// A disc whose boundaries hold open microcracks splits as a quasi-static test, the loading
+/// in balance: with a shear spring that followed the present normal stress (closure θ = 18,
+/// the LdB diagnosis's refit) the disc stayed about 13 % out of balance, the servo held the
+/// platens at their slowest, and the step limit came before the disc split.
+#[test]
+fn a_disc_with_open_microcracks_splits_in_balance() {
+    let mut setup = LabSetup {
+        grain_size: 0.008,
+        ..LabSetup::default()
+    };
+    let c = &mut setup.params.contact;
+    (c.stiffness_n, c.ks_kn, c.tensile_mpa, c.cc_tc) = (8.12, 0.979, 32.7, 1.74);
+    (c.phi_c_deg, c.phi_res_deg, c.kic_scale) = (36.2, 15.9, 2.68);
+    setup.params.physics.crack_closure = 18.0;
+    let out = run(TestKind::Brazilian, &setup, &[]);
+    let r = &out.records[0];
+    assert_eq!(r.stop, StopReason::Dropped);
+    let peak = r.peak_sample();
+    assert!(peak.unbalanced < 0.01, "{peak:?}");
+}
+
 /// Halving the loading velocity (the nominal rate and the servo's equilibrium target, which
 /// sets the actual speed) changes the UCS and the crack damage stress by less than 3 %.
 #[test]

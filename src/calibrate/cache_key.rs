@@ -13,7 +13,7 @@ use std::str::FromStr;
 /// move a property a test reports at given parameters and seed (the guard is
 /// `tests::a_simulation_the_cache_holds_is_what_the_simulator_gives`); changes to the
 /// optimisers, the diagnosis or the reports leave it, and the caches of earlier runs stay good.
-pub const SIMULATOR_VERSION: &str = "0.7.1";
+pub const SIMULATOR_VERSION: &str = "0.7.2";
 
 /// One coordinate of the parameter point.
 #[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]

@@ -81,6 +81,9 @@ pub struct PointState {
     pub slip_prev: f64,
     /// Normal opening gained by slip past the shear peak (shear dilation).
     pub dilation: f64,
+    /// Largest compressive stress the point has carried: its open microcracks' closure
+    /// under it sets the shear spring's stiffening ([`ContactLaw::closure_factor`]).
+    pub closed: f64,
 }
 
 impl Default for PointState {
@@ -93,6 +96,7 @@ impl Default for PointState {
             friction: 0.0,
             slip_prev: 0.0,
             dilation: 0.0,
+            closed: 0.0,
         }
     }
 }
@@ -267,7 +271,13 @@ impl PreparedLaw {
         // Both normal branches see the opening less what shear dilation made.
         let un = u - st.dilation;
         let sc = l.closure_stress((-un).max(0.0));
-        let stiffening = l.closure_factor(sc);
+        // The shear spring stiffens with the largest closure the point has carried, not the
+        // present one: one that followed the present normal stress would make the tractions
+        // non-conservative (∂τ/∂u ≠ ∂σ/∂s), and in the time steps that coupling fed a flutter
+        // (a Brazilian disc of the LdB fit with closure stayed 5 % out of balance to its
+        // step limit). Loaded monotonically, as the tests load, the two are the same.
+        st.closed = st.closed.max(sc);
+        let stiffening = l.closure_factor(st.closed);
         let fres = sc * l.tan_phi_res;
         if st.damage >= 1.0 {
             let k = stiffening * l.ks;
@@ -503,6 +513,42 @@ mod tests {
         assert_eq!(linear.crack_void(-1e-5), 0.0);
         // Open in tension, the cracks keep all their void.
         assert!((law.crack_void(1e-6) / umax - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_cycle_of_closure_and_slip_inside_the_largest_closure_does_no_work() {
+        let mut law = MicroParams::default().law(0, 0.0032);
+        law.crack_compliance = 18.0;
+        let l: PreparedLaw = law.into();
+        let mut st = PointState::default();
+        // Closed once to 20 MPa, then around a rectangle inside that closure: 2 MPa → 10 MPa
+        // unslipped, a slip well inside the peak, back to 2 MPa and back unslipped.
+        let closure =
+            |sigma: f64| sigma / law.kn + law.crack_opening() * sigma / (sigma + law.sigma_closure);
+        l.traction(&mut st, -closure(2e7), 0.0);
+        let (c1, c2) = (closure(2e6), closure(1e7));
+        // The peak slip is e·fsh/ks at the least.
+        let s1 = 0.01 * law.cc / law.ks;
+        let corners = [(-c1, 0.0), (-c2, 0.0), (-c2, s1), (-c1, s1), (-c1, 0.0)];
+        let (mut work, mut shear_work) = (0.0, 0.0);
+        let mut last = l.traction(&mut st, -c1, 0.0);
+        for w in corners.windows(2) {
+            let ((u0, s0), (u1, s1)) = (w[0], w[1]);
+            for k in 1..=2000 {
+                let t = k as f64 / 2000.0;
+                let (u, s) = (u0 + t * (u1 - u0), s0 + t * (s1 - s0));
+                let now = l.traction(&mut st, u, s);
+                let (du, ds) = ((u1 - u0) / 2000.0, (s1 - s0) / 2000.0);
+                work += 0.5 * (last.0 + now.0) * du + 0.5 * (last.1 + now.1) * ds;
+                shear_work += (0.5 * (last.1 + now.1) * ds).max(0.0);
+                last = now;
+            }
+        }
+        // Elastic: what the slip stores at 10 MPa comes back at 2 MPa, but for the Coulomb
+        // strength's hold on the pre-peak shape (1.4·10⁻⁴ of it). A shear spring that
+        // followed the present stress kept 59 % (and, run the other way round, gave it out).
+        assert_eq!(st.damage, 0.0);
+        assert!(work.abs() < 1e-3 * shear_work, "{work} of {shear_work}");
     }
 
     #[test]

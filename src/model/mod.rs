@@ -245,8 +245,8 @@ pub enum Springs {
     /// kn and ks: the stiffest any state gives them.
     Stiffest,
     /// Their tangent under the normal stress they carried at the last evaluation of the
-    /// contact forces, the open microcracks closed by it (the pre-peak shape's softening
-    /// left out).
+    /// contact forces, the open microcracks closed by it (the shear spring's by the largest
+    /// it has carried; the pre-peak shape's softening left out).
     Current,
 }
 
@@ -525,12 +525,16 @@ impl Model {
         for k in 0..p.contact.len() {
             let law = &self.laws[p.law[k] as usize];
             let n = p.normal[k];
-            // Open microcracks only soften a contact: kn and ks are its stiffest.
-            let factor = match springs {
-                Springs::Stiffest => 1.0,
-                Springs::Current => law.closure_factor((-p.sigma[k]).max(0.0)),
+            // Open microcracks only soften a contact: kn and ks are its stiffest. The shear
+            // spring stiffens with the largest closure carried (`PointState::closed`).
+            let (normal, shear) = match springs {
+                Springs::Stiffest => (1.0, 1.0),
+                Springs::Current => (
+                    law.closure_factor((-p.sigma[k]).max(0.0)),
+                    law.closure_factor(p.state[k].closed),
+                ),
             };
-            for (dir, stiff) in [(n, factor * law.kn), (n.perp(), factor * law.ks)] {
+            for (dir, stiff) in [(n, normal * law.kn), (n.perp(), shear * law.ks)] {
                 let (da, ga) = p.anchor_a[k].gradient(dir);
                 let (db, gb) = p.anchor_b[k].gradient(dir);
                 let dofs: [usize; 8] =
