@@ -63,11 +63,14 @@ pub(super) struct Refit {
 }
 
 /// Refits with mechanism `m` free on every target and checks it on unseen specimens. It
-/// warm-starts at the best of three: the score's first-order step of the mechanism alone and
-/// its Gauss–Newton step with the fitted parameters' moves, both from the polished fit `x`,
-/// and the step alone from the fit before that polish. The polish fits the base model to
-/// every target, so it gives up the targets the mechanism is needed for (on LdB it trades E
-/// for the hydrostatic K); the unpolished fit kept them, and the mechanism may reconcile both.
+/// warm-starts at the best of five: the score's first-order step of the mechanism alone and
+/// its Gauss–Newton step with the fitted parameters' moves, both from the polished fit `x`;
+/// that Gauss–Newton line at half and twice the step (the step is first order, and closure
+/// acts far from linearly in its magnitude: on the user's-protocol closure case the three
+/// other starts led the search to a χ² above the base model's); and the step alone from the
+/// fit before that polish. The polish fits the base model to every target, so it gives up
+/// the targets the mechanism is needed for (on LdB it trades E for the hydrostatic K); the
+/// unpolished fit kept them, and the mechanism may reconcile both.
 pub(super) fn refit(
     ctx: &Context,
     [x, unpolished]: [&[f64]; 2],
@@ -83,11 +86,17 @@ pub(super) fn refit(
     alone[m] = step;
     let mut kept = unpolished.to_vec();
     kept[m] = step;
-    let joint = moved_by(targets, &alone, free, &s.shift);
+    // Along the Gauss–Newton line, `f` times the step.
+    let along = |f: f64| {
+        let shift: Vec<f64> = s.shift.iter().map(|d| f * d).collect();
+        let mut y = moved_by(targets, x, free, &shift);
+        y[m] = from_unit(p, (f * s.step).clamp(0.05, 1.0));
+        y
+    };
     let mut all_free: Vec<usize> = free.to_vec();
     all_free.push(m);
     let all: Vec<&Target> = targets.targets.iter().collect();
-    let mut starts = vec![alone, joint];
+    let mut starts = vec![alone, along(1.0), along(0.5), along(2.0)];
     if kept != starts[0] {
         starts.push(kept);
     }
