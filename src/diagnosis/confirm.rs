@@ -77,6 +77,7 @@ pub(super) fn confirm(
             at_top,
             refit: refitted,
             reaches_none: None,
+            undecided: false,
         });
     }
     let best = distinct_best(ctx, &at, &mut trials, say);
@@ -93,6 +94,7 @@ pub(super) fn confirm(
             accepted: best == Some(k),
             verdict,
             searched: Some(t.refit.searched),
+            undecided: t.undecided,
         });
     }
     Ok((rounds, best.map(|k| trials.swap_remove(k))))
@@ -104,8 +106,9 @@ pub(super) fn confirm(
 /// mechanism, every other parameter refitted (the round's polished fit), is the profile at
 /// none, and where its χ² lies more than the interval's rise above the refit's, none is
 /// outside the interval whatever the linearisation says (it is local, and a mechanism such
-/// as closure acts most at small magnitudes). Without time for an interval the best passing
-/// trial stands.
+/// as closure acts most at small magnitudes). A passing trial without that interval — its
+/// refit had no search (the interval at its start would be no refit's), or no time is left
+/// for it — is undecided: neither accepted nor rejected.
 fn distinct_best(
     ctx: &Context,
     at: &RoundAt,
@@ -117,23 +120,38 @@ fn distinct_best(
         let with: Vec<usize> = at.free.iter().copied().chain([t.index]).collect();
         let (x, chi2) = (&t.refit.params, t.refit.after.chi2);
         if at.current.chi2 - chi2 > profile_rise(ctx, chi2, with.len()) {
-            return None;
+            return Told::Apart;
+        }
+        if t.refit.searched == 0 {
+            return Told::Untold;
         }
         if !ctx.in_time(with.len() + FRESH_SEEDS as usize) {
-            say("no time left for the interval that must exclude none: the best passing refit stands");
-            return None;
+            say("no time left for the interval that must exclude none");
+            return Told::Untold;
         }
-        magnitude_intervals(ctx, x, &with, &[t.index], chi2).pop()
+        magnitude_intervals(ctx, x, &with, &[t.index], chi2)
+            .pop()
+            .map_or(Told::Apart, Told::Interval)
     })
 }
 
-/// The passing trial with the least BIC whose `interval` (None: not needed, or not taken)
-/// does not reach its mechanism's `none`; a best trial whose interval reaches none fails,
-/// and the next is judged.
+/// Whether a passing trial's magnitude is told from none.
+enum Told {
+    /// Its interval, to be compared with none.
+    Interval(Interval),
+    /// Without an interval: the profile at none lies above it.
+    Apart,
+    /// No interval could be taken.
+    Untold,
+}
+
+/// The passing trial with the least BIC whose magnitude is told from its mechanism's `none`:
+/// a best trial whose interval reaches none fails, one that cannot be told is undecided, and
+/// the next is judged.
 fn least_bic_told_from_none(
     trials: &mut [Trial],
     none: impl Fn(&Trial) -> f64,
-    mut interval: impl FnMut(&Trial) -> Option<Interval>,
+    mut told: impl FnMut(&Trial) -> Told,
 ) -> Option<usize> {
     loop {
         let best = trials
@@ -142,10 +160,14 @@ fn least_bic_told_from_none(
             .filter(|(_, t)| t.passes)
             .min_by(|a, b| a.1.refit.after.bic.total_cmp(&b.1.refit.after.bic))
             .map(|(k, _)| k)?;
-        match interval(&trials[best]) {
-            Some(i) if i.low <= none(&trials[best]) => {
+        match told(&trials[best]) {
+            Told::Interval(i) if i.low <= none(&trials[best]) => {
                 trials[best].passes = false;
                 trials[best].reaches_none = Some(i);
+            }
+            Told::Untold => {
+                trials[best].passes = false;
+                trials[best].undecided = true;
             }
             _ => return Some(best),
         }
@@ -159,6 +181,7 @@ fn verdict(t: &Trial, best: Option<(bool, &Trial)>, current: &Standing, full: us
     let outcome = match (best, t.passes, &t.reaches_none) {
         (Some((true, _)), _, _) => "accepted".to_string(),
         (Some((false, b)), true, _) => format!("passes, but {} fits better", b.mechanism),
+        _ if t.undecided => "undecided: it passes BIC and the held-out check, but the time budget left no search or no time for the 95 % interval that must exclude none before it is accepted".to_string(),
         (_, _, Some(i)) => format!(
             "rejected: its magnitude {} reaches none, so these recordings cannot tell it from its absence",
             i.words()
@@ -231,6 +254,7 @@ mod tests {
             passes,
             at_top: false,
             reaches_none: None,
+            undecided: false,
         }
     }
 
@@ -288,7 +312,7 @@ mod tests {
         let best = least_bic_told_from_none(
             &mut trials,
             |_| 0.0,
-            |t| Some(interval(t.mechanism, lows[t.index])),
+            |t| Told::Interval(interval(t.mechanism, lows[t.index])),
         );
         assert_eq!(best, Some(1));
         assert!(!trials[0].passes);
@@ -299,15 +323,45 @@ mod tests {
     #[test]
     fn none_is_accepted_when_every_interval_reaches_none_and_an_untaken_one_stands() {
         let mut trials = [trial(0, MechanismId::CrackClosure, 10.0, true)];
-        let reaches = |t: &Trial| Some(interval(t.mechanism, 0.0));
+        let reaches = |t: &Trial| Told::Interval(interval(t.mechanism, 0.0));
         assert_eq!(
             least_bic_told_from_none(&mut trials, |_| 0.0, reaches),
             None
         );
         let mut trials = [trial(0, MechanismId::CrackClosure, 10.0, true)];
         assert_eq!(
-            least_bic_told_from_none(&mut trials, |_| 0.0, |_| None),
+            least_bic_told_from_none(&mut trials, |_| 0.0, |_| Told::Apart),
             Some(0)
         );
+    }
+
+    #[test]
+    fn a_passing_refit_without_its_interval_is_undecided_and_the_next_is_judged() {
+        let mut trials = [
+            trial(0, MechanismId::CrackClosure, 10.0, true),
+            trial(1, MechanismId::ShearDilation, 12.0, true),
+        ];
+        let told = |t: &Trial| match t.index {
+            0 => Told::Untold,
+            _ => Told::Apart,
+        };
+        assert_eq!(
+            least_bic_told_from_none(&mut trials, |_| 0.0, told),
+            Some(1)
+        );
+        assert!(trials[0].undecided && !trials[0].passes);
+        let current = Standing {
+            chi2: 20.0,
+            misfit: 20.0,
+            bic: 20.0,
+            free: 2,
+            within: 0,
+        };
+        let words = verdict(&trials[0], Some((false, &trials[1])), &current, 12);
+        assert!(
+            words.starts_with("crack_closure undecided: it passes"),
+            "{words}"
+        );
+        assert!(!trials[1].undecided);
     }
 }

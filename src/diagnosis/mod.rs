@@ -169,6 +169,9 @@ pub struct Round {
     /// Evaluations the tried mechanism's refit searched with.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub searched: Option<usize>,
+    /// The tried mechanism passed but could not be told from none in the time left.
+    #[serde(default)]
+    pub undecided: bool,
 }
 
 impl Round {
@@ -184,6 +187,7 @@ impl Round {
             accepted: false,
             verdict,
             searched: None,
+            undecided: false,
         }
     }
 }
@@ -829,17 +833,22 @@ fn confirmed_ranking(rounds: &[Round], accepted: &[MechanismId]) -> Vec<Candidat
     let Some(first) = rounds.first() else {
         return Vec::new();
     };
-    let rejected: Vec<&MechanismId> = rounds
-        .iter()
-        .filter(|r| !r.accepted)
-        .filter_map(|r| r.tried.as_ref())
-        .filter(|t| !accepted.contains(t))
-        .collect();
+    let tried_by = |undecided: bool| -> Vec<&MechanismId> {
+        rounds
+            .iter()
+            .filter(|r| !r.accepted && r.undecided == undecided)
+            .filter_map(|r| r.tried.as_ref())
+            .filter(|t| !accepted.contains(t))
+            .collect()
+    };
+    let (rejected, undecided) = (tried_by(false), tried_by(true));
     let status = |c: &Candidate| {
         if accepted.contains(&c.mechanism) {
             "accepted"
         } else if rejected.contains(&&c.mechanism) {
             "rejected"
+        } else if undecided.contains(&&c.mechanism) {
+            "undecided"
         } else {
             "untried"
         }
@@ -854,7 +863,7 @@ fn confirmed_ranking(rounds: &[Round], accepted: &[MechanismId]) -> Vec<Candidat
         .collect();
     let order = |c: &Candidate| match c.status.as_str() {
         "accepted" => accepted.iter().position(|a| *a == c.mechanism).unwrap_or(0),
-        "untried" => accepted.len(),
+        "undecided" | "untried" => accepted.len(),
         _ => accepted.len() + 1,
     };
     // Stable: within a class the score order stays.

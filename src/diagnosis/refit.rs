@@ -47,6 +47,8 @@ pub(super) struct Trial {
     pub at_top: bool,
     /// Its magnitude's 95 % interval where that reaches none, which failed it.
     pub reaches_none: Option<Interval>,
+    /// Passing, but without the interval that must tell it from none (`confirm`).
+    pub undecided: bool,
 }
 
 /// What a refit with a mechanism gave.
