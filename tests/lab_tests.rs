@@ -13,6 +13,19 @@ fn run(test: TestKind, setup: &LabSetup, sigma3: &[f64]) -> lab::Outcome {
     lab::run(test, setup, &cond)
 }
 
+/// The default setup at `grain_size` (m) with the contacts' stiffness_n, ks_kn, tensile_mpa,
+/// cc_tc, phi_c_deg, phi_res_deg and kic_scale.
+fn with_contacts(grain_size: f64, [n, ks_kn, tc, cc_tc, phi, phi_res, kic]: [f64; 7]) -> LabSetup {
+    let mut setup = LabSetup {
+        grain_size,
+        ..LabSetup::default()
+    };
+    let c = &mut setup.params.contact;
+    (c.stiffness_n, c.ks_kn, c.tensile_mpa, c.cc_tc) = (n, ks_kn, tc, cc_tc);
+    (c.phi_c_deg, c.phi_res_deg, c.kic_scale) = (phi, phi_res, kic);
+    setup
+}
+
 #[test]
 fn ucs_is_brittle_and_plausible() {
     let out = run(TestKind::Ucs, &LabSetup::default(), &[]);
@@ -128,13 +141,7 @@ fn a_ucs_test_is_loaded_at_rest_up_to_its_first_microcrack() {
 /// balance before loading began.
 #[test]
 fn a_confinement_is_applied_at_rest() {
-    let mut setup = LabSetup {
-        grain_size: 0.004,
-        ..LabSetup::default()
-    };
-    let c = &mut setup.params.contact;
-    (c.stiffness_n, c.ks_kn, c.tensile_mpa, c.cc_tc) = (17.85, 0.587, 35.7, 0.974);
-    (c.phi_c_deg, c.phi_res_deg, c.kic_scale) = (36.0, 23.1, 2.04);
+    let mut setup = with_contacts(0.004, [17.85, 0.587, 35.7, 0.974, 36.0, 23.1, 2.04]);
     // Loading stops at once: only the mounted state is wanted.
     setup.loading.max_strain = 1e-5;
     let out = run(TestKind::Biaxial, &setup, &[20e6]);
@@ -149,13 +156,7 @@ fn a_confinement_is_applied_at_rest() {
 /// platens at their slowest, and the step limit came before the disc split.
 #[test]
 fn a_disc_with_open_microcracks_splits_in_balance() {
-    let mut setup = LabSetup {
-        grain_size: 0.008,
-        ..LabSetup::default()
-    };
-    let c = &mut setup.params.contact;
-    (c.stiffness_n, c.ks_kn, c.tensile_mpa, c.cc_tc) = (8.12, 0.979, 32.7, 1.74);
-    (c.phi_c_deg, c.phi_res_deg, c.kic_scale) = (36.2, 15.9, 2.68);
+    let mut setup = with_contacts(0.008, [8.12, 0.979, 32.7, 1.74, 36.2, 15.9, 2.68]);
     setup.params.physics.crack_closure = 18.0;
     let out = run(TestKind::Brazilian, &setup, &[]);
     let r = &out.records[0];
