@@ -131,7 +131,7 @@ fn distinct_best(
         }
         magnitude_intervals(ctx, x, &with, &[t.index], chi2)
             .pop()
-            .map_or(Told::Apart, Told::Interval)
+            .map_or(Told::Untold, Told::Interval)
     })
 }
 
@@ -321,7 +321,7 @@ mod tests {
     }
 
     #[test]
-    fn none_is_accepted_when_every_interval_reaches_none_and_an_untaken_one_stands() {
+    fn none_is_accepted_when_every_interval_reaches_none_and_a_profile_apart_stands() {
         let mut trials = [trial(0, MechanismId::CrackClosure, 10.0, true)];
         let reaches = |t: &Trial| Told::Interval(interval(t.mechanism, 0.0));
         assert_eq!(
