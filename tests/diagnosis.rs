@@ -259,11 +259,7 @@ fn assert_recovered(d: &Value, id: &str, truth: f64, within: f64) {
 /// The refit's parameter within `within` (relative) of `truth`, and its 95 % interval around
 /// both.
 fn assert_close(d: &Value, id: &str, truth: f64, within: f64) {
-    let v = d["params"][format!("physics.{id}")].as_f64().unwrap();
-    assert!(
-        (v / truth - 1.0).abs() <= within,
-        "{id}: {v} vs truth {truth}"
-    );
+    let v = assert_magnitude(d, id, truth, within);
     let interval = d["intervals"]
         .as_array()
         .unwrap()
@@ -279,6 +275,16 @@ fn assert_close(d: &Value, id: &str, truth: f64, within: f64) {
         low <= truth && truth <= high,
         "{id}: truth {truth} outside {low}–{high}"
     );
+}
+
+/// The refit's parameter within `within` (relative) of `truth`; the parameter.
+fn assert_magnitude(d: &Value, id: &str, truth: f64, within: f64) -> f64 {
+    let v = d["params"][format!("physics.{id}")].as_f64().unwrap();
+    assert!(
+        (v / truth - 1.0).abs() <= within,
+        "{id}: {v} vs truth {truth}"
+    );
+    v
 }
 
 /// How far below its truth crack closure's magnitude may be recovered. Its refit lands in a
@@ -594,11 +600,7 @@ fn under_the_users_protocol_nothing_hidden_is_not_claimed() {
 fn under_the_users_protocol_hidden_crack_closure_is_found_and_recovered() {
     let (d, _) = run(&user_case("user-closure", "crack_closure=6"));
     assert_found(&d, "crack_closure");
-    let v = d["params"]["physics.crack_closure"].as_f64().unwrap();
-    assert!(
-        (v / 6.0 - 1.0).abs() <= CLOSURE_RECOVERY,
-        "crack_closure: {v}"
-    );
+    assert_magnitude(&d, "crack_closure", 6.0, CLOSURE_RECOVERY);
 }
 
 /// Recorded with v0.7.2 (as v0.7.0): storage ranked first and accepted at 0.00393 (−2 %; 95 %

@@ -68,9 +68,8 @@ pub(super) struct Refit {
 /// warm-starts at the best of five: the score's first-order step of the mechanism alone and
 /// its Gauss–Newton step with the fitted parameters' moves, both from the polished fit `x`;
 /// that Gauss–Newton line at half and twice the step (the step is first order, and closure
-/// acts far from linearly in its magnitude: on the user's-protocol closure case the three
-/// other starts led the search to a χ² above the base model's); and the step alone from the
-/// fit before that polish. The polish fits the base model to every target, so it gives up
+/// acts far from linearly in its magnitude); and the step alone from the fit before that
+/// polish. The polish fits the base model to every target, so it gives up
 /// the targets the mechanism is needed for (on LdB it trades E for the hydrostatic K); the
 /// unpolished fit kept them, and the mechanism may reconcile both.
 pub(super) fn refit(
