@@ -264,6 +264,7 @@ mod tests {
             value: 0.2,
             low,
             high: 0.4,
+            profile: Vec::new(),
         }
     }
 

@@ -1,7 +1,7 @@
 //! How closely the recordings and the specimen fix an accepted mechanism's magnitude: its
 //! 95 % interval.
 
-use super::{three_figures, Context, FRESH_SEEDS, FRESH_SEED_OFFSET};
+use super::{moved_by, three_figures, Context, FRESH_SEEDS, FRESH_SEED_OFFSET};
 use crate::calibrate::evidence::{covariance, jacobian};
 use crate::diagnosis::score;
 use crate::model::physics::MechanismId;
@@ -22,7 +22,15 @@ use serde::{Deserialize, Serialize};
 ///   the held-out check's unseen specimens at the final fit gives the magnitude each would
 ///   have given; their spread, with Student's t for so few, widens the interval.
 ///
-/// It is local: it cannot know of a better minimum the refit did not reach.
+/// The recordings' part is then checked by simulation where the time allows: at each end
+/// the model is run with the magnitude there and every other free parameter where the
+/// linearisation moved it, then once more after a Gauss–Newton step of the others from the
+/// simulated residuals. The better point's χ² is no lower than the true profile's there (the
+/// others could only do better), so where it rises less than the linearisation said, the
+/// profile is flatter than linear and the end moves out until a point rises enough (closure
+/// acts less and less per unit as it grows, and shares a valley with the contacts'
+/// stiffness). A rise more than expected narrows nothing: it may be the linearised moves'
+/// own error. A point below the fit says the refit had not found its minimum there.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Interval {
     pub mechanism: MechanismId,
@@ -30,6 +38,9 @@ pub struct Interval {
     /// The interval's ends, within the parameter's bounds.
     pub low: f64,
     pub high: f64,
+    /// The simulated profile points: each magnitude with its χ² rise above the fit.
+    #[serde(default)]
+    pub profile: Vec<[f64; 2]>,
 }
 
 impl Interval {
@@ -37,10 +48,18 @@ impl Interval {
     /// `rise` above the fit (the model without the mechanism, refitted). More than the
     /// interval's `needed` rise contradicts the linearisation, and a quadratic profile through
     /// the fit and that point crosses `needed` at none + (value − none)·(1 − √(needed/rise)).
-    /// A low end the linearisation put above none is its own and stays.
+    /// A low end the linearisation put above none is its own and stays, and none is lifted
+    /// past a simulated profile point below the fit that rose less than `needed`.
     pub fn floor_by_profile(&mut self, none: f64, rise: f64, needed: f64) {
         if self.low <= none && rise > needed && self.value > none {
-            self.low = none + (self.value - none) * (1.0 - (needed / rise).sqrt());
+            let flat_below = self
+                .profile
+                .iter()
+                .filter(|[v, r]| *v < self.value && *r < needed)
+                .map(|[v, _]| *v)
+                .fold(f64::INFINITY, f64::min);
+            self.low =
+                (none + (self.value - none) * (1.0 - (needed / rise).sqrt())).min(flat_below);
         }
     }
 
@@ -82,15 +101,107 @@ pub(super) fn magnitude_intervals(
             let p = &ctx.targets.parameters[m];
             let u = to_unit(p, x[m]);
             let (down, up) = reach(&jac, &room, k, needed);
+            let mut profile = Vec::new();
+            let mut walk = |sign: f64, d: f64| {
+                // The linearised point, then one Gauss–Newton step of the others from its
+                // simulated residuals: the better of the two.
+                let mut rise = |t: f64| {
+                    let y = profile_point(ctx.targets, x, free, k, &jac, t);
+                    let (first, res) = ctx.standing(&y, free.len());
+                    let z = taken_up_at(ctx.targets, &y, free, k, &jac, &ctx.scales.e(&res));
+                    let r = first.chi2.min(ctx.standing(&z, free.len()).0.chi2) - chi2;
+                    profile.push([y[m], r]);
+                    r
+                };
+                let own = if sign < 0.0 { room[k].0 } else { room[k].1 };
+                walk_out(d, own, needed, |t| ctx.in_time(2).then(|| rise(sign * t)))
+            };
+            let (down, up) = (walk(-1.0, down), walk(1.0, up));
             let widen = |d: f64| (d * d + (T95_SPECIMENS * spread[k]).powi(2)).sqrt();
+            profile.sort_by(|a, b| a[0].total_cmp(&b[0]));
             Some(Interval {
                 mechanism: p.name.mechanism().expect("an interval is of a mechanism"),
                 value: x[m],
                 low: from_unit(p, (u - widen(down)).max(0.0)),
                 high: from_unit(p, (u + widen(up)).min(1.0)),
+                profile,
             })
         })
         .collect()
+}
+
+/// Most simulated profile points on each side of an interval.
+const PROFILE_POINTS: usize = 3;
+/// Farthest one profile step reaches, as a multiple of the last end.
+const PROFILE_REACH: f64 = 3.0;
+
+/// One end of an interval's recordings' part (unit of the range, at most `own`, the room to
+/// the bound) from its linearised one `d`, by the simulated χ² `rise` at a distance (None:
+/// no time to simulate it). Where a point rises less than `needed`, the profile through the
+/// fit is taken as quadratic and its crossing, d·√(needed/rise) (at most
+/// [`PROFILE_REACH`]·d), is tried next; the end is the first point that rises enough, or the
+/// last extrapolation.
+fn walk_out(d: f64, own: f64, needed: f64, mut rise: impl FnMut(f64) -> Option<f64>) -> f64 {
+    let mut d = d.min(own);
+    for _ in 0..PROFILE_POINTS {
+        if d <= 0.0 {
+            break;
+        }
+        let Some(r) = rise(d) else { break };
+        if r >= needed {
+            break;
+        }
+        let grow = if r > 0.0 {
+            (needed / r).sqrt().min(PROFILE_REACH)
+        } else {
+            PROFILE_REACH
+        };
+        let next = (d * grow).min(own);
+        if next <= d {
+            break;
+        }
+        d = next;
+    }
+    d
+}
+
+/// The parameters at `x` with column `k` of the free parameters moved by `t` (unit of its
+/// range) and every other one where the linearisation `jac` says it takes up most of that
+/// move.
+fn profile_point(
+    targets: &Targets,
+    x: &[f64],
+    free: &[usize],
+    k: usize,
+    jac: &[Vec<f64>],
+    t: f64,
+) -> Vec<f64> {
+    let mut moved = x.to_vec();
+    let p = &targets.parameters[free[k]];
+    moved[free[k]] = from_unit(p, to_unit(p, x[free[k]]) + t);
+    let change: Vec<f64> = jac.iter().map(|row| row[k] * t).collect();
+    taken_up_at(targets, &moved, free, k, jac, &change)
+}
+
+/// `y` with every free parameter but column `k` moved, within its bounds, to take up what it
+/// can of the residuals' `change` by the sensitivities `jac`: one Gauss–Newton step of the
+/// others with the magnitude held.
+fn taken_up_at(
+    targets: &Targets,
+    y: &[f64],
+    free: &[usize],
+    k: usize,
+    jac: &[Vec<f64>],
+    change: &[f64],
+) -> Vec<f64> {
+    let others: Vec<usize> = (0..free.len()).filter(|&c| c != k).collect();
+    let partners: Vec<Vec<f64>> = jac
+        .iter()
+        .map(|row| others.iter().map(|&c| row[c]).collect())
+        .collect();
+    let at: Vec<usize> = others.iter().map(|&c| free[c]).collect();
+    let moves = score::taken_up(&partners, &room(targets, y, &at), change);
+    moved_by(targets, y, &at, &moves)
 }
 
 /// Per free parameter (unit of its range): the standard deviation of its estimate from one
@@ -218,6 +329,7 @@ mod tests {
             value: 6.0,
             low: 0.0,
             high: 19.8,
+            profile: Vec::new(),
         };
         // χ² 256 above at none, 16 needed: a quadratic profile crosses at 6·(1 − 1/4).
         i.floor_by_profile(0.0, 256.0, 16.0);
@@ -236,6 +348,41 @@ mod tests {
         };
         k.floor_by_profile(0.0, 256.0, 16.0);
         assert_eq!(k.low, 5.0);
+        // A simulated point at 3 that rose only 1 keeps the low end at or below it.
+        let mut f = Interval {
+            low: 0.0,
+            profile: vec![[3.0, 1.0], [0.0, 20.0]],
+            ..i.clone()
+        };
+        f.floor_by_profile(0.0, 256.0, 16.0);
+        assert_eq!(f.low, 3.0);
+    }
+
+    #[test]
+    fn a_profile_flatter_than_linear_moves_the_end_out_and_a_steeper_one_keeps_it() {
+        let needed = 4.0;
+        // The simulated profile crosses `needed` at 0.2, twice the linearised 0.1: a
+        // quadratic through the fit and the first point finds it in one step.
+        let mut points = Vec::new();
+        let flat = |t: f64| {
+            points.push(t);
+            Some(needed * (t / 0.2).powi(2))
+        };
+        let end = walk_out(0.1, 1.0, needed, flat);
+        assert!((end - 0.2).abs() < 1e-12, "{end}");
+        assert_eq!(points.len(), 2);
+        // Steeper than linear: the end stays (no narrowing on a point the linearised moves
+        // may have placed badly), after one point.
+        assert_eq!(walk_out(0.1, 1.0, needed, |t| Some(90.0 * needed * t)), 0.1);
+        // No time to simulate: the linearised end.
+        assert_eq!(walk_out(0.1, 1.0, needed, |_| None), 0.1);
+        // A point below the fit (the refit short of its minimum) reaches out the most a
+        // step may, and no further than the bound.
+        assert!(
+            (walk_out(0.1, 1.0, needed, |t| Some(if t < 0.5 { -1.0 } else { 9.0 })) - 0.9).abs()
+                < 1e-12
+        );
+        assert_eq!(walk_out(0.1, 0.25, needed, |_| Some(0.0)), 0.25);
     }
 
     #[test]

@@ -76,6 +76,13 @@ fn fitted_box(jac: &[Vec<f64>], room: &[(f64, f64)]) -> FittedBox {
     (cols, lo, hi)
 }
 
+/// The moves of the fitted parameters (unit of their ranges, each within its `room`) that
+/// take up most of a change `d` of the residuals: the score's box-constrained least squares.
+pub fn taken_up(jac: &[Vec<f64>], room: &[(f64, f64)], d: &[f64]) -> Vec<f64> {
+    let (cols, lo, hi) = fitted_box(jac, room);
+    box_least_squares(d, &cols, &lo, &hi).1
+}
+
 /// The LM statistic a score must reach for a one-sided p-value below `alpha`.
 pub fn lm_for_p(alpha: f64) -> f64 {
     let (mut lo, mut hi) = (0.0f64, 100.0f64);
