@@ -594,8 +594,9 @@ fn under_the_users_protocol_nothing_hidden_is_not_claimed() {
 /// model polished, closure ranked first and accepted at 3.92 (−35 %), the misfit 3.45 →
 /// 0.300, BIC 99.5 → 35.2 (v0.7.0: 4.18, −30 %; v0.6.1: 4.58, −24 %). Its 95 % interval,
 /// 1.83–5.90, stops short of the truth: the one interval of the suite that misses it. The
-/// interval is local, and the refit settled low in closure's flat valley (see
-/// [`CLOSURE_RECOVERY`]); on the fit's specimen the truth leaves misfit 1.06, the refit 0.30.
+/// refit settled low in closure's flat valley (see [`CLOSURE_RECOVERY`]); on the fit's
+/// specimen the truth leaves misfit 1.06, the refit 0.30. The simulated profile (v0.7.3)
+/// rose enough at both linearised ends and left them where they were.
 #[test]
 fn under_the_users_protocol_hidden_crack_closure_is_found_and_recovered() {
     let (d, _) = run(&user_case("user-closure", "crack_closure=6"));
