@@ -63,14 +63,25 @@ impl Interval {
         }
     }
 
-    /// "0.170, 95 % interval 0.063–0.277".
+    /// "0.170, 95 % interval 0.063–0.277", and where a simulated profile point fitted better
+    /// than the refit, "; at 0.210 the model fits better (χ² 6.6 lower): the refit stopped
+    /// short of its minimum".
     pub fn words(&self) -> String {
-        format!(
+        let mut w = format!(
             "{}, 95 % interval {}–{}",
             three_figures(self.value),
             three_figures(self.low),
             three_figures(self.high)
-        )
+        );
+        let best = self.profile.iter().min_by(|a, b| a[1].total_cmp(&b[1]));
+        if let Some([v, rise]) = best.filter(|p| p[1] < 0.0) {
+            w += &format!(
+                "; at {} the model fits better (χ² {:.1} lower): the refit stopped short of its minimum",
+                three_figures(*v),
+                -rise
+            );
+        }
+        w
     }
 }
 
@@ -356,6 +367,9 @@ mod tests {
         };
         f.floor_by_profile(0.0, 256.0, 16.0);
         assert_eq!(f.low, 3.0);
+        assert!(!f.words().contains("fits better"), "{}", f.words());
+        f.profile.push([7.0, -6.6]);
+        assert!(f.words().ends_with("at 7.00 the model fits better (χ² 6.6 lower): the refit stopped short of its minimum"), "{}", f.words());
     }
 
     #[test]
