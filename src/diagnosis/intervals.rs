@@ -114,18 +114,14 @@ pub(super) fn magnitude_intervals(
             let (down, up) = reach(&jac, &room, k, needed);
             let mut profile = Vec::new();
             let mut walk = |sign: f64, d: f64| {
-                // The linearised point, then one Gauss–Newton step of the others from its
-                // simulated residuals: the better of the two.
-                let mut rise = |t: f64| {
-                    let y = profile_point(ctx.targets, x, free, k, &jac, t);
-                    let (first, res) = ctx.standing(&y, free.len());
-                    let z = taken_up_at(ctx.targets, &y, free, k, &jac, &ctx.scales.e(&res));
-                    let r = first.chi2.min(ctx.standing(&z, free.len()).0.chi2) - chi2;
-                    profile.push([y[m], r]);
-                    r
-                };
                 let own = if sign < 0.0 { room[k].0 } else { room[k].1 };
-                walk_out(d, own, needed, |t| ctx.in_time(2).then(|| rise(sign * t)))
+                walk_out(d, own, needed, |t| {
+                    ctx.in_time(2).then(|| {
+                        let point = simulated_rise(ctx, x, free, k, &jac, chi2, sign * t);
+                        profile.push(point);
+                        point[1]
+                    })
+                })
             };
             let (down, up) = (walk(-1.0, down), walk(1.0, up));
             let widen = |d: f64| (d * d + (T95_SPECIMENS * spread[k]).powi(2)).sqrt();
@@ -187,9 +183,7 @@ fn profile_point(
     jac: &[Vec<f64>],
     t: f64,
 ) -> Vec<f64> {
-    let mut moved = x.to_vec();
-    let p = &targets.parameters[free[k]];
-    moved[free[k]] = from_unit(p, to_unit(p, x[free[k]]) + t);
+    let moved = moved_by(targets, x, &free[k..=k], &[t]);
     let change: Vec<f64> = jac.iter().map(|row| row[k] * t).collect();
     taken_up_at(targets, &moved, free, k, jac, &change)
 }
@@ -205,14 +199,40 @@ fn taken_up_at(
     jac: &[Vec<f64>],
     change: &[f64],
 ) -> Vec<f64> {
-    let others: Vec<usize> = (0..free.len()).filter(|&c| c != k).collect();
-    let partners: Vec<Vec<f64>> = jac
-        .iter()
-        .map(|row| others.iter().map(|&c| row[c]).collect())
-        .collect();
+    let (others, partners) = partners_of(jac, k);
     let at: Vec<usize> = others.iter().map(|&c| free[c]).collect();
     let moves = score::taken_up(&partners, &room(targets, y, &at), change);
     moved_by(targets, y, &at, &moves)
+}
+
+/// The columns of `jac` other than `k`: their indices, and the sensitivities by row.
+fn partners_of(jac: &[Vec<f64>], k: usize) -> (Vec<usize>, Vec<Vec<f64>>) {
+    let n = jac.first().map_or(0, |r| r.len());
+    let others: Vec<usize> = (0..n).filter(|&c| c != k).collect();
+    let partners = jac
+        .iter()
+        .map(|row| others.iter().map(|&c| row[c]).collect())
+        .collect();
+    (others, partners)
+}
+
+/// One simulated profile point at a move `t` of column `k` from the fit `x` (χ² `chi2`):
+/// its magnitude and χ² rise. The linearised point, then one Gauss–Newton step of the others
+/// from its simulated residuals: the better of the two.
+fn simulated_rise(
+    ctx: &Context,
+    x: &[f64],
+    free: &[usize],
+    k: usize,
+    jac: &[Vec<f64>],
+    chi2: f64,
+    t: f64,
+) -> [f64; 2] {
+    let y = profile_point(ctx.targets, x, free, k, jac, t);
+    let (first, res) = ctx.standing(&y, free.len());
+    let z = taken_up_at(ctx.targets, &y, free, k, jac, &ctx.scales.e(&res));
+    let best = first.chi2.min(ctx.standing(&z, free.len()).0.chi2);
+    [y[free[k]], best - chi2]
 }
 
 /// Per free parameter (unit of its range): the standard deviation of its estimate from one
@@ -277,11 +297,7 @@ fn spread_of_refits(jac: &[Vec<f64>], own: &[f64], others: &[Vec<f64>]) -> Vec<f
 /// column only by leaving its bounds (the aperture mimicking matrix storage through the
 /// joints' porosity) takes up no more than its bounds allow.
 pub(super) fn reach(jac: &[Vec<f64>], room: &[(f64, f64)], k: usize, needed: f64) -> (f64, f64) {
-    let others: Vec<usize> = (0..room.len()).filter(|&c| c != k).collect();
-    let partners: Vec<Vec<f64>> = jac
-        .iter()
-        .map(|row| others.iter().map(|&c| row[c]).collect())
-        .collect();
+    let (others, partners) = partners_of(jac, k);
     let partner_room: Vec<(f64, f64)> = others.iter().map(|&c| room[c]).collect();
     // Moving k by +t misses as a mechanism of signature −J_k would at t.
     let side = |sign: f64, own: f64| {
