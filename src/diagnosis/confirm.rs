@@ -189,7 +189,7 @@ fn verdict(t: &Trial, best: Option<(bool, &Trial)>, current: &Standing, full: us
         _ => "rejected".to_string(),
     };
     let mut verdict = format!(
-        "{} {outcome}: BIC {:.1} → {:.1}, held-out {} χ² {:.1} → {:.1} (to fall by > {:.1}, the base model's scatter over them)",
+        "{} {outcome}: BIC {:.1} → {:.1}, held-out {} χ² {:.1} → {:.1} (to fall by > {:.1}, the base model's scatter over them, and on most of them by their share)",
         t.mechanism,
         current.bic,
         after.bic,
@@ -198,6 +198,14 @@ fn verdict(t: &Trial, best: Option<(bool, &Trial)>, current: &Standing, full: us
         held_out.chi2_after,
         held_out.margin
     );
+    let n = held_out.specimens.len();
+    if held_out.chi2_before - held_out.chi2_after > held_out.margin && 2 * held_out.sharing() <= n {
+        verdict += &format!(
+            "; the fall is one packing's, not the mechanism's: only {} of the {n} specimens fell by more than their share ({:.1})",
+            held_out.sharing(),
+            held_out.margin / n as f64
+        );
+    }
     if t.at_top {
         verdict += &format!(
             "; its refit stops at the top of its range ({}): these recordings may ask for more of it than the range allows, or for physics outside the catalogue that it stands in for",
@@ -265,6 +273,7 @@ mod tests {
             low,
             high: 0.4,
             profile: Vec::new(),
+            better: None,
         }
     }
 
@@ -285,6 +294,13 @@ mod tests {
         let large = judge([10.0, 130.0, 20.0]);
         assert_eq!((large.chi2_before, large.chi2_after), (330.0, 160.0));
         assert!(large.passed);
+        // The same sum carried by one specimen alone is that packing's.
+        let alone = judge([100.0, 110.0, 10.0]);
+        assert_eq!(alone.chi2_before - alone.chi2_after, 110.0);
+        assert!(
+            !alone.passed,
+            "one specimen's fall is not the mechanism's"
+        );
     }
 
     #[test]

@@ -41,6 +41,10 @@ pub struct Interval {
     /// The simulated profile points: each magnitude with its χ² rise above the fit.
     #[serde(default)]
     pub profile: Vec<[f64; 2]>,
+    /// Every parameter at the lowest simulated profile point, where it fits better than the
+    /// fit by more than a standard error's rise: the refit stopped short of its minimum.
+    #[serde(skip)]
+    pub better: Option<Vec<f64>>,
 }
 
 impl Interval {
@@ -113,13 +117,17 @@ pub(super) fn magnitude_intervals(
             let u = to_unit(p, x[m]);
             let (down, up) = reach(&jac, &room, k, needed);
             let mut profile = Vec::new();
+            let mut better: Option<(f64, Vec<f64>)> = None;
             let mut walk = |sign: f64, d: f64| {
                 let own = if sign < 0.0 { room[k].0 } else { room[k].1 };
                 walk_out(d, own, needed, |t| {
                     ctx.in_time(2).then(|| {
-                        let point = simulated_rise(ctx, x, free, k, &jac, chi2, sign * t);
-                        profile.push(point);
-                        point[1]
+                        let (y, rise) = simulated_rise(ctx, x, free, k, &jac, chi2, sign * t);
+                        profile.push([y[m], rise]);
+                        if rise < -needed / (Z95 * Z95) && better.as_ref().is_none_or(|b| rise < b.0) {
+                            better = Some((rise, y));
+                        }
+                        rise
                     })
                 })
             };
@@ -132,6 +140,7 @@ pub(super) fn magnitude_intervals(
                 low: from_unit(p, (u - widen(down)).max(0.0)),
                 high: from_unit(p, (u + widen(up)).min(1.0)),
                 profile,
+                better: better.map(|b| b.1),
             })
         })
         .collect()
@@ -217,8 +226,8 @@ fn partners_of(jac: &[Vec<f64>], k: usize) -> (Vec<usize>, Vec<Vec<f64>>) {
 }
 
 /// One simulated profile point at a move `t` of column `k` from the fit `x` (χ² `chi2`):
-/// its magnitude and χ² rise. The linearised point, then one Gauss–Newton step of the others
-/// from its simulated residuals: the better of the two.
+/// its parameters and χ² rise. The linearised point, then one Gauss–Newton step of the
+/// others from its simulated residuals: the better of the two.
 fn simulated_rise(
     ctx: &Context,
     x: &[f64],
@@ -227,12 +236,16 @@ fn simulated_rise(
     jac: &[Vec<f64>],
     chi2: f64,
     t: f64,
-) -> [f64; 2] {
+) -> (Vec<f64>, f64) {
     let y = profile_point(ctx.targets, x, free, k, jac, t);
     let (first, res) = ctx.standing(&y, free.len());
     let z = taken_up_at(ctx.targets, &y, free, k, jac, &ctx.scales.e(&res));
-    let best = first.chi2.min(ctx.standing(&z, free.len()).0.chi2);
-    [y[free[k]], best - chi2]
+    let stepped = ctx.standing(&z, free.len()).0.chi2;
+    if stepped < first.chi2 {
+        (z, stepped - chi2)
+    } else {
+        (y, first.chi2 - chi2)
+    }
 }
 
 /// Per free parameter (unit of its range): the standard deviation of its estimate from one
@@ -357,6 +370,7 @@ mod tests {
             low: 0.0,
             high: 19.8,
             profile: Vec::new(),
+            better: None,
         };
         // χ² 256 above at none, 16 needed: a quadratic profile crosses at 6·(1 − 1/4).
         i.floor_by_profile(0.0, 256.0, 16.0);

@@ -27,8 +27,8 @@ use crate::lab::TestKind;
 use crate::model::physics::{MechanismId, MECHANISMS};
 use crate::targets::misfit::{misfit, residual, Residual, FAILED_Z};
 use crate::targets::space::{from_unit, to_unit};
-use crate::targets::{tests_of, ParamName, Parameter, Scale, Targets};
-use budget::{polish_and_rank_evals, RANK_EVALS};
+use crate::targets::{tests_of, ParamName, Parameter, Scale, Target, Targets};
+use budget::{polish_and_rank_evals, polish_budget, RANK_EVALS};
 use intervals::{magnitude_intervals, Interval};
 use locate::Mismatch;
 use rayon::prelude::*;
@@ -133,9 +133,13 @@ pub struct HeldOut {
 }
 
 impl HeldOut {
-    /// Passed when χ², summed over the specimens, falls by more than its margin. The margin
-    /// is the base model's scatter, not that of the per-specimen falls: with three specimens
-    /// one odd fall sets the latter alone and rejects a true mechanism (docs/diagnosis.md).
+    /// Passed when χ², summed over the specimens, falls by more than its margin, and most
+    /// specimens each fall by more than their equal share of it: a fall one specimen carries
+    /// alone is that packing's, not the mechanism's (hidden bilinear 0.4 refitted as
+    /// heterogeneity fell 59.5, 12.1 and 1.5 against a margin of 59.2; every true mechanism's
+    /// falls were within 20 % of each other). The margin is the base model's scatter, not that
+    /// of the per-specimen falls: with three specimens one odd fall sets the latter alone and
+    /// rejects a true mechanism (docs/diagnosis.md).
     fn judge(test: String, specimens: Vec<(f64, f64)>) -> Self {
         let n = specimens.len() as f64;
         let (chi2_before, chi2_after) = specimens
@@ -143,14 +147,22 @@ impl HeldOut {
             .fold((0.0, 0.0), |(sb, sa), (b, a)| (sb + b, sa + a));
         let before: Vec<f64> = specimens.iter().map(|(b, _)| *b).collect();
         let margin = (n * sample_variance(&before)).sqrt();
-        HeldOut {
+        let mut h = HeldOut {
             test,
             chi2_before,
             chi2_after,
             specimens,
             margin,
-            passed: chi2_before - chi2_after > margin,
-        }
+            passed: false,
+        };
+        h.passed = chi2_before - chi2_after > margin && 2 * h.sharing() > h.specimens.len();
+        h
+    }
+
+    /// How many specimens fall by more than their equal share of the margin.
+    pub fn sharing(&self) -> usize {
+        let share = self.margin / self.specimens.len() as f64;
+        self.specimens.iter().filter(|(b, a)| b - a > share).count()
     }
 }
 
@@ -203,6 +215,10 @@ pub struct Effort {
     pub base_polish: usize,
     pub chi2_calibrated: f64,
     pub chi2_polished: f64,
+    /// Evaluations the final fit was polished again with from a better profile point, after
+    /// the rounds had decided (`settle`); their intervals' simulations among them.
+    #[serde(default)]
+    pub continued: usize,
 }
 
 impl Effort {
@@ -301,6 +317,9 @@ struct Context<'a> {
     eval: Evaluator<'a>,
     targets: &'a Targets,
     scales: Scales,
+    /// The targets as χ² weighs them (each weight over its noise scale squared): the polish
+    /// and the refits minimise the χ² that BIC, the score and the intervals judge them by.
+    judged: Vec<Target>,
     base_free: Vec<usize>,
     /// The mechanisms' parameters, appended to the base model's.
     mechanisms: std::ops::Range<usize>,
@@ -492,7 +511,9 @@ pub fn diagnose(
     };
     // What the first round's polish started from: a refit may start there as well.
     let search = search(&ctx, x, calibrated_x, &base, opts, &mut say)?;
-    let d = conclude(&ctx, search, base, effort, start, &mut say);
+    let (search, intervals, continued) = settle(&ctx, search, opts, &mut say)?;
+    let effort = Effort { continued, ..effort };
+    let d = conclude(&ctx, search, intervals, base, effort, start);
     let json = serde_json::to_string_pretty(&d).map_err(|e| Error::Internal(e.to_string()))?;
     crate::output::write_atomic(&dir.join("diagnosis.json"), json.as_bytes())?;
     // Written; a log that could not keep its simulations is still the user's to know.
@@ -523,6 +544,15 @@ fn context<'a>(
             (1.0 + if s.is_finite() { s * s } else { 0.0 }).sqrt()
         })
         .collect();
+    let judged = targets
+        .targets
+        .iter()
+        .zip(&noise)
+        .map(|(t, n)| Target {
+            weight: t.weight / (n * n),
+            ..t.clone()
+        })
+        .collect();
     Ok(Context {
         eval,
         targets,
@@ -530,6 +560,7 @@ fn context<'a>(
             weight: targets.targets.iter().map(|t| t.weight).collect(),
             noise,
         },
+        judged,
         base_free: base_targets.free(),
         mechanisms: base_targets.parameters.len()..targets.parameters.len(),
         ci_cd: lab_ci_cd(targets),
@@ -555,6 +586,7 @@ fn polish_first(
         base_polish: 0,
         chi2_calibrated: calibrated.chi2,
         chi2_polished: calibrated.chi2,
+        continued: 0,
     };
     if !ctx.in_time(polish_and_rank_evals(free, opts)) {
         say("no time left to polish the base model first: diagnosing at the calibrated fit");
@@ -691,15 +723,66 @@ fn round(
     confirm::confirm(ctx, at, &ranked, opts, say)
 }
 
-/// The diagnosis from where the rounds ended: the mechanisms accepted with their intervals,
-/// what is left unexplained, and the verdict in words.
+/// Most times the final fit is polished again from a better profile point (see [`settle`]).
+const CONTINUATIONS: usize = 2;
+
+/// The accepted mechanisms' intervals at the rounds' final fit, and that fit settled where
+/// the intervals' simulated profile found it short of its minimum: a profile point that fits
+/// better by more than a standard error's rise (the refit stopped in a curved valley, as
+/// closure's with the contacts' stiffness) starts a polish of every free parameter, and the
+/// intervals are taken again at the lower χ² it reaches, at most [`CONTINUATIONS`] times.
+/// The rounds' decisions stand (each was taken at equal effort); the evaluations the
+/// continuation took are returned, to be shown with the effort.
+fn settle(
+    ctx: &Context,
+    mut search: Search,
+    opts: Options,
+    say: &mut dyn FnMut(&str),
+) -> Result<(Search, Vec<Interval>, usize)> {
+    let free: Vec<usize> = ctx.base_free.iter().chain(&search.active).copied().collect();
+    let intervals_in_time = free.len() + FRESH_SEEDS as usize;
+    if search.active.is_empty() {
+        return Ok((search, Vec::new(), 0));
+    }
+    if !ctx.in_time(intervals_in_time) {
+        say("no time left for the recovered magnitudes' intervals");
+        return Ok((search, Vec::new(), 0));
+    }
+    let evaluations = || ctx.eval.history.lock().expect("history").len();
+    let before = evaluations();
+    let take = |s: &Search| final_intervals(ctx, &s.x, &free, &s.active, s.current.chi2, &s.rounds);
+    let mut intervals = take(&search);
+    for _ in 0..CONTINUATIONS {
+        let Some(start) = intervals.iter().find_map(|i| i.better.clone()) else {
+            break;
+        };
+        if !ctx.in_time(polish_budget(free.len(), opts) + intervals_in_time) {
+            break;
+        }
+        let polished = polish(ctx, start, &free, opts)?;
+        let (current, res) = ctx.standing(&polished, free.len());
+        if current.chi2 >= search.current.chi2 {
+            break;
+        }
+        say(&format!(
+            "a profile point fitted better than the refit: polished again from it, χ² {:.1} → {:.1}",
+            search.current.chi2, current.chi2
+        ));
+        (search.x, search.current, search.current_res) = (polished, current, res);
+        intervals = take(&search);
+    }
+    Ok((search, intervals, evaluations() - before))
+}
+
+/// The diagnosis from where the rounds ended: the mechanisms accepted with their
+/// `intervals`, what is left unexplained, and the verdict in words.
 fn conclude(
     ctx: &Context,
     search: Search,
+    intervals: Vec<Interval>,
     base: Baseline,
     effort: Effort,
     start: Instant,
-    say: &mut dyn FnMut(&str),
 ) -> Diagnosis {
     let targets = ctx.targets;
     let Search {
@@ -719,15 +802,6 @@ fn conclude(
         &ctx.scales.unweighted(&current_res),
         ctx.ci_cd,
     );
-    let free: Vec<usize> = ctx.base_free.iter().chain(&active).copied().collect();
-    let intervals = if active.is_empty() {
-        Vec::new()
-    } else if ctx.in_time(free.len() + FRESH_SEEDS as usize) {
-        final_intervals(ctx, &x, &free, &active, current.chi2, &rounds)
-    } else {
-        say("no time left for the recovered magnitudes' intervals");
-        Vec::new()
-    };
     let found: Vec<String> = accepted
         .iter()
         .map(|id| match intervals.iter().find(|i| &i.mechanism == id) {
@@ -796,6 +870,9 @@ fn verdict(
     }
     if effort.unequal() {
         v += "; but the calibration was still falling and no time was left to polish the base model, so part of that fall may be optimisation the base fit lacked";
+    }
+    if effort.continued > 0 {
+        v += &format!("; after the decision the fit was polished again from a profile point that fitted better than the refit ({} evaluations)", effort.continued);
     }
     v
 }

@@ -23,7 +23,7 @@ pub(super) fn polish(
     let stage = Stage {
         name: "polish before scoring",
         params: free.to_vec(),
-        targets: ctx.targets.targets.iter().collect(),
+        targets: ctx.judged.iter().collect(),
         budget: polish_budget(free.len(), opts),
     };
     let fit = calibrate(&ctx.eval, &[stage], Method::Lm, x.clone(), |_| {})
@@ -96,7 +96,7 @@ pub(super) fn refit(
     };
     let mut all_free: Vec<usize> = free.to_vec();
     all_free.push(m);
-    let all: Vec<&Target> = targets.targets.iter().collect();
+    let all: Vec<&Target> = ctx.judged.iter().collect();
     let mut starts = vec![alone, along(1.0), along(0.5), along(2.0)];
     if kept != starts[0] {
         starts.push(kept);
