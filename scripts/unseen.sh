@@ -6,7 +6,8 @@
 # `calibrate diagnose` with their defaults. Needs python3 (for the summary). Usage:
 #   scripts/unseen.sh [CASE ...]        (default: every case)
 # from the repository root after `cargo build --release` (or CALIBRATE=path/to/binary);
-# GRAIN=mm sets the grain size (default 6: no coarser for the table). Results in
+# GRAIN=mm sets the grain size (default 6: no coarser for the table); REDIAGNOSE=1 keeps a
+# case's recordings and calibration from an earlier run and diagnoses them again. Results in
 # target/unseen/CASE/, one summary line per case on stdout, the tally of the cases run at
 # the end.
 set -euo pipefail
@@ -41,14 +42,19 @@ for line in "${cases[@]}"; do
   if [ $# -gt 0 ] && [[ ! " $* " =~ " $name " ]]; then continue; fi
   ran+=("$name")
   dir=$root/$name
-  rm -rf "$dir" && mkdir -p "$dir" && cd "$dir"
-  echo "$truth" > truth.json
-  args=(synth --params truth.json --grain-size "$grain" --noise "$noise"
-        --out rec.json --truth truth-out.json)
-  [ "$physics" != "<none>" ] && args+=(--physics "$physics")
-  "$bin" "${args[@]}"
   start=$(date +%s)
-  "$bin" --targets rec.json --run r --no-diagnose --quiet > /dev/null
+  if [ -n "${REDIAGNOSE:-}" ] && [ -f "$dir/runs/r/best.json" ]; then
+    cd "$dir"
+  else
+    rm -rf "$dir" && mkdir -p "$dir" && cd "$dir"
+    echo "$truth" > truth.json
+    args=(synth --params truth.json --grain-size "$grain" --noise "$noise"
+          --out rec.json --truth truth-out.json)
+    [ "$physics" != "<none>" ] && args+=(--physics "$physics")
+    "$bin" "${args[@]}"
+    start=$(date +%s)
+    "$bin" --targets rec.json --run r --no-diagnose --quiet > /dev/null
+  fi
   "$bin" diagnose runs/r --json --quiet > diagnosis.json
   python3 - "$name" "$(( $(date +%s) - start ))" <<'PY'
 import json, sys

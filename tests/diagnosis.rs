@@ -292,8 +292,10 @@ fn assert_magnitude(d: &Value, id: &str, truth: f64, within: f64) -> f64 {
 /// open microcracks' compliance): an LM search from θ 6.87 at the accepted fit settles at
 /// 6.23 with the misfit within one χ² unit (docs/diagnosis.md). Recovered for 6: 4.56 and
 /// 4.60 (v0.6.x), 4.44 and 4.18 (v0.7.0), each 95 % interval holding the truth; 4.13 beside
-/// storage and 3.92 under the user's protocol (v0.7.2, the refit's five starts).
-const CLOSURE_RECOVERY: f64 = 0.35;
+/// storage and 3.92 under the user's protocol (v0.7.2, the refit's five starts). Since
+/// v0.7.4 the refits minimise the χ² they are judged by: 6.35 (own specimen), 6.91 beside
+/// storage, 4.41 and 5.27 under the user's protocol.
+const CLOSURE_RECOVERY: f64 = 0.30;
 
 #[test]
 fn hidden_crack_closure_is_found_and_recovered() {
@@ -590,18 +592,15 @@ fn under_the_users_protocol_nothing_hidden_is_not_claimed() {
     assert_eq!(d["misfit_before"], d["misfit_after"]);
 }
 
-/// Recorded with v0.7.2: the calibration still falling after its 40 evaluations, the base
-/// model polished, closure ranked first and accepted at 3.92 (−35 %), the misfit 3.45 →
-/// 0.300, BIC 99.5 → 35.2 (v0.7.0: 4.18, −30 %; v0.6.1: 4.58, −24 %). Its 95 % interval,
-/// 1.83–5.90, stops short of the truth: the one interval of the suite that misses it. The
-/// refit settled low in closure's flat valley (see [`CLOSURE_RECOVERY`]); on the fit's
-/// specimen the truth leaves misfit 1.06, the refit 0.30. The simulated profile (v0.7.3)
-/// rose enough at both linearised ends and left them where they were.
+/// Recorded with v0.7.4: the calibration still falling after its 40 evaluations, the base
+/// model polished, closure ranked first and accepted at 4.41 (−26 %; 95 % interval
+/// 2.30–6.52), the misfit after 0.328. Up to v0.7.3 the refit minimised the unscaled misfit
+/// while χ² judged it, and settled lower in closure's flat valley: 3.92 (1.83–5.90, the one
+/// interval of the suite that missed its truth).
 #[test]
 fn under_the_users_protocol_hidden_crack_closure_is_found_and_recovered() {
     let (d, _) = run(&user_case("user-closure", "crack_closure=6"));
-    assert_found(&d, "crack_closure");
-    assert_magnitude(&d, "crack_closure", 6.0, CLOSURE_RECOVERY);
+    assert_recovered(&d, "crack_closure", 6.0, CLOSURE_RECOVERY);
 }
 
 /// Recorded with v0.7.2 (as v0.7.0): storage ranked first and accepted at 0.00393 (−2 %; 95 %
@@ -629,9 +628,8 @@ fn under_the_users_protocol_storage_at_one_and_a_half_times_its_stated_limit_is_
     assert_found(&d, "matrix_storage");
 }
 
-/// Recorded with v0.7.2: closure accepted at 4.82 (−20 %; 2.38–7.25) and storage at
-/// 0.00473 (+18 %; 0.00161–0.00872), the misfit 6.76 → 0.389, BIC 168.9 → 39.6 (v0.7.0:
-/// 5.18 and 0.00404).
+/// Recorded with v0.7.4: closure accepted at 5.27 (−12 %; 2.63–8.03) and storage at 0.0040,
+/// the misfit after 0.064 (v0.7.2: 4.82 and 0.00473, misfit after 0.389).
 #[test]
 fn under_the_users_protocol_two_hidden_mechanisms_are_both_found() {
     let (d, _) = run(&user_case(

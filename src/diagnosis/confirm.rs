@@ -297,10 +297,7 @@ mod tests {
         // The same sum carried by one specimen alone is that packing's.
         let alone = judge([100.0, 110.0, 10.0]);
         assert_eq!(alone.chi2_before - alone.chi2_after, 110.0);
-        assert!(
-            !alone.passed,
-            "one specimen's fall is not the mechanism's"
-        );
+        assert!(!alone.passed, "one specimen's fall is not the mechanism's");
     }
 
     #[test]

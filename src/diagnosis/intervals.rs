@@ -124,7 +124,9 @@ pub(super) fn magnitude_intervals(
                     ctx.in_time(2).then(|| {
                         let (y, rise) = simulated_rise(ctx, x, free, k, &jac, chi2, sign * t);
                         profile.push([y[m], rise]);
-                        if rise < -needed / (Z95 * Z95) && better.as_ref().is_none_or(|b| rise < b.0) {
+                        if rise < -needed / (Z95 * Z95)
+                            && better.as_ref().is_none_or(|b| rise < b.0)
+                        {
                             better = Some((rise, y));
                         }
                         rise

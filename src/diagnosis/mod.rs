@@ -216,7 +216,7 @@ pub struct Effort {
     pub chi2_calibrated: f64,
     pub chi2_polished: f64,
     /// Evaluations the final fit was polished again with from a better profile point, after
-    /// the rounds had decided (`settle`); their intervals' simulations among them.
+    /// the rounds had decided (`settle`).
     #[serde(default)]
     pub continued: usize,
 }
@@ -512,7 +512,10 @@ pub fn diagnose(
     // What the first round's polish started from: a refit may start there as well.
     let search = search(&ctx, x, calibrated_x, &base, opts, &mut say)?;
     let (search, intervals, continued) = settle(&ctx, search, opts, &mut say)?;
-    let effort = Effort { continued, ..effort };
+    let effort = Effort {
+        continued,
+        ..effort
+    };
     let d = conclude(&ctx, search, intervals, base, effort, start);
     let json = serde_json::to_string_pretty(&d).map_err(|e| Error::Internal(e.to_string()))?;
     crate::output::write_atomic(&dir.join("diagnosis.json"), json.as_bytes())?;
@@ -739,7 +742,12 @@ fn settle(
     opts: Options,
     say: &mut dyn FnMut(&str),
 ) -> Result<(Search, Vec<Interval>, usize)> {
-    let free: Vec<usize> = ctx.base_free.iter().chain(&search.active).copied().collect();
+    let free: Vec<usize> = ctx
+        .base_free
+        .iter()
+        .chain(&search.active)
+        .copied()
+        .collect();
     let intervals_in_time = free.len() + FRESH_SEEDS as usize;
     if search.active.is_empty() {
         return Ok((search, Vec::new(), 0));

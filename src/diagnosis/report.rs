@@ -118,7 +118,7 @@ fn effort_section(s: &mut String, e: &super::Effort) {
         );
     }
     if e.continued > 0 {
-        let _ = writeln!(s, "After the rounds had decided, a simulated profile point fitted better than the accepted refit, so the final fit was polished again from it ({} evaluations with its intervals): the magnitudes and the misfit after are that fit's, the decisions the rounds'.", e.continued);
+        let _ = writeln!(s, "After the rounds had decided, a simulated profile point fitted better than the accepted refit, so the final fit was polished again from it ({} evaluations): the magnitudes and the misfit after are that fit's, the decisions the rounds'.", e.continued);
     }
 }
 
