@@ -31,9 +31,11 @@ cases=(
   "platen015|platen_friction=0.15|0.01"
   "closure6-dilation20|crack_closure=6,shear_dilation=20|0.01"
   "storage4-bilinear06|matrix_storage=0.004,bilinear_envelope=0.6|0.01"
-  # 1.5 times the limits the none case states (closure from 1.56, storage from 0.00210).
+  # 1.5 times the limits the none case stated at v0.7.3 (closure from 1.56, storage from
+  # 0.00210) and, for closure, at v0.7.4 (from 1.08; storage 0.00212).
   "closure-at-limit|crack_closure=2.34|0.02"
   "storage-at-limit|matrix_storage=0.00315|0.02"
+  "closure-at-limit-074|crack_closure=1.62|0.02"
 )
 
 ran=()
