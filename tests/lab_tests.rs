@@ -185,3 +185,43 @@ fn ucs_is_quasi_static() {
         );
     }
 }
+
+#[test]
+fn every_test_reports_only_the_properties_a_target_may_name() {
+    // What the targets file is checked against before anything runs (`lab::properties`).
+    let setup = LabSetup {
+        grain_size: 0.008,
+        ..LabSetup::default()
+    };
+    for test in TestKind::ALL {
+        let cond = Conditions {
+            sigma3: if test == TestKind::Envelope {
+                vec![4e6, 8e6]
+            } else {
+                vec![5e6]
+            },
+            dp: None,
+            pore_pressure: if test == TestKind::Biaxial { 2e6 } else { 0.0 },
+        };
+        let named = lab::properties(test, &cond);
+        let outcome = lab::run(test, &setup, &cond);
+        let reported: Vec<&String> = outcome.properties.keys().collect();
+        let unnamed: Vec<&&String> = reported.iter().filter(|k| !named.contains(k)).collect();
+        assert!(
+            unnamed.is_empty(),
+            "{test} reports {unnamed:?} beyond {named:?}"
+        );
+        // Only what some runs cannot measure may be missing.
+        let optional = [
+            "kmin_m2",
+            "kpeak_m2",
+            "sigma_c_MPa",
+            "q",
+            "c_MPa",
+            "phi_deg",
+        ];
+        for key in named.iter().filter(|k| !optional.contains(&k.as_str())) {
+            assert!(reported.contains(&key), "{test} does not report {key}");
+        }
+    }
+}

@@ -116,6 +116,26 @@ fn malformed_targets_exit_2_naming_the_field() {
             "tests.brazilian.diameter_mm",
         ),
         (
+            "a property the test does not report",
+            good.replacen("peak_MPa_at_sigma3_10", "peak_MPa_at_sigma3_15", 1),
+            "targets[8].property",
+        ),
+        (
+            "a ratio over a property the test does not report",
+            good.replacen("\"over\": \"UCS_MPa\"", "\"over\": \"UCS\"", 1),
+            "targets[3].over",
+        ),
+        (
+            "a parameter twice",
+            good.replacen("contact.ks_kn", "contact.stiffness_n", 1),
+            "parameters[1].name",
+        ),
+        (
+            "a target's name twice",
+            good.replacen("\"name\": \"nu\"", "\"name\": \"E\"", 1),
+            "targets[1].name",
+        ),
+        (
             "an unknown basis",
             good.replacen(
                 "\"unit\": \"GPa\"",

@@ -129,7 +129,7 @@ pub fn crack_counts(ucs: &Outcome, targets: &Targets) -> String {
 /// Peak strength against confinement: the model's biaxial (and UCS) peaks against the
 /// laboratory points with their tolerances.
 pub fn envelope(props: &TestProperties, targets: &Targets) -> String {
-    const KEY: &str = "peak_MPa_at_sigma3_";
+    use crate::lab::biaxial::PEAK_KEY as KEY;
     let mut model: Vec<(f64, f64)> = props
         .get(&TestKind::Ucs)
         .and_then(|p| p.get("UCS_MPa"))

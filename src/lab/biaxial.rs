@@ -93,13 +93,21 @@ pub fn envelope_peak(setup: &LabSetup, sigma3: f64) -> f64 {
     compression_properties(&envelope_record(setup, sigma3)).peak
 }
 
+/// The property key of an envelope's peak at confinement `sigma3` (Pa).
+pub fn peak_key(sigma3: f64) -> String {
+    format!("{PEAK_KEY}{}", sigma3 / MPA)
+}
+
+/// What an envelope's peak keys start with, the confinement (MPa) following.
+pub const PEAK_KEY: &str = "peak_MPa_at_sigma3_";
+
 /// An envelope's properties from the peaks (Pa) of its tests at `series`: each peak, and the
 /// linear envelope through them.
 pub fn envelope_properties(series: &[f64], peaks: &[f64]) -> BTreeMap<String, f64> {
     let points: Vec<(f64, f64)> = series.iter().copied().zip(peaks.iter().copied()).collect();
     let mut p = BTreeMap::new();
     for &(s3, s1) in &points {
-        p.insert(format!("peak_MPa_at_sigma3_{}", s3 / MPA), s1 / MPA);
+        p.insert(peak_key(s3), s1 / MPA);
     }
     if let Some(e) = fit_envelope(&points) {
         p.insert("sigma_c_MPa".into(), e.sigma_c / MPA);

@@ -326,4 +326,68 @@ pub fn run(test: TestKind, setup: &LabSetup, cond: &Conditions) -> Outcome {
     }
 }
 
+/// The property keys [`run`] reports for `test` under `cond`: what a target may name. A test
+/// leaves one out where it could not be measured (kmin where k never fell, the envelope's
+/// line where fewer than two peaks were reached), never reports another.
+pub fn properties(test: TestKind, cond: &Conditions) -> Vec<String> {
+    const COMPRESSION: [&str; 4] = ["sigma3_MPa", "peak_MPa", "CI_MPa", "CD_MPa"];
+    let keys: Vec<&str> = match test {
+        TestKind::Ucs => vec![
+            "E_GPa",
+            "nu",
+            "E_plane_GPa",
+            "nu_plane",
+            "UCS_MPa",
+            "CI_MPa",
+            "CD_MPa",
+        ],
+        TestKind::Biaxial if cond.pore_pressure != 0.0 => [
+            &COMPRESSION[..],
+            &["pore_pressure_MPa", "effective_peak_MPa"],
+        ]
+        .concat(),
+        TestKind::Biaxial => COMPRESSION.to_vec(),
+        TestKind::Envelope => {
+            let peaks = biaxial::envelope_series(&cond.sigma3)
+                .into_iter()
+                .map(biaxial::peak_key);
+            let line = ["sigma_c_MPa", "q", "c_MPa", "phi_deg"].map(String::from);
+            return peaks.chain(line).collect();
+        }
+        TestKind::Brazilian => vec!["Ti_MPa"],
+        TestKind::CscbdI => vec!["KIc_MPa_m05"],
+        TestKind::CscbdII => vec!["KIIc_MPa_m05"],
+        TestKind::Permeability => [
+            &COMPRESSION[..],
+            &[
+                "k0_m2",
+                "kmin_m2",
+                "kpeak_m2",
+                "kpost_m2",
+                "failed_flow_solves",
+            ],
+        ]
+        .concat(),
+        TestKind::Undrained => vec!["Ku_GPa", "Ku_plane_GPa", "G_GPa", "B_plane"],
+        TestKind::Drained => vec!["K_GPa", "K_plane_GPa", "G_GPa"],
+        TestKind::Unjacketed => vec!["Ks_GPa", "Ks_plane_GPa"],
+        TestKind::Poroelastic => vec![
+            "K_GPa",
+            "K_plane_GPa",
+            "Ku_GPa",
+            "Ku_plane_GPa",
+            "Ks_GPa",
+            "Ks_plane_GPa",
+            "G_GPa",
+            "B_plane",
+            "B",
+            "alpha",
+            "alpha_plane",
+            "K_check_GPa",
+            "porosity",
+        ],
+    };
+    keys.into_iter().map(String::from).collect()
+}
+
 const MPA: f64 = 1e6;

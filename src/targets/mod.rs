@@ -276,6 +276,25 @@ impl Target {
                 "the 3-D B needs the drained and unjacketed moduli as well: use the poroelastic test, or \"basis\": \"plane\" for the undrained test's in-plane ΔP/Δσ".into(),
             );
         }
+        let reported = crate::lab::properties(self.test, &tests[&self.test].conditions());
+        for (field, key) in [("property", Some(self.key())), ("over", self.over_key())] {
+            let Some(key) = key else { continue };
+            if !reported.contains(&key) {
+                return bad(
+                    field,
+                    format!(
+                        "`{key}` is not a property of the {} test{}; expected one of {}",
+                        self.test,
+                        if self.basis.is_three_d() {
+                            ""
+                        } else {
+                            " on the plane basis"
+                        },
+                        reported.join(", ")
+                    ),
+                );
+            }
+        }
         let own = match (&self.over, self.log10) {
             (_, true) => "log10",
             (Some(_), false) => "-",
@@ -435,8 +454,35 @@ impl Targets {
                 return bad(format!("parameters[{i}].{f}"), msg);
             }
         }
+        // Reports and the search find targets and parameters by name: one name, one item.
+        let targets = self.targets.iter().map(|t| t.name.to_string());
+        let parameters = self.parameters.iter().map(|p| p.name.to_string());
+        for (list, names) in [
+            ("targets", targets.collect::<Vec<_>>()),
+            ("parameters", parameters.collect()),
+        ] {
+            if let Some((i, first)) = first_repeat(&names) {
+                return bad(
+                    format!("{list}[{i}].name"),
+                    format!(
+                        "`{}` is already {list}[{first}]'s; expected each name once",
+                        names[i]
+                    ),
+                );
+            }
+        }
         Ok(())
     }
+}
+
+/// The first name in `names` that an earlier one repeats: its index and the earlier one's.
+fn first_repeat(names: &[String]) -> Option<(usize, usize)> {
+    names.iter().enumerate().find_map(|(i, n)| {
+        names[..i]
+            .iter()
+            .position(|m| m == n)
+            .map(|first| (i, first))
+    })
 }
 
 #[cfg(test)]
