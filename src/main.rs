@@ -617,6 +617,22 @@ fn synth(args: SynthArgs) -> Result<()> {
             "expected 0.5..12 mm",
         ));
     }
+    // Refused now, not after the simulations: where the files are to go must exist.
+    let outputs = [("--out", Some(&args.out)), ("--truth", args.truth.as_ref())];
+    for (option, path) in outputs {
+        let Some(path) = path else { continue };
+        let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
+        if dir.is_some_and(|d| !d.is_dir()) {
+            return Err(Error::bad(
+                "command line",
+                option,
+                format!(
+                    "expected a file in an existing directory, got {}",
+                    path.display()
+                ),
+            ));
+        }
+    }
     let recipe = gbm_calibrate::synth::Recipe {
         params,
         noise: args.noise,

@@ -139,6 +139,17 @@ fn bad_input_exits_2_naming_the_field() {
         &calibrate(&["simulate", "ucs", "--params", "/nonexistent/p.json"]),
         "/nonexistent/p.json",
     );
+    // Where synth's files cannot go is refused before its simulations.
+    assert_bad_input(
+        &calibrate(&[
+            "synth",
+            "--tests",
+            "brazilian",
+            "--out",
+            "/nonexistent/r.json",
+        ]),
+        "--out",
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 
