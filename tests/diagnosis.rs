@@ -495,20 +495,28 @@ fn nothing_hidden_changes_nothing() {
     let storage = candidate("matrix_storage")["detectable"]
         .as_f64()
         .expect("storage within its range");
-    // Only the limits measured to hold under the user's protocol (these two) are stated,
-    // each checked by simulating its mechanism at 1.5 times it; the others are not said.
+    // Only the limit measured to hold under the user's protocol (storage's) is stated,
+    // checked by simulating storage at 1.5 times it; the others, closure's among them
+    // (contradicted once, docs/diagnosis.md), are not said.
     let verdict = d["verdict"].as_str().unwrap();
     for c in d["candidates"].as_array().unwrap() {
         let id = c["mechanism"].as_str().unwrap();
-        if ["crack_closure", "matrix_storage"].contains(&id) {
-            assert!(c["limit_held"].is_boolean(), "{c}");
+        if id == "matrix_storage" {
+            assert_eq!(c["limit_held"], true, "{c}");
         } else {
+            assert!(c["limit_held"].is_null(), "{c}");
             assert!(!verdict.contains(&format!("{id} from")), "{verdict}");
         }
     }
-    for id in ["crack_closure", "matrix_storage"] {
-        assert_eq!(candidate(id)["limit_held"], true, "{}", candidate(id));
-    }
+    let unstated = verdict
+        .split("no detection limit is stated for ")
+        .nth(1)
+        .and_then(|s| s.split(':').next());
+    assert!(
+        unstated.is_some_and(|ids| ids.contains("crack_closure")),
+        "{verdict}"
+    );
+    // The first-order figure stays in the JSON.
     assert!(closure > 0.0 && closure < 3.0, "closure from {closure}");
     assert!(storage > 0.0 && storage < 0.004, "storage from {storage}");
     assert!(

@@ -30,8 +30,8 @@ pub(super) fn refit_budget(free: usize, opts: Options) -> usize {
 
 /// Evaluations of a refit's held-out check: both models on each unseen specimen.
 pub(super) const HELD_OUT_EVALS: usize = 2 * FRESH_SEEDS as usize;
-/// Evaluations a refit takes besides its search: its five starts and the held-out check.
-pub(super) const REFIT_OVERHEAD: usize = 5 + HELD_OUT_EVALS;
+/// Evaluations a refit takes besides its search: its six starts and the held-out check.
+pub(super) const REFIT_OVERHEAD: usize = 6 + HELD_OUT_EVALS;
 
 /// The search a refit of `free` parameters gets, its starts done, out of the `left`
 /// evaluations the deadline allows (None: no deadline): its `full` budget, or what the

@@ -134,10 +134,13 @@ const LIMIT_STEPS: usize = 3;
 
 /// The mechanisms whose detection limits are stated. "These recordings would show X from
 /// m" was measured under the user's protocol (X hidden at [`LIMIT_CHECK`]·m on another
-/// specimen, every parameter free, tests/diagnosis.rs) and held for these two; for the
-/// bilinear envelope it was contradicted twice and for shear dilation once, and the others'
-/// were never measured (docs/diagnosis.md, item 4). A limit not measured is not said.
-const LIMITS_MEASURED: [MechanismId; 2] = [MechanismId::CrackClosure, MechanismId::MatrixStorage];
+/// specimen, every parameter free) and held for storage; for the bilinear envelope it was
+/// contradicted twice, for shear dilation once and for crack closure once (v0.7.4, 6 mm:
+/// 1.62 unfound beside "from 1.08", the calibration fitting it in another basin of the
+/// contacts' stiffness and friction than the check's, local to the fit, can reach), and the
+/// others' were never measured (docs/diagnosis.md, item 4). A limit not shown to hold is
+/// not said.
+const LIMITS_MEASURED: [MechanismId; 1] = [MechanismId::MatrixStorage];
 
 /// Whether a detection limit of mechanism `id` is stated (and checked): [`LIMITS_MEASURED`].
 pub(super) fn limit_stated(id: MechanismId) -> bool {
@@ -362,7 +365,7 @@ fn detection_limits(candidates: &[Candidate]) -> String {
     }
     if !unmeasured.is_empty() {
         parts.push(format!(
-            "no detection limit is stated for {}: none has been shown to hold on recordings made with it ({LIMIT_CHECK} times the limit, another specimen, every parameter free)",
+            "no detection limit is stated for {}: none has been shown to hold on recordings made with it at {LIMIT_CHECK} times the limit, on another specimen, every parameter free",
             unmeasured.join(", ")
         ));
     }
@@ -467,24 +470,21 @@ mod tests {
     #[test]
     fn a_limit_its_simulation_contradicts_or_never_measured_is_not_claimed() {
         let words = detection_limits(&[
-            candidate(MechanismId::CrackClosure, Some(0.972), Some(true)),
-            candidate(MechanismId::MatrixStorage, Some(0.002), Some(false)),
+            candidate(MechanismId::MatrixStorage, Some(0.002), Some(true)),
+            candidate(MechanismId::CrackClosure, Some(0.972), None),
             candidate(MechanismId::BilinearEnvelope, Some(0.256), None),
             candidate(MechanismId::PlatenFriction, None, None),
         ]);
         assert!(
-            words.contains("would show, nine times in ten, crack_closure from 0.972,"),
+            words.contains("would show, nine times in ten, matrix_storage from 0.002,"),
             "{words}"
         );
-        assert!(!words.contains("matrix_storage from"), "{words}");
-        assert!(
-            words.contains("no detection limit is claimed for matrix_storage"),
-            "{words}"
-        );
-        assert!(!words.contains("bilinear_envelope from"), "{words}");
+        for id in ["crack_closure", "bilinear_envelope"] {
+            assert!(!words.contains(&format!("{id} from")), "{words}");
+        }
         assert!(
             words.contains(
-                "no detection limit is stated for bilinear_envelope: none has been shown to hold"
+                "no detection limit is stated for crack_closure, bilinear_envelope: none has been shown to hold"
             ),
             "{words}"
         );
@@ -492,9 +492,16 @@ mod tests {
             words.contains("platen_friction nowhere in its range"),
             "{words}"
         );
-        // Only contradicted limits: nothing is said to be shown.
-        let words =
-            detection_limits(&[candidate(MechanismId::CrackClosure, Some(3.5), Some(false))]);
+        // A limit its simulation contradicts is not claimed, and nothing is said to be shown.
+        let words = detection_limits(&[candidate(
+            MechanismId::MatrixStorage,
+            Some(0.004),
+            Some(false),
+        )]);
+        assert!(
+            words.contains("no detection limit is claimed for matrix_storage"),
+            "{words}"
+        );
         assert!(!words.contains("would show"), "{words}");
     }
 

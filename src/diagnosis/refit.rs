@@ -65,11 +65,11 @@ pub(super) struct Refit {
 }
 
 /// Refits with mechanism `m` free on every target and checks it on unseen specimens. It
-/// warm-starts at the best of five: the score's first-order step of the mechanism alone and
+/// warm-starts at the best of six: the score's first-order step of the mechanism alone and
 /// its Gauss–Newton step with the fitted parameters' moves, both from the polished fit `x`;
 /// that Gauss–Newton line at half and twice the step (the step is first order, and closure
-/// acts far from linearly in its magnitude); and the step alone from the fit before that
-/// polish. The polish fits the base model to every target, so it gives up
+/// acts far from linearly in its magnitude); a tenth of the step alone from `x`; and the
+/// step alone from the fit before that polish. The polish fits the base model to every target, so it gives up
 /// the targets the mechanism is needed for (on LdB it trades E for the hydrostatic K); the
 /// unpolished fit kept them, and the mechanism may reconcile both.
 pub(super) fn refit(
@@ -97,7 +97,13 @@ pub(super) fn refit(
     let mut all_free: Vec<usize> = free.to_vec();
     all_free.push(m);
     let all: Vec<&Target> = ctx.judged.iter().collect();
-    let mut starts = vec![alone, along(1.0), along(0.5), along(2.0)];
+    // The extended model holds the base one: a tenth of the step alone from the polished
+    // fit starts next to it, so the refit ends no worse than the base model where every
+    // step out is worse (unseen, closure 2.34 on the user's protocol: from the other starts
+    // the refit's χ² ended at 68.1 against the base model's 37.8).
+    let mut near = x.to_vec();
+    near[m] = from_unit(p, 0.1 * s.step.clamp(0.05, 1.0));
+    let mut starts = vec![alone, along(1.0), along(0.5), along(2.0), near];
     if kept != starts[0] {
         starts.push(kept);
     }
