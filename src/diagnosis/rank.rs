@@ -476,7 +476,7 @@ mod tests {
             candidate(MechanismId::PlatenFriction, None, None),
         ]);
         assert!(
-            words.contains("would show, nine times in ten, matrix_storage from 0.002,"),
+            words.contains("would show, nine times in ten, matrix_storage from 0.00200,"),
             "{words}"
         );
         for id in ["crack_closure", "bilinear_envelope"] {
