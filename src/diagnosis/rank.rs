@@ -136,10 +136,9 @@ const LIMIT_STEPS: usize = 3;
 /// m" was measured under the user's protocol (X hidden at [`LIMIT_CHECK`]·m on another
 /// specimen, every parameter free) and held for storage; for the bilinear envelope it was
 /// contradicted twice, for shear dilation once and for crack closure once (v0.7.4, 6 mm:
-/// 1.62 unfound beside "from 1.08", the calibration fitting it in another basin of the
-/// contacts' stiffness and friction than the check's, local to the fit, can reach), and the
-/// others' were never measured (docs/diagnosis.md, item 4). A limit not shown to hold is
-/// not said.
+/// 1.62 unfound beside "from 1.08", its calibration fitting it in a basin of the contacts'
+/// stiffness and friction that the check, local to the fit, cannot reach), and the others'
+/// were never measured (docs/diagnosis.md, item 4). A limit not shown to hold is not said.
 const LIMITS_MEASURED: [MechanismId; 1] = [MechanismId::MatrixStorage];
 
 /// Whether a detection limit of mechanism `id` is stated (and checked): [`LIMITS_MEASURED`].

@@ -69,9 +69,9 @@ pub(super) struct Refit {
 /// its Gauss–Newton step with the fitted parameters' moves, both from the polished fit `x`;
 /// that Gauss–Newton line at half and twice the step (the step is first order, and closure
 /// acts far from linearly in its magnitude); a tenth of the step alone from `x`; and the
-/// step alone from the fit before that polish. The polish fits the base model to every target, so it gives up
-/// the targets the mechanism is needed for (on LdB it trades E for the hydrostatic K); the
-/// unpolished fit kept them, and the mechanism may reconcile both.
+/// step alone from the fit before that polish. The polish fits the base model to every
+/// target, so it gives up the targets the mechanism is needed for (on LdB it trades E for
+/// the hydrostatic K); the unpolished fit kept them, and the mechanism may reconcile both.
 pub(super) fn refit(
     ctx: &Context,
     [x, unpolished]: [&[f64]; 2],
