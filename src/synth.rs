@@ -343,7 +343,8 @@ fn scalar_targets(
         .map(|s3| {
             (
                 format!("peak at sigma3 = {s3}"),
-                format!("peak_MPa_at_sigma3_{s3}"),
+                // The key the envelope reports for this σ3, as its conditions give it.
+                lab::biaxial::peak_key(s3 * 1e6),
             )
         })
         .collect();
