@@ -10,6 +10,7 @@ use super::{Contact, ContactKind, Model};
 use crate::specimen::geometry::Vec2;
 use crate::specimen::mineral::{contact_type, CONTACT_TYPES};
 use std::collections::{HashMap, HashSet};
+use std::hash::{BuildHasherDefault, Hasher};
 
 /// Steps between two searches: at quasi-static rates a node moves a few nanometres in them.
 pub const DETECTION_INTERVAL: u64 = 50;
@@ -33,9 +34,9 @@ pub struct Detection {
     /// Grain pairs that share a boundary of the tessellation (their points slide along it) or
     /// touch at a junction in the reference state (their boundary too short to carry a
     /// contact): never new contacts.
-    neighbours: HashSet<(u32, u32)>,
+    neighbours: IntSet<(u32, u32)>,
     /// (node, grain) pairs that have a point already.
-    met: HashSet<(u32, u32)>,
+    met: IntSet<(u32, u32)>,
     /// Per contact type, the law a new point takes.
     type_law: [u32; CONTACT_TYPES],
 }
@@ -51,7 +52,7 @@ impl Detection {
             any_loose: loose.contains(&true),
             loose,
             neighbours: contacts.iter().map(|c| pair(c.a, c.b)).collect(),
-            met: HashSet::new(),
+            met: IntSet::default(),
             type_law,
         }
     }
@@ -73,6 +74,39 @@ impl Detection {
         self.any_loose
     }
 }
+
+/// A multiplicative hash for the search's integer keys (cells, grain pairs, node–grain
+/// pairs): SipHash's guard against chosen keys buys nothing here, and it cost more than the
+/// lookups it served. Only looked up, never iterated, so no result depends on it.
+#[derive(Default)]
+struct IntHasher(u64);
+
+impl Hasher for IntHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(u64::from(b));
+        }
+    }
+
+    fn write_u32(&mut self, i: u32) {
+        self.write_u64(u64::from(i));
+    }
+
+    fn write_i64(&mut self, i: i64) {
+        self.write_u64(i as u64);
+    }
+
+    fn write_u64(&mut self, i: u64) {
+        self.0 = (self.0.rotate_left(5) ^ i).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+type IntMap<K, V> = HashMap<K, V, BuildHasherDefault<IntHasher>>;
+type IntSet<K> = HashSet<K, BuildHasherDefault<IntHasher>>;
 
 fn pair(a: usize, b: usize) -> (u32, u32) {
     (a.min(b) as u32, a.max(b) as u32)
@@ -124,16 +158,34 @@ impl Model {
         };
         let mesh = &self.mesh;
         let det = &self.detection;
-        let mut grid: HashMap<(i64, i64), Vec<(usize, usize)>> = HashMap::new();
+        let cells_of = |y0: Vec2, y1: Vec2| {
+            let (Some(xs), Some(ys)) = (span(y0.x, y1.x), span(y0.y, y1.y)) else {
+                return None;
+            };
+            Some((xs.0..=xs.1).flat_map(move |i| (ys.0..=ys.1).map(move |j| (i, j))))
+        };
+        // A fresh touch has a loose grain on one side: the node's cell is a loose grain's
+        // node's, or a loose grain's face covers it. The grid holds only those cells (all of
+        // each one's faces, in the same order), so it finds the same touches in a fraction
+        // of the time while few grains are loose.
+        let wanted: Option<IntSet<(i64, i64)>> = (!everyone).then(|| {
+            let mut cells = IntSet::default();
+            for g in (0..self.grain_count()).filter(|&g| det.loose[g]) {
+                for &[n0, n1] in mesh.faces(g) {
+                    let (y0, y1) = (mesh.position(n0, q), mesh.position(n1, q));
+                    cells.insert(cell(y0));
+                    cells.extend(cells_of(y0, y1).into_iter().flatten());
+                }
+            }
+            cells
+        });
+        let mut grid: IntMap<(i64, i64), Vec<(usize, usize)>> = IntMap::default();
         for b in 0..self.grain_count() {
             for (f, &[n0, n1]) in mesh.faces(b).iter().enumerate() {
                 let (y0, y1) = (mesh.position(n0, q), mesh.position(n1, q));
-                let (Some(xs), Some(ys)) = (span(y0.x, y1.x), span(y0.y, y1.y)) else {
-                    continue;
-                };
-                for i in xs.0..=xs.1 {
-                    for j in ys.0..=ys.1 {
-                        grid.entry((i, j)).or_default().push((b, f));
+                for c in cells_of(y0, y1).into_iter().flatten() {
+                    if wanted.as_ref().is_none_or(|w| w.contains(&c)) {
+                        grid.entry(c).or_default().push((b, f));
                     }
                 }
             }
