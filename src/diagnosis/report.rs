@@ -39,9 +39,15 @@ pub fn contract_json(d: &Diagnosis) -> Value {
 pub fn markdown(d: &Diagnosis) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "\n## Diagnosis\n\n**{}.**\n", d.verdict);
+    // The base model the diagnosis starts from is the polished one where it had time: its
+    // misfit is not the calibration's, and a reader comparing the two needs to be told why.
+    let start = match &d.effort {
+        Some(e) if e.base_polish > 0 => "the polished base model (the polish minimises χ², each residual also scaled by its seed-to-seed spread, so this misfit in tolerances may rise above the calibration's)",
+        _ => "the calibrated base model",
+    };
     let _ = writeln!(
         s,
-        "Misfit {:.4} → {:.4}; BIC {:.1} → {:.1}; {} simulations, {:.0} s.\n",
+        "Misfit over every target, in tolerances, at {start} {:.4} → {:.4} at the final model; BIC {:.1} → {:.1}; {} simulations, {:.0} s.\n",
         d.misfit_before, d.misfit_after, d.bic_before, d.bic_after, d.simulations_run, d.wall_s
     );
     if !d.intervals.is_empty() {
