@@ -26,6 +26,8 @@ pub enum Kinematics {
         /// Per node: its grain and its offset from the grain's centroid.
         grain: Vec<u32>,
         offset: Vec<Vec2>,
+        /// Per grain: its nodes, contiguous ([`Mesh::grain_nodes`]).
+        nodes: Vec<Range<usize>>,
     },
 }
 
@@ -39,7 +41,11 @@ impl Kinematics {
                 offset[n] = mesh.nodes[n] - specimen.grains[g].centroid;
             }
         }
-        Kinematics::UniformStrain { grain, offset }
+        Kinematics::UniformStrain {
+            grain,
+            offset,
+            nodes: mesh.grain_nodes.clone(),
+        }
     }
 
     pub fn is_uniform_strain(&self) -> bool {
@@ -89,12 +95,15 @@ impl Kinematics {
     pub fn expand(&self, q: &[f64], u: &mut [f64]) {
         match self {
             Kinematics::Zoned => u.copy_from_slice(q),
-            Kinematics::UniformStrain { grain, offset } => {
-                for (n, (&g, d)) in grain.iter().zip(offset).enumerate() {
-                    let q = &q[g as usize * GRAIN_DOF..];
+            Kinematics::UniformStrain { offset, nodes, .. } => {
+                for (g, range) in nodes.iter().enumerate() {
+                    let q = &q[g * GRAIN_DOF..(g + 1) * GRAIN_DOF];
                     let half_gamma = 0.5 * q[5];
-                    u[n * NODE_DOF] = q[0] - q[2] * d.y + q[3] * d.x + half_gamma * d.y;
-                    u[n * NODE_DOF + 1] = q[1] + q[2] * d.x + half_gamma * d.x + q[4] * d.y;
+                    for n in range.clone() {
+                        let d = offset[n];
+                        u[n * NODE_DOF] = q[0] - q[2] * d.y + q[3] * d.x + half_gamma * d.y;
+                        u[n * NODE_DOF + 1] = q[1] + q[2] * d.x + half_gamma * d.x + q[4] * d.y;
+                    }
                 }
             }
         }
@@ -105,11 +114,16 @@ impl Kinematics {
     pub fn restrict(&self, fu: &[f64], f: &mut [f64]) {
         match self {
             Kinematics::Zoned => f.copy_from_slice(fu),
-            Kinematics::UniformStrain { grain, offset } => {
-                f.fill(0.0);
-                for (n, (&g, &d)) in grain.iter().zip(offset).enumerate() {
-                    let force = Vec2::new(fu[n * NODE_DOF], fu[n * NODE_DOF + 1]);
-                    add_grain_force(&mut f[g as usize * GRAIN_DOF..], d, force);
+            Kinematics::UniformStrain { offset, nodes, .. } => {
+                // Summed grain by grain in a register, not in `f`: adding a node's share to the
+                // entries the last node just wrote waits on that store every time.
+                for (g, range) in nodes.iter().enumerate() {
+                    let mut sum = [0.0; GRAIN_DOF];
+                    for n in range.clone() {
+                        let force = Vec2::new(fu[n * NODE_DOF], fu[n * NODE_DOF + 1]);
+                        add_grain_force(&mut sum, offset[n], force);
+                    }
+                    f[g * GRAIN_DOF..(g + 1) * GRAIN_DOF].copy_from_slice(&sum);
                 }
             }
         }
@@ -121,7 +135,7 @@ impl Kinematics {
     pub fn restrict_row(&self, dofs: &[usize], g: &[f64]) -> (Vec<usize>, Vec<f64>) {
         match self {
             Kinematics::Zoned => (dofs.to_vec(), g.to_vec()),
-            Kinematics::UniformStrain { grain, offset } => {
+            Kinematics::UniformStrain { grain, offset, .. } => {
                 let (mut out_dofs, mut out_g): (Vec<usize>, Vec<f64>) = (Vec::new(), Vec::new());
                 for (&i, &gi) in dofs.iter().zip(g) {
                     let n = i / NODE_DOF;
