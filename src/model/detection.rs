@@ -112,6 +112,18 @@ fn pair(a: usize, b: usize) -> (u32, u32) {
     (a.min(b) as u32, a.max(b) as u32)
 }
 
+/// Which grains a search for touches covers.
+#[derive(Clone, Copy, PartialEq)]
+enum Search {
+    /// Those with a bond broken through, on a grid of the cells they reach.
+    Loose,
+    /// The same on a grid of every cell: what [`Search::Loose`] must find (tests).
+    #[cfg(test)]
+    LooseWholeGrid,
+    /// All of them.
+    Everyone,
+}
+
 /// A node of grain `a` within reach of face `face` of grain `b`.
 struct Touch {
     node: u32,
@@ -130,7 +142,7 @@ impl Model {
         if !self.detection.any_loose {
             return false;
         }
-        let touches = self.touches(q, false);
+        let touches = self.touches(q, Search::Loose);
         for t in &touches {
             self.add_fresh_point(t, q);
         }
@@ -140,13 +152,14 @@ impl Model {
     /// Grain pairs that touch at a junction in the reference state, without a contact.
     pub(super) fn junction_pairs(&self) -> Vec<(u32, u32)> {
         let rest = vec![0.0; self.mesh.dof_count()];
-        let touches = self.touches(&rest, true);
+        let touches = self.touches(&rest, Search::Everyone);
         touches.iter().map(|t| pair(t.a, t.b)).collect()
     }
 
     /// Nodes within reach of a face of a grain they have no contact or point with, at nodal
-    /// displacements `q`: of loose grains only, or of all (`everyone`).
-    fn touches(&self, q: &[f64], everyone: bool) -> Vec<Touch> {
+    /// displacements `q`, of the grains `search` names.
+    fn touches(&self, q: &[f64], search: Search) -> Vec<Touch> {
+        let everyone = search == Search::Everyone;
         let d = self.specimen.spec.grain_size;
         let (reach, depth_limit) = (REACH_FRACTION * d, DEPTH_FRACTION * d);
         let cell = |p: Vec2| ((p.x / d).floor() as i64, (p.y / d).floor() as i64);
@@ -168,11 +181,12 @@ impl Model {
         // node's, or a loose grain's face covers it. The grid holds only those cells (all of
         // each one's faces, in the same order), so it finds the same touches in a fraction
         // of the time while few grains are loose.
-        let wanted: Option<IntSet<(i64, i64)>> = (!everyone).then(|| {
+        let wanted: Option<IntSet<(i64, i64)>> = (search == Search::Loose).then(|| {
             let mut cells = IntSet::default();
             for g in (0..self.grain_count()).filter(|&g| det.loose[g]) {
                 for &[n0, n1] in mesh.faces(g) {
                     let (y0, y1) = (mesh.position(n0, q), mesh.position(n1, q));
+                    // A face's cells hold its ends' but for a face too long for the grid.
                     cells.insert(cell(y0));
                     cells.extend(cells_of(y0, y1).into_iter().flatten());
                 }
@@ -275,5 +289,45 @@ impl Model {
         p.slip.push(0.0);
         p.sigma.push(0.0);
         p.tau.push(0.0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Search;
+    use crate::lab::LabSetup;
+
+    /// The grid of the cells loose grains reach finds every touch the whole grid finds: the
+    /// default specimen with every tenth boundary sawn through (about half its grains loose), cut into bands two grains
+    /// high, every other band slid sideways by 0.6 of a grain and pressed down by 0.02.
+    #[test]
+    fn the_loose_grains_cells_hold_every_touch_of_a_loose_grain() {
+        let setup = LabSetup::default();
+        let mut model = setup.model(setup.rectangle());
+        for c in (0..model.contacts.len()).step_by(10) {
+            model.cut(c);
+        }
+        let d = model.specimen.spec.grain_size;
+        let mut q = vec![0.0; model.mesh.dof_count()];
+        for (g, nodes) in model.mesh.grain_nodes.iter().enumerate() {
+            let band = (model.specimen.grains[g].centroid.y / (2.0 * d)).floor() as i64;
+            if band.rem_euclid(2) == 1 {
+                for n in nodes.clone() {
+                    q[2 * n] = 0.6 * d;
+                    q[2 * n + 1] = -0.02 * d;
+                }
+            }
+        }
+        let key = |search| {
+            model
+                .touches(&q, search)
+                .iter()
+                .map(|t| (t.node, t.b, t.face, t.depth.to_bits()))
+                .collect::<Vec<_>>()
+        };
+        let whole = key(Search::LooseWholeGrid);
+        assert!(whole.len() > 10, "{} touches", whole.len());
+        assert_eq!(key(Search::Loose), whole);
+        assert!(key(Search::Everyone).len() > whole.len());
     }
 }
