@@ -11,9 +11,10 @@
 use super::{stiffness_blocks, Solver};
 use crate::model::Springs;
 use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::Llt;
-use faer::sparse::{SparseColMat, Triplet};
-use faer::Col;
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::sparse::{Argsort, Pair, SparseColMat, SymbolicSparseColMat};
+use faer::{Col, Side};
+use std::sync::Arc;
 
 /// Diagonal shift of K, relative to each diagonal entry: between frictionless platens a
 /// specimen may translate sideways at no cost, and the shift pins that mode without
@@ -28,6 +29,38 @@ pub struct Stiffness {
     /// Each degree of freedom's row in the system; None where it is prescribed.
     row: Vec<Option<usize>>,
     unknowns: usize,
+    pattern: Arc<Pattern>,
+}
+
+/// Where an assembly's entries go, and the factorisation's symbolic part. A model whose
+/// contacts and prescribed degrees of freedom are unchanged assembles the same entries in the
+/// same order, so a refreshed stiffness fills in its values only: the sort that places them
+/// was an eighth of a test's time with open microcracks (refreshed every few iterations).
+/// It is the sort `try_new_from_triplets` makes, so the matrix is the same to the bit.
+struct Pattern {
+    /// (row, column) of each assembled entry, in the assembly's order.
+    entries: Vec<(usize, usize)>,
+    symbolic: SymbolicSparseColMat<usize>,
+    argsort: Argsort<usize>,
+    llt: SymbolicLlt<usize>,
+}
+
+impl Pattern {
+    fn of(unknowns: usize, entries: Vec<(usize, usize)>) -> Option<Self> {
+        let pairs: Vec<Pair<usize, usize>> = entries
+            .iter()
+            .map(|&(row, col)| Pair { row, col })
+            .collect();
+        let (symbolic, argsort) =
+            SymbolicSparseColMat::try_new_from_indices(unknowns, unknowns, &pairs).ok()?;
+        let llt = SymbolicLlt::try_new(symbolic.as_ref(), Side::Lower).ok()?;
+        Some(Self {
+            entries,
+            symbolic,
+            argsort,
+            llt,
+        })
+    }
 }
 
 impl Stiffness {
@@ -44,6 +77,15 @@ impl Stiffness {
     /// The stiffness of `solver`'s model with its contacts' `springs`, and of its platens;
     /// None where it does not factorise.
     pub fn of(solver: &Solver, springs: Springs) -> Option<Self> {
+        Self::assembled(solver, springs, None)
+    }
+
+    /// [`Stiffness::of`], on this one's pattern where the model still assembles it.
+    pub fn refreshed(&self, solver: &Solver, springs: Springs) -> Option<Self> {
+        Self::assembled(solver, springs, Some(&self.pattern))
+    }
+
+    fn assembled(solver: &Solver, springs: Springs, known: Option<&Arc<Pattern>>) -> Option<Self> {
         let mut row = vec![None; solver.q.len()];
         let mut unknowns = 0;
         for (r, &fixed) in row.iter_mut().zip(&solver.fixed) {
@@ -53,7 +95,7 @@ impl Stiffness {
             }
         }
         let mut diagonal = vec![0.0; unknowns];
-        let mut triplets = Vec::new();
+        let (mut entries, mut values) = (Vec::new(), Vec::new());
         stiffness_blocks(
             &solver.model,
             springs,
@@ -69,26 +111,29 @@ impl Stiffness {
                         if ri == rj {
                             diagonal[ri] += v;
                         }
-                        triplets.push(Triplet::new(ri.max(rj), ri.min(rj), v));
+                        entries.push((ri.max(rj), ri.min(rj)));
+                        values.push(v);
                     }
                 }
             },
         );
-        triplets.extend(
-            diagonal
-                .iter()
-                .enumerate()
-                .map(|(r, &d)| Triplet::new(r, r, SHIFT * d)),
-        );
+        entries.extend((0..unknowns).map(|r| (r, r)));
+        values.extend(diagonal.iter().map(|&d| SHIFT * d));
+        let pattern = match known {
+            Some(p) if p.entries == entries => Arc::clone(p),
+            _ => Arc::new(Pattern::of(unknowns, entries)?),
+        };
         let matrix =
-            SparseColMat::<usize, f64>::try_new_from_triplets(unknowns, unknowns, &triplets)
+            SparseColMat::new_from_argsort(pattern.symbolic.clone(), &pattern.argsort, &values)
                 .ok()?;
-        let llt = matrix.sp_cholesky(faer::Side::Lower).ok()?;
+        let llt =
+            Llt::try_new_with_symbolic(pattern.llt.clone(), matrix.as_ref(), Side::Lower).ok()?;
         Some(Self {
             llt,
             springs,
             row,
             unknowns,
+            pattern,
         })
     }
 

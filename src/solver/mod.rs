@@ -283,7 +283,7 @@ impl Solver {
             }
             let diverging = energy > last && energy > DIVERGENCE_FLOOR * first;
             if diverging && stiffness.springs() == Springs::Current {
-                let Some(stiffest) = Stiffness::of(self, Springs::Stiffest) else {
+                let Some(stiffest) = stiffness.refreshed(self, Springs::Stiffest) else {
                     return false;
                 };
                 (*stiffness, last) = (stiffest, f64::INFINITY);
@@ -294,7 +294,7 @@ impl Solver {
                 *q += d;
             }
             if softened && k % REFRESH_ITERATIONS == 0 {
-                if let Some(current) = Stiffness::of(self, Springs::Current) {
+                if let Some(current) = stiffness.refreshed(self, Springs::Current) {
                     *stiffness = current;
                 }
             }
