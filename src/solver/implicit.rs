@@ -153,3 +153,53 @@ impl Stiffness {
         self.row.iter().map(|r| r.map_or(0.0, |r| x[r])).collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lab::LabSetup;
+
+    fn solution_bits(k: &Stiffness, f: &[f64]) -> Vec<u64> {
+        k.solve(f).iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// A refreshed stiffness is the one assembled afresh, to the bit, on the last one's
+    /// pattern while the model assembles the same entries, and on a new one once a degree of
+    /// freedom is held.
+    #[test]
+    fn a_refreshed_stiffness_is_the_fresh_one() {
+        let mut setup = LabSetup {
+            rect_width: 0.02,
+            rect_height: 0.03,
+            ..LabSetup::default()
+        };
+        setup.params.physics.crack_closure = 10.0;
+        let mut solver = Solver::new(setup.model(setup.rectangle()), vec![], vec![]);
+        let at_rest = Stiffness::of(&solver, Springs::Current).expect("factorises");
+        // Displacements that open some boundaries and close others: their springs change.
+        for (i, q) in solver.q.iter_mut().enumerate() {
+            *q = 1e-7 * (i as f64).sin();
+        }
+        solver.compute_forces();
+        let f = solver.f.clone();
+        let bits = |k: &Stiffness| solution_bits(k, &f);
+        let refreshed = at_rest
+            .refreshed(&solver, Springs::Current)
+            .expect("factorises");
+        let fresh = Stiffness::of(&solver, Springs::Current).expect("factorises");
+        assert!(Arc::ptr_eq(&refreshed.pattern, &at_rest.pattern));
+        assert_eq!(bits(&refreshed), bits(&fresh));
+        assert_ne!(
+            bits(&refreshed),
+            bits(&at_rest),
+            "the springs did not change"
+        );
+        solver.prescribe(0, solver.q[0]);
+        let held = refreshed
+            .refreshed(&solver, Springs::Current)
+            .expect("factorises");
+        assert!(!Arc::ptr_eq(&held.pattern, &refreshed.pattern));
+        let fresh = Stiffness::of(&solver, Springs::Current).expect("factorises");
+        assert_eq!(solution_bits(&held, &f), solution_bits(&fresh, &f));
+    }
+}
