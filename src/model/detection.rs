@@ -298,8 +298,9 @@ mod tests {
     use crate::lab::LabSetup;
 
     /// The grid of the cells loose grains reach finds every touch the whole grid finds: the
-    /// default specimen with every tenth boundary sawn through (about half its grains loose), cut into bands two grains
-    /// high, every other band slid sideways by 0.6 of a grain and pressed down by 0.02.
+    /// default specimen with every tenth boundary sawn through (about half its grains
+    /// loose), cut into bands two grains high, every other band slid sideways by 0.6 of a
+    /// grain and pressed down by 0.02.
     #[test]
     fn the_loose_grains_cells_hold_every_touch_of_a_loose_grain() {
         let setup = LabSetup::default();

@@ -23,26 +23,22 @@ pub enum Kinematics {
     Zoned,
     /// Every grain's nodes on its linear field.
     UniformStrain {
-        /// Per node: its grain and its offset from the grain's centroid.
-        grain: Vec<u32>,
+        /// Per node: its offset from its grain's centroid.
         offset: Vec<Vec2>,
-        /// Per grain: its nodes, contiguous ([`Mesh::grain_nodes`]).
+        /// Per grain: its nodes, contiguous and in order ([`Mesh::grain_nodes`]).
         nodes: Vec<Range<usize>>,
     },
 }
 
 impl Kinematics {
     pub fn uniform_strain(specimen: &Specimen, mesh: &Mesh) -> Kinematics {
-        let mut grain = vec![0; mesh.nodes.len()];
         let mut offset = vec![Vec2::default(); mesh.nodes.len()];
         for (g, range) in mesh.grain_nodes.iter().enumerate() {
             for n in range.clone() {
-                grain[n] = g as u32;
                 offset[n] = mesh.nodes[n] - specimen.grains[g].centroid;
             }
         }
         Kinematics::UniformStrain {
-            grain,
             offset,
             nodes: mesh.grain_nodes.clone(),
         }
@@ -135,11 +131,12 @@ impl Kinematics {
     pub fn restrict_row(&self, dofs: &[usize], g: &[f64]) -> (Vec<usize>, Vec<f64>) {
         match self {
             Kinematics::Zoned => (dofs.to_vec(), g.to_vec()),
-            Kinematics::UniformStrain { grain, offset, .. } => {
+            Kinematics::UniformStrain { offset, nodes } => {
                 let (mut out_dofs, mut out_g): (Vec<usize>, Vec<f64>) = (Vec::new(), Vec::new());
                 for (&i, &gi) in dofs.iter().zip(g) {
                     let n = i / NODE_DOF;
-                    let start = grain[n] as usize * GRAIN_DOF;
+                    // The grain whose contiguous range holds node n.
+                    let start = nodes.partition_point(|r| r.end <= n) * GRAIN_DOF;
                     let dir = if i % NODE_DOF == 0 {
                         Vec2::new(gi, 0.0)
                     } else {

@@ -38,21 +38,17 @@ pub struct Stiffness {
 /// was an eighth of a test's time with open microcracks (refreshed every few iterations).
 /// It is the sort `try_new_from_triplets` makes, so the matrix is the same to the bit.
 struct Pattern {
-    /// (row, column) of each assembled entry, in the assembly's order.
-    entries: Vec<(usize, usize)>,
+    /// Row and column of each assembled entry, in the assembly's order.
+    entries: Vec<Pair<usize, usize>>,
     symbolic: SymbolicSparseColMat<usize>,
     argsort: Argsort<usize>,
     llt: SymbolicLlt<usize>,
 }
 
 impl Pattern {
-    fn of(unknowns: usize, entries: Vec<(usize, usize)>) -> Option<Self> {
-        let pairs: Vec<Pair<usize, usize>> = entries
-            .iter()
-            .map(|&(row, col)| Pair { row, col })
-            .collect();
+    fn of(unknowns: usize, entries: Vec<Pair<usize, usize>>) -> Option<Self> {
         let (symbolic, argsort) =
-            SymbolicSparseColMat::try_new_from_indices(unknowns, unknowns, &pairs).ok()?;
+            SymbolicSparseColMat::try_new_from_indices(unknowns, unknowns, &entries).ok()?;
         let llt = SymbolicLlt::try_new(symbolic.as_ref(), Side::Lower).ok()?;
         Some(Self {
             entries,
@@ -111,13 +107,16 @@ impl Stiffness {
                         if ri == rj {
                             diagonal[ri] += v;
                         }
-                        entries.push((ri.max(rj), ri.min(rj)));
+                        entries.push(Pair {
+                            row: ri.max(rj),
+                            col: ri.min(rj),
+                        });
                         values.push(v);
                     }
                 }
             },
         );
-        entries.extend((0..unknowns).map(|r| (r, r)));
+        entries.extend((0..unknowns).map(|r| Pair { row: r, col: r }));
         values.extend(diagonal.iter().map(|&d| SHIFT * d));
         let pattern = match known {
             Some(p) if p.entries == entries => Arc::clone(p),
