@@ -194,6 +194,14 @@ impl<'a> Evaluator<'a> {
         cache.values().map(|r| r.wall_s).sum()
     }
 
+    /// The wall time the simulation of `test` at `params` on `seed` took, where the cache
+    /// holds it.
+    pub fn wall(&self, params: &[f64], test: TestKind, seed: u64) -> Option<f64> {
+        let key = CacheKey::new(&self.targets.parameters, &canonical(params), test, seed);
+        let cache = self.cache.lock().expect("cache lock");
+        cache.get(&key).map(|r| r.wall_s)
+    }
+
     /// Every base-model parameter point served so far on `seed`, its parameters and the
     /// properties of each test served there, in the order of their keys. Only what this run has asked for: a
     /// resumed run's log may hold points its earlier process reached beyond where the

@@ -1,12 +1,12 @@
 //! A round's confirmation: its significant candidates refitted (best score first), each
 //! judged by BIC and the held-out check, and the one that passes and fits best accepted.
 
-use super::budget::{refit_budget, REFIT_OVERHEAD};
+use super::budget::{refit_budget, refit_overhead};
 use super::intervals::{magnitude_intervals, profile_rise, Interval};
 use super::rank::{significant, Ranked};
 use super::refit::{refit, Trial};
 use super::{
-    three_figures, Candidate, Context, Options, Round, Standing, DECISIVE_BIC, FRESH_SEEDS,
+    three_figures, Candidate, Context, HeldOut, Options, Round, Standing, DECISIVE_BIC, FRESH_SEEDS,
 };
 use crate::error::Result;
 use crate::targets::space::to_unit;
@@ -51,8 +51,9 @@ pub(super) fn confirm(
         }
         // Short of time a refit searches with what its starts and held-out check leave
         // (see `refit`): a first confirmation now beats none, and `calibrate diagnose`
-        // goes on from the cached simulations.
-        if !ctx.in_time(REFIT_OVERHEAD) {
+        // goes on from the cached simulations. Those run at the mechanism's pace, as its
+        // probe in the ranking measured it.
+        if !ctx.in_time(refit_overhead(top.pace)) {
             let verdict = format!(
                 "time budget spent before {} could be refitted: `calibrate diagnose` on this run confirms it (the simulations so far are cached)",
                 top.mechanism
@@ -68,16 +69,18 @@ pub(super) fn confirm(
         // A mechanism driven to the top of its range may stand in for more than it can be:
         // said, not rejected (hidden heterogeneity 0.6 was refitted at its top, 0.8).
         let at_top = to_unit(&ctx.targets.parameters[*m_idx], refitted.value) >= AT_TOP;
+        // BIC must fall by more than a difference barely worth a mention: the χ² in it is
+        // already scaled by the specimens' spread (`Scales`).
+        let bic_falls = refitted.after.bic < at.current.bic - DECISIVE_BIC;
+        let held_out = refitted.held_out.as_ref().map(|h| h.passed);
         trials.push(Trial {
             index: *m_idx,
             mechanism: top.mechanism,
-            // BIC must fall by more than a difference barely worth a mention: the χ² in
-            // it is already scaled by the specimens' spread (`Scales`).
-            passes: refitted.after.bic < at.current.bic - DECISIVE_BIC && refitted.held_out.passed,
+            passes: bic_falls && held_out == Some(true),
             at_top,
             refit: refitted,
             reaches_none: None,
-            undecided: false,
+            undecided: bic_falls && held_out.is_none(),
         });
     }
     let best = distinct_best(ctx, &at, &mut trials, say);
@@ -89,7 +92,7 @@ pub(super) fn confirm(
             tried: Some(t.mechanism),
             before: at.current.clone(),
             after: Some(t.refit.after.clone()),
-            held_out: Some(t.refit.held_out.clone()),
+            held_out: t.refit.held_out.clone(),
             value: Some(t.refit.value),
             accepted: best == Some(k),
             verdict,
@@ -125,7 +128,7 @@ fn distinct_best(
         if t.refit.searched == 0 {
             return Told::Untold;
         }
-        if !ctx.in_time(with.len() + FRESH_SEEDS as usize) {
+        if !ctx.in_time_at(with.len() + FRESH_SEEDS as usize, t.refit.pace) {
             say("no time left for the interval that must exclude none");
             return Told::Untold;
         }
@@ -177,10 +180,10 @@ fn least_bic_told_from_none(
 /// What the refit of trial `t` says, given the round's best passing trial (and whether it
 /// is `t`), the standing before and the search's full budget.
 fn verdict(t: &Trial, best: Option<(bool, &Trial)>, current: &Standing, full: usize) -> String {
-    let (after, held_out) = (&t.refit.after, &t.refit.held_out);
     let outcome = match (best, t.passes, &t.reaches_none) {
         (Some((true, _)), _, _) => "accepted".to_string(),
         (Some((false, b)), true, _) => format!("passes, but {} fits better", b.mechanism),
+        _ if t.undecided && t.refit.held_out.is_none() => "undecided: BIC falls, but the time budget left no time for the held-out check that must confirm it".to_string(),
         _ if t.undecided => "undecided: it passes BIC and the held-out check, but the time budget left no search or no time for the 95 % interval that must exclude none before it is accepted".to_string(),
         (_, _, Some(i)) => format!(
             "rejected: its magnitude {} reaches none, so these recordings cannot tell it from its absence",
@@ -189,22 +192,12 @@ fn verdict(t: &Trial, best: Option<(bool, &Trial)>, current: &Standing, full: us
         _ => "rejected".to_string(),
     };
     let mut verdict = format!(
-        "{} {outcome}: BIC {:.1} → {:.1}, held-out {} χ² {:.1} → {:.1} (to fall by > {:.1}, the base model's scatter over them, and on most of them by their share)",
-        t.mechanism,
-        current.bic,
-        after.bic,
-        held_out.test,
-        held_out.chi2_before,
-        held_out.chi2_after,
-        held_out.margin
+        "{} {outcome}: BIC {:.1} → {:.1}",
+        t.mechanism, current.bic, t.refit.after.bic
     );
-    let n = held_out.specimens.len();
-    if held_out.chi2_before - held_out.chi2_after > held_out.margin && 2 * held_out.sharing() <= n {
-        verdict += &format!(
-            "; the fall is one packing's, not the mechanism's: only {} of the {n} specimens fell by more than their share ({:.1})",
-            held_out.sharing(),
-            held_out.margin / n as f64
-        );
+    match &t.refit.held_out {
+        Some(h) => verdict += &held_out_words(h),
+        None => verdict += ", no held-out check",
     }
     if t.at_top {
         verdict += &format!(
@@ -222,6 +215,23 @@ fn verdict(t: &Trial, best: Option<(bool, &Trial)>, current: &Standing, full: us
         );
     }
     verdict
+}
+
+/// A held-out check in a verdict's words.
+fn held_out_words(h: &HeldOut) -> String {
+    let mut words = format!(
+        ", held-out {} χ² {:.1} → {:.1} (to fall by > {:.1}, the base model's scatter over them, and on most of them by their share)",
+        h.test, h.chi2_before, h.chi2_after, h.margin
+    );
+    let n = h.specimens.len();
+    if h.chi2_before - h.chi2_after > h.margin && 2 * h.sharing() <= n {
+        words += &format!(
+            "; the fall is one packing's, not the mechanism's: only {} of the {n} specimens fell by more than their share ({:.1})",
+            h.sharing(),
+            h.margin / n as f64
+        );
+    }
+    words
 }
 
 #[cfg(test)]
@@ -250,10 +260,11 @@ mod tests {
         let refit = Refit {
             value: 0.2,
             after,
-            held_out,
+            held_out: Some(held_out),
             params: Vec::new(),
             residuals: Vec::new(),
             searched: 12,
+            pace: 1.0,
         };
         Trial {
             index,
@@ -311,6 +322,23 @@ mod tests {
         assert!(words.starts_with("heterogeneity accepted: BIC"), "{words}");
         assert!(
             words.contains("; its refit stops at the top of its range (0.800): these recordings may ask for more"),
+            "{words}"
+        );
+    }
+
+    #[test]
+    fn a_refit_without_time_for_its_held_out_check_is_undecided_not_rejected() {
+        let mut t = trial(0, MechanismId::CrackClosure, 10.0, false);
+        (t.refit.held_out, t.undecided) = (None, true);
+        let mut current = t.refit.after.clone();
+        current.bic = 30.0;
+        let words = verdict(&t, None, &current, 12);
+        assert!(
+            words.starts_with("crack_closure undecided: BIC falls, but the time budget left no time for the held-out check"),
+            "{words}"
+        );
+        assert!(
+            words.contains("BIC 30.0 → 10.0, no held-out check"),
             "{words}"
         );
     }

@@ -104,6 +104,10 @@ pub struct Candidate {
     /// check, or a rival fitted better) or "untried".
     #[serde(default)]
     pub status: String,
+    /// An evaluation's simulated wall with it at its probe over the base model's: what the
+    /// time budget expects its refit's evaluations to cost (not a result, so not written).
+    #[serde(skip)]
+    pub pace: f64,
 }
 
 /// A fit's standing: χ² of the noise-scaled residuals, the calibration misfit, BIC.
@@ -329,19 +333,33 @@ struct Context<'a> {
 }
 
 impl Context<'_> {
-    /// Evaluations that still end before the deadline at `pace` (the calibration's where
-    /// None, or slower); None without a deadline.
-    fn evals_left(&self, pace: Option<Duration>) -> Option<usize> {
+    /// Evaluations taking `pace` times the calibration's wall each that still end before the
+    /// deadline; None without a deadline.
+    fn evals_left(&self, pace: f64) -> Option<usize> {
         self.budget.map(|b| {
-            let pace = pace.map_or(b.pace, |p| p.max(b.pace));
+            let wall = b.pace.as_secs_f64().max(1e-9) * pace.max(1.0);
             let left = b.deadline.saturating_duration_since(Instant::now());
-            (left.as_secs_f64() / pace.as_secs_f64().max(1e-9)) as usize
+            (left.as_secs_f64() / wall) as usize
         })
     }
 
-    /// Whether `evals` more evaluations end before the deadline.
+    /// Whether `evals` more evaluations at the calibration's pace end before the deadline.
     fn in_time(&self, evals: usize) -> bool {
-        self.evals_left(None).is_none_or(|left| evals <= left)
+        self.in_time_at(evals, 1.0)
+    }
+
+    /// Whether `evals` more evaluations, each taking `pace` times the calibration's wall (an
+    /// extended model's: crack closure's compliant contacts take twice the steps), end
+    /// before the deadline.
+    fn in_time_at(&self, evals: usize, pace: f64) -> bool {
+        self.evals_left(pace).is_none_or(|left| evals <= left)
+    }
+
+    /// A measured `wall` per evaluation as a multiple of the calibration's (1 without a
+    /// deadline).
+    fn relative_pace(&self, wall: Duration) -> f64 {
+        self.budget
+            .map_or(1.0, |b| wall.as_secs_f64() / b.pace.as_secs_f64().max(1e-9))
     }
 
     fn residuals(&self, x: &[f64]) -> Vec<Residual> {
@@ -625,6 +643,8 @@ struct Search {
     current: Standing,
     current_res: Vec<Residual>,
     rounds: Vec<Round>,
+    /// The final model's wall per evaluation as a multiple of the calibration's.
+    pace: f64,
 }
 
 /// Up to `opts.max_mechanisms` rounds from the polished `x` (`unpolished` the point before
@@ -641,12 +661,13 @@ fn search(
     let mut rounds: Vec<Round> = Vec::new();
     let mut current = base.standing.clone();
     let mut current_res = base.residuals.clone();
+    let mut pace = 1.0;
     for _ in 0..opts.max_mechanisms {
         let free: Vec<usize> = ctx.base_free.iter().chain(&active).copied().collect();
         if !active.is_empty() {
             // A score is only as good as the fit it is taken at: converge the extended
             // model before asking what else it lacks.
-            if !ctx.in_time(polish_and_rank_evals(free.len(), opts)) {
+            if !ctx.in_time_at(polish_and_rank_evals(free.len(), opts), pace) {
                 break;
             }
             unpolished = x.clone();
@@ -655,7 +676,7 @@ fn search(
         }
         // The whole command keeps to its budget: short of time for the ranking, the
         // mismatches located above stand alone.
-        if !ctx.in_time(RANK_EVALS) {
+        if !ctx.in_time_at(RANK_EVALS, pace) {
             let verdict = "time budget spent before the mechanisms could be ranked: `calibrate diagnose` on this run ranks and refits them (the simulations so far are cached)".to_string();
             say(&verdict);
             rounds.push(Round::untried(Vec::new(), &current, verdict));
@@ -684,6 +705,7 @@ fn search(
             break;
         };
         active.push(index);
+        pace = refitted.pace;
         x = refitted.params;
         current = refitted.after;
         current_res = refitted.residuals;
@@ -697,6 +719,7 @@ fn search(
         current,
         current_res,
         rounds,
+        pace,
     })
 }
 
@@ -752,7 +775,7 @@ fn settle(
     if search.active.is_empty() {
         return Ok((search, Vec::new(), 0));
     }
-    if !ctx.in_time(intervals_in_time) {
+    if !ctx.in_time_at(intervals_in_time, search.pace) {
         say("no time left for the recovered magnitudes' intervals");
         return Ok((search, Vec::new(), 0));
     }
@@ -764,7 +787,10 @@ fn settle(
         let Some(start) = intervals.iter().find_map(|i| i.better.clone()) else {
             break;
         };
-        if !ctx.in_time(polish_budget(free.len(), opts) + intervals_in_time) {
+        if !ctx.in_time_at(
+            polish_budget(free.len(), opts) + intervals_in_time,
+            search.pace,
+        ) {
             break;
         }
         let polished = polish(ctx, start, &free, opts)?;
@@ -799,6 +825,7 @@ fn conclude(
         current,
         current_res,
         rounds,
+        ..
     } = search;
     let first = base.standing;
     let accepted: Vec<MechanismId> = active

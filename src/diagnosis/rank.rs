@@ -6,12 +6,12 @@ use super::{
     locate, moved_by, score, three_figures, Candidate, Context, ALPHA, MIN_EXPLAINED,
     TRIES_PER_ROUND,
 };
-use crate::calibrate::evidence::{jacobian, jacobian_with_steps};
+use crate::calibrate::evidence::{jacobian, jacobian_of, jacobian_with_steps};
 use crate::lab::TestKind;
 use crate::model::physics::MechanismId;
 use crate::targets::misfit::{Residual, FAILED_Z};
 use crate::targets::space::{from_unit, to_unit};
-use crate::targets::Target;
+use crate::targets::{tests_of, Target};
 use rayon::prelude::*;
 
 /// A candidate of the ranking: its parameter's index, what it says, and its score.
@@ -44,9 +44,9 @@ pub(super) fn rank(
             to_unit(p, probe).clamp(0.01, 1.0)
         })
         .collect();
-    let sens = ctx
-        .scales
-        .rows(jacobian_with_steps(&ctx.eval, x, idle, &steps));
+    let all: Vec<&Target> = targets.targets.iter().collect();
+    let (sens, probes) = jacobian_of(&ctx.eval, &all, x, idle, &steps);
+    let sens = ctx.scales.rows(sens);
     // What a mechanism must score to be tried had it made the recordings alone on top of
     // what is left: significant at Holm's first (strictest) threshold, and its share of
     // the grown misfit large enough.
@@ -88,6 +88,7 @@ pub(super) fn rank(
                 detectable,
                 limit_held: None,
                 status: "untried".into(),
+                pace: simulated_pace(ctx, x, &probes[c].0),
             };
             (i, cand, s)
         })
@@ -109,6 +110,25 @@ pub(super) fn rank(
         check_limits(ctx, x, &e, &mut candidates, &fit);
     }
     candidates
+}
+
+/// An evaluation's simulated wall at `moved` over that at `x`, each test at `moved` where
+/// simulated there and at `x` where the move left it alone; 1 where the cache holds no wall
+/// at `x` (a replay's log without them).
+fn simulated_pace(ctx: &Context, x: &[f64], moved: &[f64]) -> f64 {
+    let seed = ctx.targets.seed;
+    let (at_x, at_moved) = tests_of(&ctx.targets.targets)
+        .into_iter()
+        .filter_map(|t| {
+            let base = ctx.eval.wall(x, t, seed)?;
+            Some((base, ctx.eval.wall(moved, t, seed).unwrap_or(base)))
+        })
+        .fold((0.0, 0.0), |(a, b), (w, m)| (a + w, b + m));
+    if at_x > 0.0 {
+        at_moved / at_x
+    } else {
+        1.0
+    }
 }
 
 /// The fitted parameters at a round's fit: which, their sensitivities and room, and the
@@ -386,6 +406,7 @@ mod tests {
             detectable,
             limit_held,
             status: "untried".into(),
+            pace: 1.0,
         }
     }
 

@@ -1,7 +1,7 @@
 //! Refitting: the polish of a model before it is scored, and the refit of a candidate with
 //! its mechanism free, checked on specimens neither fit has seen.
 
-use super::budget::{polish_budget, refit_share};
+use super::budget::{held_out_evals, polish_budget, refit_share};
 use super::intervals::Interval;
 use super::{moved_by, score, Context, HeldOut, Options, Standing, FRESH_SEEDS, FRESH_SEED_OFFSET};
 use crate::calibrate::{calibrate, Method, Stage};
@@ -56,12 +56,15 @@ pub(super) struct Refit {
     /// The mechanism's fitted value.
     pub value: f64,
     pub after: Standing,
-    pub held_out: HeldOut,
+    /// None where the time budget left no room for it.
+    pub held_out: Option<HeldOut>,
     pub params: Vec<f64>,
     pub residuals: Vec<Residual>,
     /// Evaluations its search had: fewer than its full budget where the time budget cut it
     /// short.
     pub searched: usize,
+    /// Its starts' wall per evaluation as a multiple of the calibration's.
+    pub pace: f64,
 }
 
 /// Refits with mechanism `m` free on every target and checks it on unseen specimens. It
@@ -111,8 +114,8 @@ pub(super) fn refit(
     let costs = ctx.eval.misfits(&starts, &all, "refit");
     // The extended model's evaluations may be slower than the calibration's (crack closure's
     // compliant contacts take more steps): the starts measure them.
-    let pace = started.elapsed() / starts.len() as u32;
-    let budget = refit_share(full, all_free.len(), ctx.evals_left(Some(pace)));
+    let pace = ctx.relative_pace(started.elapsed() / starts.len() as u32);
+    let budget = refit_share(full, all_free.len(), ctx.evals_left(pace));
     let (start, _) = starts
         .into_iter()
         .zip(costs)
@@ -135,14 +138,17 @@ pub(super) fn refit(
     // over the tests the mechanism acts on. Leaving a test out instead fails where it matters
     // most: a mechanism that resolves a conflict between two tests (closure: the UCS test's
     // E against the hydrostatic K) has no evidence left in either alone.
+    // Without time for it the refit is judged undecided rather than the deadline missed.
     let fresh = targets.seed + FRESH_SEED_OFFSET;
-    let held_out = HeldOut::judge(
-        format!(
-            "the tests it acts on, on {FRESH_SEEDS} unseen specimens (seeds {fresh}–{})",
-            fresh + FRESH_SEEDS - 1
-        ),
-        ctx.chi2_pairs_unseen(x, &polished, fresh, p.name),
-    );
+    let held_out = ctx.in_time(held_out_evals(pace)).then(|| {
+        HeldOut::judge(
+            format!(
+                "the tests it acts on, on {FRESH_SEEDS} unseen specimens (seeds {fresh}–{})",
+                fresh + FRESH_SEEDS - 1
+            ),
+            ctx.chi2_pairs_unseen(x, &polished, fresh, p.name),
+        )
+    });
     let (after, res) = ctx.standing(&polished, all_free.len());
     Ok(Refit {
         value: polished[m],
@@ -151,5 +157,6 @@ pub(super) fn refit(
         params: polished,
         residuals: res,
         searched: budget,
+        pace,
     })
 }
