@@ -22,6 +22,9 @@ pub(super) struct RoundAt<'a> {
     /// The parameters this round fits.
     pub free: &'a [usize],
     pub current: &'a Standing,
+    /// Whether `x` is polished: where the time budget left the calibrated fit as it was,
+    /// a refit's fall is in part the base parameters' own optimisation.
+    pub polished: bool,
 }
 
 /// Refits each significant candidate of `ranked` in turn and records every refit as a
@@ -85,7 +88,10 @@ pub(super) fn confirm(
     }
     let best = distinct_best(ctx, &at, &mut trials, say);
     for (k, t) in trials.iter().enumerate() {
-        let verdict = verdict(t, best.map(|b| (b == k, &trials[b])), at.current, full);
+        let mut verdict = verdict(t, best.map(|b| (b == k, &trials[b])), at.current, full);
+        if !at.polished {
+            verdict += UNPOLISHED;
+        }
         say(&verdict);
         rounds.push(Round {
             candidates: listed.clone(),
@@ -103,13 +109,19 @@ pub(super) fn confirm(
     Ok((rounds, best.map(|k| trials.swap_remove(k))))
 }
 
+/// What a verdict adds where the round's fit was not polished.
+const UNPOLISHED: &str = "; against the calibrated base model, which the time budget left unpolished: part of the fall may be the base parameters' own optimisation";
+
 /// The passing trial with the least BIC whose magnitude the recordings tell from none: its
 /// 95 % interval (the one the diagnosis reports, its simulations then cached) must exclude
 /// the mechanism's absence, its lower bound, or the refit itself must: the model without the
 /// mechanism, every other parameter refitted (the round's polished fit), is the profile at
 /// none, and where its χ² lies more than the interval's rise above the refit's, none is
 /// outside the interval whatever the linearisation says (it is local, and a mechanism such
-/// as closure acts most at small magnitudes). A passing trial without that interval — its
+/// as closure acts most at small magnitudes). That holds only where the round's fit was
+/// polished: against the calibrated fit the fall holds the base parameters' own
+/// optimisation (LdB on a slow machine, the polish skipped: closure's best start alone
+/// fell χ² 350.6 → 69.5 and was accepted). A passing trial without that interval — its
 /// refit had no search (the interval at its start would be no refit's), or no time is left
 /// for it — is undecided: neither accepted nor rejected.
 fn distinct_best(
@@ -122,7 +134,7 @@ fn distinct_best(
     least_bic_told_from_none(trials, none, |t| {
         let with: Vec<usize> = at.free.iter().copied().chain([t.index]).collect();
         let (x, chi2) = (&t.refit.params, t.refit.after.chi2);
-        if at.current.chi2 - chi2 > profile_rise(ctx, chi2, with.len()) {
+        if fell_past_none(at, chi2, profile_rise(ctx, chi2, with.len())) {
             return Told::Apart;
         }
         if t.refit.searched == 0 {
@@ -136,6 +148,12 @@ fn distinct_best(
             .pop()
             .map_or(Told::Untold, Told::Interval)
     })
+}
+
+/// Whether a refit's `chi2` lies more than an interval's `rise` below the round's polished
+/// fit: the profile at none, so none is outside the interval.
+fn fell_past_none(at: &RoundAt, chi2: f64, rise: f64) -> bool {
+    at.polished && at.current.chi2 - chi2 > rise
 }
 
 /// Whether a passing trial's magnitude is told from none.
@@ -323,6 +341,25 @@ mod tests {
         assert!(
             words.contains("; its refit stops at the top of its range (0.800): these recordings may ask for more"),
             "{words}"
+        );
+    }
+
+    #[test]
+    fn only_a_polished_fit_is_the_profile_at_none() {
+        let current = trial(0, MechanismId::CrackClosure, 350.0, true).refit.after;
+        let mut at = RoundAt {
+            x: &[],
+            unpolished: &[],
+            free: &[],
+            current: &current,
+            polished: true,
+        };
+        assert!(fell_past_none(&at, 70.0, 4.0));
+        assert!(!fell_past_none(&at, 347.0, 4.0), "within the rise");
+        at.polished = false;
+        assert!(
+            !fell_past_none(&at, 70.0, 4.0),
+            "the calibrated fit's χ² holds the base parameters' own optimisation"
         );
     }
 

@@ -528,7 +528,8 @@ pub fn diagnose(
         mismatches,
     };
     // What the first round's polish started from: a refit may start there as well.
-    let search = search(&ctx, x, calibrated_x, &base, opts, &mut say)?;
+    let polished = effort.base_polish > 0;
+    let search = search(&ctx, [x, calibrated_x], polished, &base, opts, &mut say)?;
     let (search, intervals, continued) = settle(&ctx, search, opts, &mut say)?;
     let effort = Effort {
         continued,
@@ -647,12 +648,12 @@ struct Search {
     pace: f64,
 }
 
-/// Up to `opts.max_mechanisms` rounds from the polished `x` (`unpolished` the point before
-/// the polish): polish, rank, confirm; each accepted mechanism stays on.
+/// Up to `opts.max_mechanisms` rounds from `x` (`unpolished` the point before its polish;
+/// `polished` whether it had one): polish, rank, confirm; each accepted mechanism stays on.
 fn search(
     ctx: &Context,
-    mut x: Vec<f64>,
-    mut unpolished: Vec<f64>,
+    [mut x, mut unpolished]: [Vec<f64>; 2],
+    mut polished: bool,
     base: &Baseline,
     opts: Options,
     say: &mut dyn FnMut(&str),
@@ -672,6 +673,7 @@ fn search(
             }
             unpolished = x.clone();
             x = polish(ctx, x, &free, opts)?;
+            polished = true;
             (current, current_res) = ctx.standing(&x, free.len());
         }
         // The whole command keeps to its budget: short of time for the ranking, the
@@ -690,6 +692,7 @@ fn search(
                 unpolished: &unpolished,
                 free: &free,
                 current: &current,
+                polished,
             },
             &current_res,
             opts,
