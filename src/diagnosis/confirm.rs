@@ -110,7 +110,7 @@ pub(super) fn confirm(
 }
 
 /// What a verdict adds where the round's fit was not polished.
-const UNPOLISHED: &str = "; against the calibrated base model, which the time budget left unpolished: part of the fall may be the base parameters' own optimisation";
+const UNPOLISHED: &str = "; against the calibrated base model, which the time budget left unpolished: part of the fall may be optimisation the base fit lacked";
 
 /// The passing trial with the least BIC whose magnitude the recordings tell from none: its
 /// 95 % interval (the one the diagnosis reports, its simulations then cached) must exclude
