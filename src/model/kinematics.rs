@@ -127,12 +127,17 @@ impl Kinematics {
 
     /// The rank-1 stiffness piece k·g·gᵀ over nodal degrees of freedom `dofs`, as the one
     /// over the degrees of freedom it constrains them to: (dofs, g) mapped through the
-    /// transpose of the expansion, entries of one grain summed.
-    pub fn restrict_row(&self, dofs: &[usize], g: &[f64]) -> (Vec<usize>, Vec<f64>) {
+    /// transpose of the expansion, entries of one grain summed, handed to `visit`. On the
+    /// stack: the masses visit every piece three times whenever contacts are made.
+    pub fn restrict_row(&self, dofs: &[usize], g: &[f64], visit: impl FnOnce(&[usize], &[f64])) {
         match self {
-            Kinematics::Zoned => (dofs.to_vec(), g.to_vec()),
+            Kinematics::Zoned => visit(dofs, g),
             Kinematics::UniformStrain { offset, nodes } => {
-                let (mut out_dofs, mut out_g): (Vec<usize>, Vec<f64>) = (Vec::new(), Vec::new());
+                // A piece spans at most four nodes (a contact point's two faces), so four
+                // grains.
+                const MOST: usize = 4 * GRAIN_DOF;
+                let (mut out_dofs, mut out_g) = ([0usize; MOST], [0.0; MOST]);
+                let mut len = 0;
                 for (&i, &gi) in dofs.iter().zip(g) {
                     let n = i / NODE_DOF;
                     // The grain whose contiguous range holds node n.
@@ -144,19 +149,21 @@ impl Kinematics {
                     };
                     let mut row = [0.0; GRAIN_DOF];
                     add_grain_force(&mut row, offset[n], dir);
-                    let at = match out_dofs.iter().position(|&d| d == start) {
+                    let at = match out_dofs[..len].iter().position(|&d| d == start) {
                         Some(k) => k,
                         None => {
-                            out_dofs.extend(start..start + GRAIN_DOF);
-                            out_g.extend([0.0; GRAIN_DOF]);
-                            out_dofs.len() - GRAIN_DOF
+                            for (k, d) in (start..start + GRAIN_DOF).enumerate() {
+                                out_dofs[len + k] = d;
+                            }
+                            len += GRAIN_DOF;
+                            len - GRAIN_DOF
                         }
                     };
                     for (k, r) in row.iter().enumerate() {
                         out_g[at + k] += r;
                     }
                 }
-                (out_dofs, out_g)
+                visit(&out_dofs[..len], &out_g[..len])
             }
         }
     }

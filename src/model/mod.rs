@@ -510,8 +510,8 @@ impl Model {
         mut visit: impl FnMut(&[usize], &[f64], f64),
     ) {
         self.for_each_nodal_stiffness_block(springs, |dofs, g, k| {
-            let (dofs, g) = self.kinematics.restrict_row(dofs, g);
-            visit(&dofs, &g, k);
+            self.kinematics
+                .restrict_row(dofs, g, |dofs, g| visit(dofs, g, k));
         });
     }
 

@@ -77,8 +77,9 @@ fn stiffness_blocks(model: &Model, springs: Springs, platens: &[Platen], visit: 
     model.for_each_stiffness_block(springs, &mut *visit);
     for p in platens {
         p.for_each_stiffness_block(|dofs, g, k| {
-            let (dofs, g) = model.kinematics.restrict_row(dofs, g);
-            visit(&dofs, &g, k);
+            model
+                .kinematics
+                .restrict_row(dofs, g, |dofs, g| visit(dofs, g, k));
         });
     }
 }
