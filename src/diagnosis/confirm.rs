@@ -25,6 +25,8 @@ pub(super) struct RoundAt<'a> {
     /// Whether `x` is polished: where the time budget left the calibrated fit as it was,
     /// a refit's fall is in part the base parameters' own optimisation.
     pub polished: bool,
+    /// The round's model's wall per evaluation as a multiple of the calibration's.
+    pub pace: f64,
 }
 
 /// Refits each significant candidate of `ranked` in turn and records every refit as a
@@ -56,19 +58,24 @@ pub(super) fn confirm(
         // (see `refit`): a first confirmation now beats none, and `calibrate diagnose`
         // goes on from the cached simulations. Those run at the mechanism's pace, as its
         // probe in the ranking measured it.
-        if !ctx.in_time(refit_overhead(top.pace)) {
+        if !ctx.in_time(refit_overhead(at.pace * top.pace, at.pace)) {
             let verdict = format!(
                 "time budget spent before {} could be refitted: `calibrate diagnose` on this run confirms it (the simulations so far are cached)",
                 top.mechanism
             );
             say(&verdict);
             if trials.is_empty() {
-                rounds.push(Round::untried(listed.clone(), at.current, verdict));
+                rounds.push(Round::untried(
+                    listed.clone(),
+                    at.current,
+                    at.polished,
+                    verdict,
+                ));
             }
             break;
         }
         say(&format!("trying {}", top.words));
-        let refitted = refit(ctx, [at.x, at.unpolished], at.free, *m_idx, top_score, full)?;
+        let refitted = refit(ctx, &at, *m_idx, top_score, full)?;
         // A mechanism driven to the top of its range may stand in for more than it can be:
         // said, not rejected (hidden heterogeneity 0.6 was refitted at its top, 0.8).
         let at_top = to_unit(&ctx.targets.parameters[*m_idx], refitted.value) >= AT_TOP;
@@ -89,7 +96,7 @@ pub(super) fn confirm(
     let best = distinct_best(ctx, &at, &mut trials, say);
     for (k, t) in trials.iter().enumerate() {
         let mut verdict = verdict(t, best.map(|b| (b == k, &trials[b])), at.current, full);
-        if !at.polished {
+        if !at.polished && t.refit.after.bic < at.current.bic {
             verdict += UNPOLISHED;
         }
         say(&verdict);
@@ -104,6 +111,7 @@ pub(super) fn confirm(
             verdict,
             searched: Some(t.refit.searched),
             undecided: t.undecided,
+            polished: at.polished,
         });
     }
     Ok((rounds, best.map(|k| trials.swap_remove(k))))
@@ -144,7 +152,7 @@ fn distinct_best(
             say("no time left for the interval that must exclude none");
             return Told::Untold;
         }
-        magnitude_intervals(ctx, x, &with, &[t.index], chi2)
+        magnitude_intervals(ctx, x, &with, &[t.index], chi2, t.refit.pace)
             .pop()
             .map_or(Told::Untold, Told::Interval)
     })
@@ -353,6 +361,7 @@ mod tests {
             free: &[],
             current: &current,
             polished: true,
+            pace: 1.0,
         };
         assert!(fell_past_none(&at, 70.0, 4.0));
         assert!(!fell_past_none(&at, 347.0, 4.0), "within the rise");

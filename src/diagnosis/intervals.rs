@@ -104,6 +104,7 @@ pub(super) fn magnitude_intervals(
     free: &[usize],
     active: &[usize],
     chi2: f64,
+    pace: f64,
 ) -> Vec<Interval> {
     let jac = ctx.scales.rows(jacobian(&ctx.eval, x, free));
     let room = room(ctx.targets, x, free);
@@ -121,7 +122,7 @@ pub(super) fn magnitude_intervals(
             let mut walk = |sign: f64, d: f64| {
                 let own = if sign < 0.0 { room[k].0 } else { room[k].1 };
                 walk_out(d, own, needed, |t| {
-                    ctx.in_time(2).then(|| {
+                    ctx.in_time_at(2, pace).then(|| {
                         let (y, rise) = simulated_rise(ctx, x, free, k, &jac, chi2, sign * t);
                         profile.push([y[m], rise]);
                         if rise < -needed / (Z95 * Z95)

@@ -101,11 +101,13 @@ pub struct Candidate {
     #[serde(default)]
     pub limit_held: Option<bool>,
     /// After confirmation: "accepted", "rejected" (refitted, and failed BIC or the held-out
-    /// check, or a rival fitted better) or "untried".
+    /// check, or a rival fitted better), "undecided" (the time budget left no held-out check
+    /// or no interval) or "untried".
     #[serde(default)]
     pub status: String,
-    /// An evaluation's simulated wall with it at its probe over the base model's: what the
-    /// time budget expects its refit's evaluations to cost (not a result, so not written).
+    /// An evaluation's simulated wall with it at its probe over the round's model's: what
+    /// the time budget expects its refit's evaluations to cost (not a result, so not
+    /// written).
     #[serde(skip)]
     pub pace: f64,
 }
@@ -185,14 +187,30 @@ pub struct Round {
     /// Evaluations the tried mechanism's refit searched with.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub searched: Option<usize>,
-    /// The tried mechanism passed but could not be told from none in the time left.
+    /// The tried mechanism's BIC fell, but the time left no held-out check, or it passed
+    /// and could not be told from none in the time left.
     #[serde(default)]
     pub undecided: bool,
+    /// Whether the fit it started from was polished: where the time budget skipped the
+    /// polish, `before` is no profile at none (a refit's fall holds the base parameters'
+    /// own optimisation).
+    #[serde(default = "polished_by_default")]
+    pub polished: bool,
+}
+
+/// Diagnoses written before rounds said so always polished first.
+fn polished_by_default() -> bool {
+    true
 }
 
 impl Round {
     /// A round that ends without refitting anything.
-    fn untried(candidates: Vec<Candidate>, before: &Standing, verdict: String) -> Self {
+    fn untried(
+        candidates: Vec<Candidate>,
+        before: &Standing,
+        polished: bool,
+        verdict: String,
+    ) -> Self {
         Self {
             candidates,
             tried: None,
@@ -204,6 +222,7 @@ impl Round {
             verdict,
             searched: None,
             undecided: false,
+            polished,
         }
     }
 }
@@ -681,7 +700,7 @@ fn search(
         if !ctx.in_time_at(RANK_EVALS, pace) {
             let verdict = "time budget spent before the mechanisms could be ranked: `calibrate diagnose` on this run ranks and refits them (the simulations so far are cached)".to_string();
             say(&verdict);
-            rounds.push(Round::untried(Vec::new(), &current, verdict));
+            rounds.push(Round::untried(Vec::new(), &current, polished, verdict));
             break;
         }
         let (tried, accepted) = round(
@@ -693,6 +712,7 @@ fn search(
                 free: &free,
                 current: &current,
                 polished,
+                pace,
             },
             &current_res,
             opts,
@@ -742,12 +762,15 @@ fn round(
         .clone()
         .filter(|i| !active.contains(i))
         .collect();
-    let ranked = rank::rank(ctx, at.x, at.free, &idle, res);
+    let ranked = rank::rank(ctx, at.x, at.free, &idle, res, at.pace);
     if rank::significant(&ranked).is_empty() {
         let left = locate::locate(&ctx.targets.targets, &ctx.scales.unweighted(res), ctx.ci_cd);
         let verdict = rank::none_significant(&ranked, &left);
         let listed = ranked.into_iter().map(|c| c.1).collect();
-        return Ok((vec![Round::untried(listed, at.current, verdict)], None));
+        return Ok((
+            vec![Round::untried(listed, at.current, at.polished, verdict)],
+            None,
+        ));
     }
     confirm::confirm(ctx, at, &ranked, opts, say)
 }
@@ -784,7 +807,7 @@ fn settle(
     }
     let evaluations = || ctx.eval.history.lock().expect("history").len();
     let before = evaluations();
-    let take = |s: &Search| final_intervals(ctx, &s.x, &free, &s.active, s.current.chi2, &s.rounds);
+    let take = |s: &Search| final_intervals(ctx, s, &free);
     let mut intervals = take(&search);
     for _ in 0..CONTINUATIONS {
         let Some(start) = intervals.iter().find_map(|i| i.better.clone()) else {
@@ -915,23 +938,18 @@ fn verdict(
     v
 }
 
-/// The `active` mechanisms' intervals at the final fit `x` (`free` fitted to χ² `chi2`),
-/// each low end checked against the exact profile at none that the round which accepted it
-/// measured (its polished fit without it).
-fn final_intervals(
-    ctx: &Context,
-    x: &[f64],
-    free: &[usize],
-    active: &[usize],
-    chi2: f64,
-    rounds: &[Round],
-) -> Vec<Interval> {
+/// The accepted mechanisms' intervals at the rounds' final fit (`free` fitted), each low
+/// end checked against the exact profile at none that the round which accepted it measured
+/// (its polished fit without it).
+fn final_intervals(ctx: &Context, search: &Search, free: &[usize]) -> Vec<Interval> {
+    let chi2 = search.current.chi2;
     let needed = intervals::profile_rise(ctx, chi2, free.len());
-    let mut found = magnitude_intervals(ctx, x, free, active, chi2);
+    let mut found = magnitude_intervals(ctx, &search.x, free, &search.active, chi2, search.pace);
     for i in &mut found {
-        let accepted_by = rounds
+        let accepted_by = search
+            .rounds
             .iter()
-            .filter(|r| r.accepted && r.tried == Some(i.mechanism))
+            .filter(|r| r.accepted && r.polished && r.tried == Some(i.mechanism))
             .find_map(|r| Some((r, r.after.as_ref()?)));
         let name = ParamName::Physics(i.mechanism);
         let param = ctx.targets.parameters.iter().find(|p| p.name == name);

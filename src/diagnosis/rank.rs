@@ -17,14 +17,15 @@ use rayon::prelude::*;
 /// A candidate of the ranking: its parameter's index, what it says, and its score.
 pub(super) type Ranked = (usize, Candidate, score::Score);
 
-/// The idle mechanisms' candidates at `x` (fitted parameters `free`, residuals `res`), best
-/// score first.
+/// The idle mechanisms' candidates at `x` (fitted parameters `free`, residuals `res`, its
+/// evaluations `pace` times the calibration's wall), best score first.
 pub(super) fn rank(
     ctx: &Context,
     x: &[f64],
     free: &[usize],
     idle: &[usize],
     res: &[Residual],
+    pace: f64,
 ) -> Vec<Ranked> {
     let targets = ctx.targets;
     let e = ctx.scales.e(res);
@@ -100,7 +101,7 @@ pub(super) fn rank(
         .iter()
         .filter(|c| limit_stated(c.1.mechanism))
         .count();
-    if significant(&candidates).is_empty() && ctx.in_time((1 + LIMIT_STEPS) * checked) {
+    if significant(&candidates).is_empty() && ctx.in_time_at((1 + LIMIT_STEPS) * checked, pace) {
         let fit = Fitted {
             free,
             jac: &jac,

@@ -2,6 +2,7 @@
 //! its mechanism free, checked on specimens neither fit has seen.
 
 use super::budget::{held_out_evals, polish_budget, refit_share};
+use super::confirm::RoundAt;
 use super::intervals::Interval;
 use super::{moved_by, score, Context, HeldOut, Options, Standing, FRESH_SEEDS, FRESH_SEED_OFFSET};
 use crate::calibrate::{calibrate, Method, Stage};
@@ -47,7 +48,8 @@ pub(super) struct Trial {
     pub at_top: bool,
     /// Its magnitude's 95 % interval where that reaches none, which failed it.
     pub reaches_none: Option<Interval>,
-    /// Passing, but without the interval that must tell it from none (`confirm`).
+    /// Its BIC fell but the time left no held-out check, or it passed but without the
+    /// interval that must tell it from none (`confirm`).
     pub undecided: bool,
 }
 
@@ -77,12 +79,12 @@ pub(super) struct Refit {
 /// the hydrostatic K); the unpolished fit kept them, and the mechanism may reconcile both.
 pub(super) fn refit(
     ctx: &Context,
-    [x, unpolished]: [&[f64]; 2],
-    free: &[usize],
+    at: &RoundAt,
     m: usize,
     s: &score::Score,
     full: usize,
 ) -> Result<Refit> {
+    let (x, unpolished, free) = (at.x, at.unpolished, at.free);
     let targets = ctx.targets;
     let p = &targets.parameters[m];
     let step = from_unit(p, s.step.clamp(0.05, 1.0));
@@ -140,7 +142,7 @@ pub(super) fn refit(
     // E against the hydrostatic K) has no evidence left in either alone.
     // Without time for it the refit is judged undecided rather than the deadline missed.
     let fresh = targets.seed + FRESH_SEED_OFFSET;
-    let held_out = ctx.in_time(held_out_evals(pace)).then(|| {
+    let held_out = ctx.in_time(held_out_evals(pace, at.pace)).then(|| {
         HeldOut::judge(
             format!(
                 "the tests it acts on, on {FRESH_SEEDS} unseen specimens (seeds {fresh}–{})",

@@ -136,6 +136,10 @@ impl Kinematics {
                 // A piece spans at most four nodes (a contact point's two faces), so four
                 // grains.
                 const MOST: usize = 4 * GRAIN_DOF;
+                debug_assert!(
+                    dofs.len() <= 4 * NODE_DOF,
+                    "a piece over more than four nodes"
+                );
                 let (mut out_dofs, mut out_g) = ([0usize; MOST], [0.0; MOST]);
                 let mut len = 0;
                 for (&i, &gi) in dofs.iter().zip(g) {
