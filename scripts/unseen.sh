@@ -19,7 +19,7 @@ grain=${GRAIN:-6}
 truth='{"contact": {"stiffness_n": 4.0, "ks_kn": 0.45, "tensile_mpa": 15.0, "cc_tc": 1.8,
         "phi_c_deg": 44.0, "phi_res_deg": 23.0, "kic_scale": 1.6}}'
 
-# name | physics | noise
+# name | physics | noise [| the truth's further fields, JSON: physics outside the catalogue]
 cases=(
   "none|<none>|0.02"
   "closure3|crack_closure=3|0.02"
@@ -36,11 +36,14 @@ cases=(
   "closure-at-limit|crack_closure=2.34|0.02"
   "storage-at-limit|matrix_storage=0.00315|0.02"
   "closure-at-limit-074|crack_closure=1.62|0.02"
+  # Outside the catalogue: the boundaries with biotite weaker than the rest, which the
+  # fit's parameters, set for every contact type at once, cannot say.
+  "outside-weak-biotite|<none>|0.01|{\"types\": {\"k_feldspar-biotite\": {\"tensile_mpa\": 6.0}, \"plagioclase-biotite\": {\"tensile_mpa\": 6.0}, \"quartz-biotite\": {\"tensile_mpa\": 6.0}, \"biotite-biotite\": {\"tensile_mpa\": 6.0}}}"
 )
 
 ran=()
 for line in "${cases[@]}"; do
-  IFS='|' read -r name physics noise <<<"$line"
+  IFS='|' read -r name physics noise extra <<<"$line"
   if [ $# -gt 0 ] && [[ ! " $* " =~ " $name " ]]; then continue; fi
   ran+=("$name")
   dir=$root/$name
@@ -50,6 +53,9 @@ for line in "${cases[@]}"; do
   else
     rm -rf "$dir" && mkdir -p "$dir" && cd "$dir"
     echo "$truth" > truth.json
+    if [ -n "$extra" ]; then
+      python3 -c 'import json, sys; t = json.load(open("truth.json")); t.update(json.loads(sys.argv[1])); json.dump(t, open("truth.json", "w"))' "$extra"
+    fi
     args=(synth --params truth.json --grain-size "$grain" --noise "$noise"
           --out rec.json --truth truth-out.json)
     [ "$physics" != "<none>" ] && args+=(--physics "$physics")
