@@ -19,6 +19,7 @@ grain=${GRAIN:-6}
 truth='{"contact": {"stiffness_n": 4.0, "ks_kn": 0.45, "tensile_mpa": 15.0, "cc_tc": 1.8,
         "phi_c_deg": 44.0, "phi_res_deg": 23.0, "kic_scale": 1.6}}'
 
+slippery='{"tensile_mpa": 8.0, "phi_c_deg": 20.0, "phi_res_deg": 10.0}'
 # name | physics | noise [| the truth's further fields, JSON: physics outside the catalogue]
 cases=(
   "none|<none>|0.02"
@@ -39,6 +40,9 @@ cases=(
   # Outside the catalogue: the boundaries with biotite weaker than the rest, which the
   # fit's parameters, set for every contact type at once, cannot say.
   "outside-weak-biotite|<none>|0.01|{\"types\": {\"k_feldspar-biotite\": {\"tensile_mpa\": 6.0}, \"plagioclase-biotite\": {\"tensile_mpa\": 6.0}, \"quartz-biotite\": {\"tensile_mpa\": 6.0}, \"biotite-biotite\": {\"tensile_mpa\": 6.0}}}"
+  # ... and weak and slippery: their friction, which no mechanism of the catalogue varies
+  # by mineral, well below the rest's.
+  "outside-slippery-biotite|<none>|0.01|{\"types\": {\"k_feldspar-biotite\": $slippery, \"plagioclase-biotite\": $slippery, \"quartz-biotite\": $slippery, \"biotite-biotite\": $slippery}}"
 )
 
 ran=()
