@@ -20,6 +20,7 @@ truth='{"contact": {"stiffness_n": 4.0, "ks_kn": 0.45, "tensile_mpa": 15.0, "cc_
         "phi_c_deg": 44.0, "phi_res_deg": 23.0, "kic_scale": 1.6}}'
 
 slippery='{"tensile_mpa": 8.0, "phi_c_deg": 20.0, "phi_res_deg": 10.0}'
+soft='{"stiffness_n": 0.5}'
 # name | physics | noise [| the truth's further fields, JSON: physics outside the catalogue]
 cases=(
   "none|<none>|0.02"
@@ -43,6 +44,10 @@ cases=(
   # ... and weak and slippery: their friction, which no mechanism of the catalogue varies
   # by mineral, well below the rest's.
   "outside-slippery-biotite|<none>|0.01|{\"types\": {\"k_feldspar-biotite\": $slippery, \"plagioclase-biotite\": $slippery, \"quartz-biotite\": $slippery, \"biotite-biotite\": $slippery}}"
+  # ... and soft: a stiffness contrast between minerals' boundaries.
+  "outside-soft-biotite|<none>|0.01|{\"types\": {\"k_feldspar-biotite\": $soft, \"plagioclase-biotite\": $soft, \"quartz-biotite\": $soft, \"biotite-biotite\": $soft}}"
+  # A mechanism of the catalogue beside physics outside it.
+  "closure5-soft-biotite|crack_closure=5|0.01|{\"types\": {\"k_feldspar-biotite\": $soft, \"plagioclase-biotite\": $soft, \"quartz-biotite\": $soft, \"biotite-biotite\": $soft}}"
 )
 
 ran=()
