@@ -56,7 +56,7 @@ pub fn markdown(d: &Diagnosis) -> String {
             .iter()
             .map(|i| format!("{} {}", i.mechanism, i.words()))
             .collect();
-        let _ = writeln!(s, "Recovered magnitudes with their 95 % intervals (each the magnitudes whose linearised profile χ² stays within 1.96² of the final fit's, on the residuals scaled by tolerance and seed-to-seed spread, every other free parameter moving within its bounds to take up what it can; widened by √(χ²/dof) where the fit leaves more than the tolerances allow; local: blind to a better minimum the refit did not reach): {}.\n", found.join("; "));
+        let _ = writeln!(s, "Recovered magnitudes with their 95 % intervals (each the magnitudes whose linearised profile χ² stays within 1.96² of the final fit's, on the residuals scaled by tolerance and seed-to-seed spread, every other free parameter moving within its bounds to take up what it can; widened by √(χ²/dof) where the fit leaves more than the tolerances allow; local: blind to a better minimum the refit did not reach; and conditional on the extended model: physics outside the catalogue that the fitted parameters take up can move a magnitude beyond its interval): {}.\n", found.join("; "));
     }
     mismatch_table(&mut s, d);
     if let Some(e) = &d.effort {
