@@ -21,6 +21,12 @@ truth='{"contact": {"stiffness_n": 4.0, "ks_kn": 0.45, "tensile_mpa": 15.0, "cc_
 
 slippery='{"tensile_mpa": 8.0, "phi_c_deg": 20.0, "phi_res_deg": 10.0}'
 soft='{"stiffness_n": 0.5}'
+weak='{"tensile_mpa": 6.0}'
+# The truth's boundaries of biotite with every mineral given `fields` (JSON).
+biotite() {
+  local t='k_feldspar-biotite plagioclase-biotite quartz-biotite biotite-biotite'
+  python3 -c 'import json, sys; print(json.dumps({"types": {t: json.loads(sys.argv[1]) for t in sys.argv[2:]}}))' "$1" $t
+}
 # name | physics | noise [| the truth's further fields, JSON: physics outside the catalogue]
 cases=(
   "none|<none>|0.02"
@@ -40,14 +46,15 @@ cases=(
   "closure-at-limit-074|crack_closure=1.62|0.02"
   # Outside the catalogue: the boundaries with biotite weaker than the rest, which the
   # fit's parameters, set for every contact type at once, cannot say.
-  "outside-weak-biotite|<none>|0.01|{\"types\": {\"k_feldspar-biotite\": {\"tensile_mpa\": 6.0}, \"plagioclase-biotite\": {\"tensile_mpa\": 6.0}, \"quartz-biotite\": {\"tensile_mpa\": 6.0}, \"biotite-biotite\": {\"tensile_mpa\": 6.0}}}"
+  "outside-weak-biotite|<none>|0.01|$(biotite "$weak")"
   # ... and weak and slippery: their friction, which no mechanism of the catalogue varies
   # by mineral, well below the rest's.
-  "outside-slippery-biotite|<none>|0.01|{\"types\": {\"k_feldspar-biotite\": $slippery, \"plagioclase-biotite\": $slippery, \"quartz-biotite\": $slippery, \"biotite-biotite\": $slippery}}"
+  "outside-slippery-biotite|<none>|0.01|$(biotite "$slippery")"
   # ... and soft: a stiffness contrast between minerals' boundaries.
-  "outside-soft-biotite|<none>|0.01|{\"types\": {\"k_feldspar-biotite\": $soft, \"plagioclase-biotite\": $soft, \"quartz-biotite\": $soft, \"biotite-biotite\": $soft}}"
+  "outside-soft-biotite|<none>|0.01|$(biotite "$soft")"
   # A mechanism of the catalogue beside physics outside it.
-  "closure5-soft-biotite|crack_closure=5|0.01|{\"types\": {\"k_feldspar-biotite\": $soft, \"plagioclase-biotite\": $soft, \"quartz-biotite\": $soft, \"biotite-biotite\": $soft}}"
+  "storage4-weak-biotite|matrix_storage=0.004|0.01|$(biotite "$weak")"
+  "closure5-soft-biotite|crack_closure=5|0.01|$(biotite "$soft")"
 )
 
 ran=()
