@@ -6,7 +6,8 @@ use super::intervals::{magnitude_intervals, profile_rise, Interval};
 use super::rank::{significant, Ranked};
 use super::refit::{refit, Trial};
 use super::{
-    three_figures, Candidate, Context, HeldOut, Options, Round, Standing, DECISIVE_BIC, FRESH_SEEDS,
+    fall_from_none, three_figures, Candidate, Context, HeldOut, Options, Round, Standing,
+    DECISIVE_BIC, FRESH_SEEDS,
 };
 use crate::error::Result;
 use crate::targets::space::to_unit;
@@ -158,10 +159,10 @@ fn distinct_best(
     })
 }
 
-/// Whether a refit's `chi2` lies more than an interval's `rise` below the round's polished
-/// fit: the profile at none, so none is outside the interval.
+/// Whether a refit's `chi2` lies more than an interval's `rise` below the profile at none
+/// ([`fall_from_none`]), so none is outside the interval.
 fn fell_past_none(at: &RoundAt, chi2: f64, rise: f64) -> bool {
-    at.polished && at.current.chi2 - chi2 > rise
+    fall_from_none(at.polished, at.current, chi2).is_some_and(|fall| fall > rise)
 }
 
 /// Whether a passing trial's magnitude is told from none.

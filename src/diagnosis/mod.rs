@@ -946,18 +946,26 @@ fn final_intervals(ctx: &Context, search: &Search, free: &[usize]) -> Vec<Interv
     let needed = intervals::profile_rise(ctx, chi2, free.len());
     let mut found = magnitude_intervals(ctx, &search.x, free, &search.active, chi2, search.pace);
     for i in &mut found {
-        let accepted_by = search
+        let fall = search
             .rounds
             .iter()
-            .filter(|r| r.accepted && r.polished && r.tried == Some(i.mechanism))
-            .find_map(|r| Some((r, r.after.as_ref()?)));
+            .filter(|r| r.accepted && r.tried == Some(i.mechanism))
+            .find_map(|r| fall_from_none(r.polished, &r.before, r.after.as_ref()?.chi2));
         let name = ParamName::Physics(i.mechanism);
         let param = ctx.targets.parameters.iter().find(|p| p.name == name);
-        if let (Some((r, after)), Some(p)) = (accepted_by, param) {
-            i.floor_by_profile(p.bounds[0], r.before.chi2 - after.chi2, needed);
+        if let (Some(fall), Some(p)) = (fall, param) {
+            i.floor_by_profile(p.bounds[0], fall, needed);
         }
     }
     found
+}
+
+/// How far a refit's χ² (`after_chi2`) fell from the profile at none: the round's fit
+/// `before`, the model without the mechanism with every other parameter refitted, where that
+/// fit was `polished`; None where the time budget skipped the polish (the fall then holds
+/// the base parameters' own optimisation).
+fn fall_from_none(polished: bool, before: &Standing, after_chi2: f64) -> Option<f64> {
+    polished.then_some(before.chi2 - after_chi2)
 }
 
 /// The first round's ranking after confirmation by refitting: the accepted mechanisms first

@@ -48,6 +48,7 @@ pub(super) fn rank(
     let all: Vec<&Target> = targets.targets.iter().collect();
     let (sens, probes) = jacobian_of(&ctx.eval, &all, x, idle, &steps);
     let sens = ctx.scales.rows(sens);
+    let walls = simulated_walls(ctx, x);
     // What a mechanism must score to be tried had it made the recordings alone on top of
     // what is left: significant at Holm's first (strictest) threshold, and its share of
     // the grown misfit large enough.
@@ -89,7 +90,7 @@ pub(super) fn rank(
                 detectable,
                 limit_held: None,
                 status: "untried".into(),
-                pace: simulated_pace(ctx, x, &probes[c].0),
+                pace: simulated_pace(ctx, &walls, &probes[c].0),
             };
             (i, cand, s)
         })
@@ -113,20 +114,25 @@ pub(super) fn rank(
     candidates
 }
 
-/// An evaluation's simulated wall at `moved` over that at `x`, each test at `moved` where
-/// simulated there and at `x` where the move left it alone; 1 where the cache holds no wall
-/// at `x` (a replay's log without them).
-fn simulated_pace(ctx: &Context, x: &[f64], moved: &[f64]) -> f64 {
-    let seed = ctx.targets.seed;
-    let (at_x, at_moved) = tests_of(&ctx.targets.targets)
+/// The wall each test's simulation at `x` took, where the cache holds it.
+fn simulated_walls(ctx: &Context, x: &[f64]) -> Vec<(TestKind, f64)> {
+    tests_of(&ctx.targets.targets)
         .into_iter()
-        .filter_map(|t| {
-            let base = ctx.eval.wall(x, t, seed)?;
-            Some((base, ctx.eval.wall(moved, t, seed).unwrap_or(base)))
-        })
-        .fold((0.0, 0.0), |(a, b), (w, m)| (a + w, b + m));
-    if at_x > 0.0 {
-        at_moved / at_x
+        .filter_map(|t| Some((t, ctx.eval.wall(x, t, ctx.targets.seed)?)))
+        .collect()
+}
+
+/// An evaluation's simulated wall at `moved` over the `walls` at the round's fit, each test
+/// at `moved` where simulated there and at the fit where the move left it alone; 1 where the
+/// cache holds no walls (a replay's log without them).
+fn simulated_pace(ctx: &Context, walls: &[(TestKind, f64)], moved: &[f64]) -> f64 {
+    let at_fit: f64 = walls.iter().map(|w| w.1).sum();
+    let at_moved: f64 = walls
+        .iter()
+        .map(|&(t, w)| ctx.eval.wall(moved, t, ctx.targets.seed).unwrap_or(w))
+        .sum();
+    if at_fit > 0.0 {
+        at_moved / at_fit
     } else {
         1.0
     }
