@@ -126,8 +126,15 @@ pub fn softening(d: f64) -> f64 {
 /// Pre-peak shape g(x) = x·e^(1−x) on 0 ≤ x ≤ 1: g(1) = 1, g'(0) = e.
 #[inline]
 fn pre_peak(x: f64) -> f64 {
+    let (x, e) = pre_peak_parts(x);
+    x * e
+}
+
+/// x clamped to [0, 1] and e^(1−x): g(x) is their product.
+#[inline]
+fn pre_peak_parts(x: f64) -> (f64, f64) {
     let x = x.clamp(0.0, 1.0);
-    x * exp_unit(1.0 - x)
+    (x, exp_unit(1.0 - x))
 }
 
 /// e^y for 0 ≤ y ≤ 1, to ~1e-15 relative: Taylor series of e^(y/8) to degree 9, squared three
@@ -345,7 +352,14 @@ impl PreparedLaw {
     /// Tension of the bond at its opening `bond` > 0 at the damage of `st`.
     #[inline]
     fn tension(&self, st: &PointState, bond: f64) -> f64 {
-        self.law.tc * st.chi * pre_peak(bond * self.inv_up * st.stretch)
+        self.tension_parts(st, bond).0
+    }
+
+    /// [`Self::tension`] with its shape's clamped argument x and e^(1−x).
+    #[inline]
+    fn tension_parts(&self, st: &PointState, bond: f64) -> (f64, f64, f64) {
+        let (x, e) = pre_peak_parts(bond * self.inv_up * st.stretch);
+        (self.law.tc * st.chi * (x * e), x, e)
     }
 
     /// The bond's share of a normal opening `un`: all of it, or with open microcracks in
@@ -363,9 +377,13 @@ impl PreparedLaw {
         let scale = self.inv_up * st.stretch;
         let mut b = un / (1.0 + theta);
         for _ in 0..8 {
+            // The tension's shape and the slope's share one exponential wherever their
+            // arguments agree to the bit (every undamaged point: its stretch is 1).
+            let (tension, xt, et) = self.tension_parts(st, b);
+            let residual = b + c * tension - un;
             let x = (b * scale).min(1.0);
-            let residual = b + c * self.tension(st, b) - un;
-            let slope = 1.0 + c * self.law.tc * st.chi * (1.0 - x) * exp_unit(1.0 - x) * scale;
+            let e = if x == xt { et } else { exp_unit(1.0 - x) };
+            let slope = 1.0 + c * self.law.tc * st.chi * (1.0 - x) * e * scale;
             let next = (b - residual / slope).clamp(0.0, un);
             if (next - b).abs() <= 1e-12 * un {
                 return next;
