@@ -113,6 +113,7 @@ pub(super) fn confirm(
             searched: Some(t.refit.searched),
             undecided: t.undecided,
             polished: at.polished,
+            residuals: t.refit.residuals.clone(),
         });
     }
     Ok((rounds, best.map(|k| trials.swap_remove(k))))

@@ -196,6 +196,10 @@ pub struct Round {
     /// own optimisation).
     #[serde(default = "polished_by_default")]
     pub polished: bool,
+    /// Every target at the tried mechanism's refit (the report shows an undecided one's
+    /// beside the base model's).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub residuals: Vec<Residual>,
 }
 
 /// Diagnoses written before rounds said so always polished first.
@@ -223,6 +227,7 @@ impl Round {
             searched: None,
             undecided: false,
             polished,
+            residuals: Vec::new(),
         }
     }
 }

@@ -1,6 +1,6 @@
 //! The diagnosis in words, in the contract's JSON, and in before/after figures.
 
-use super::Diagnosis;
+use super::{three_figures, Diagnosis};
 use crate::output::plot::{LinePlot, ResidualRows, Series};
 use crate::targets::curves::CurveTarget;
 use crate::targets::misfit::Residual;
@@ -181,22 +181,61 @@ fn round_section(s: &mut String, k: usize, r: &super::Round) {
     }
 }
 
-/// Every target's z: the base model's, and the extended model's beside it once a mechanism
-/// is accepted.
+/// Every target, the laboratory's value against the base model's, and the extended model's
+/// beside it once a mechanism is accepted; with none accepted, an undecided refit's beside
+/// it (what the mechanism reached, for `calibrate diagnose` to decide).
 fn targets_table(s: &mut String, d: &Diagnosis) {
-    if d.accepted.is_empty() {
-        let _ = writeln!(s, "\n### Targets\n\nNo mechanism accepted: the calibrated base model stands.\n\n| target | value | z |\n|---|---|---|");
-        for b in &d.targets_before {
-            let _ = writeln!(s, "| {} | {:.4} | {:.2} |", b.name, b.target, b.z);
-        }
+    let undecided = d
+        .rounds
+        .iter()
+        .filter(|r| r.undecided && r.residuals.len() == d.targets_before.len())
+        .filter_map(|r| Some((r.tried.as_ref()?, r.after.as_ref()?.bic, &r.residuals)))
+        .min_by(|a, b| a.1.total_cmp(&b.1));
+    let beside = if !d.accepted.is_empty() {
+        let _ = writeln!(s, "\n### Targets before and after\n");
+        Some(("extended model".to_string(), &d.targets_after))
     } else {
-        let _ = writeln!(s, "\n### Targets before and after\n\n| target | value | base model z | extended model z |\n|---|---|---|---|");
-        for (b, a) in d.targets_before.iter().zip(&d.targets_after) {
-            let _ = writeln!(
-                s,
-                "| {} | {:.4} | {:.2} | {:.2} |",
-                b.name, b.target, b.z, a.z
-            );
+        let _ = write!(
+            s,
+            "\n### Targets\n\nNo mechanism accepted: the calibrated base model stands."
+        );
+        match undecided {
+            Some((m, _, res)) => {
+                let _ = writeln!(s, " Beside it, {m} refitted and undecided: what it reached, not yet a model (`calibrate diagnose runs/NAME` decides).\n");
+                Some((format!("{m} refitted (undecided)"), res))
+            }
+            None => {
+                let _ = writeln!(s, "\n");
+                None
+            }
+        }
+    };
+    let _ = write!(s, "| target | laboratory | base model | z |");
+    match &beside {
+        Some((name, _)) => {
+            let _ = writeln!(s, " {name} | z |\n|---|---|---|---|---|---|");
+        }
+        None => {
+            let _ = writeln!(s, "\n|---|---|---|---|");
+        }
+    }
+    for (k, b) in d.targets_before.iter().enumerate() {
+        let _ = write!(
+            s,
+            "| {} | {} ± {} | {} | {:.2} |",
+            b.name,
+            three_figures(b.target),
+            three_figures(b.tol),
+            three_figures(b.achieved),
+            b.z
+        );
+        match beside.as_ref().and_then(|(_, res)| res.get(k)) {
+            Some(a) => {
+                let _ = writeln!(s, " {} | {:.2} |", three_figures(a.achieved), a.z);
+            }
+            None => {
+                let _ = writeln!(s);
+            }
         }
     }
 }
@@ -305,4 +344,89 @@ fn residual_plot(d: &Diagnosis, extended: bool) -> (String, String) {
         }
         .to_svg(),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{Round, Standing};
+    use super::*;
+    use crate::model::physics::MechanismId;
+
+    fn residual(name: &str, target: f64, tol: f64, achieved: f64) -> Residual {
+        let z = (achieved - target) / tol;
+        Residual {
+            name: name.into(),
+            target,
+            tol,
+            achieved,
+            z,
+            within: z.abs() <= 1.0,
+            weight: 1.0,
+        }
+    }
+
+    fn standing(chi2: f64) -> Standing {
+        Standing {
+            chi2,
+            misfit: chi2 / 2.0,
+            bic: chi2,
+            free: 1,
+            within: 0,
+        }
+    }
+
+    /// A diagnosis that accepted nothing: K and α missed by the base model, and crack
+    /// closure's refit, `undecided` or rejected, meeting both.
+    fn diagnosis(undecided: bool) -> Diagnosis {
+        let base = vec![
+            residual("K", 13.2, 2.5, 44.6),
+            residual("alpha", 0.73, 0.05, 0.065),
+        ];
+        let mut round = Round::untried(Vec::new(), &standing(375.3), false, String::new());
+        round.tried = Some(MechanismId::CrackClosure);
+        round.after = Some(standing(96.9));
+        round.undecided = undecided;
+        round.residuals = vec![
+            residual("K", 13.2, 2.5, 14.1),
+            residual("alpha", 0.73, 0.05, 0.71),
+        ];
+        Diagnosis {
+            mismatches: Vec::new(),
+            candidates: Vec::new(),
+            chosen: None,
+            accepted: Vec::new(),
+            misfit_before: 1.0,
+            misfit_after: 1.0,
+            bic_before: 375.3,
+            bic_after: 375.3,
+            rounds: vec![round],
+            params: Vec::new(),
+            intervals: Vec::new(),
+            targets_after: base.clone(),
+            targets_before: base,
+            mismatches_after: Vec::new(),
+            verdict: String::new(),
+            effort: None,
+            simulations_run: 0,
+            wall_s: 0.0,
+        }
+    }
+
+    #[test]
+    fn an_undecided_refit_is_shown_beside_the_base_model_and_a_rejected_one_is_not() {
+        let mut s = String::new();
+        targets_table(&mut s, &diagnosis(true));
+        assert!(
+            s.contains("crack_closure refitted (undecided) | z |"),
+            "{s}"
+        );
+        assert!(
+            s.contains("| K | 13.2 ± 2.50 | 44.6 | 12.56 | 14.1 | 0.36 |"),
+            "{s}"
+        );
+        let mut s = String::new();
+        targets_table(&mut s, &diagnosis(false));
+        assert!(!s.contains("refitted"), "{s}");
+        assert!(s.contains("| K | 13.2 ± 2.50 | 44.6 | 12.56 |\n"), "{s}");
+    }
 }
