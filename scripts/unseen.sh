@@ -55,6 +55,11 @@ cases=(
   # A mechanism of the catalogue beside physics outside it.
   "storage4-weak-biotite|matrix_storage=0.004|0.01|$(biotite "$weak")"
   "closure5-soft-biotite|crack_closure=5|0.01|$(biotite "$soft")"
+  # Larger than the absorbed ones above, and two at once.
+  "bilinear06|bilinear_envelope=0.6|0.01"
+  "platen03|platen_friction=0.3|0.01"
+  "hetero04-closure4|heterogeneity=0.4,crack_closure=4|0.01"
+  "storage5-platen02|matrix_storage=0.005,platen_friction=0.2|0.01"
 )
 
 ran=()
