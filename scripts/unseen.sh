@@ -109,7 +109,9 @@ print("  " + d["verdict"][:300])
 tally = {"case": name, "hidden": sorted(hidden), "accepted": accepted,
          "found_first": first in hidden and first in accepted,
          "false_alarms": [m for m in accepted if m not in hidden],
-         "intervals": len(rows), "holding": sum("holds" in r for r in rows)}
+         "intervals": len(rows), "holding": sum("holds" in r for r in rows),
+         "within_25": sum(abs(i["value"] / hidden[i["mechanism"]] - 1) <= 0.25
+                          for i in d.get("intervals", []) if hidden.get(i["mechanism"]))}
 json.dump(tally, open("tally.json", "w"))
 PY
   cd - > /dev/null
@@ -123,5 +125,6 @@ hidden = [x for x in t if x["hidden"]]
 print(f"tally over {len(t)} cases: hidden mechanism ranked first and accepted in "
       f"{sum(x['found_first'] for x in hidden)} of {len(hidden)}; false alarms "
       f"{sum(len(x['false_alarms']) for x in t)}; intervals holding the truth "
-      f"{sum(x['holding'] for x in t)} of {sum(x['intervals'] for x in t)}")
+      f"{sum(x['holding'] for x in t)} of {sum(x['intervals'] for x in t)}; recovered within "
+      f"25 % {sum(x.get('within_25', 0) for x in t)} of {sum(x['intervals'] for x in t)}")
 PY
