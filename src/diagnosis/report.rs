@@ -185,40 +185,40 @@ fn round_section(s: &mut String, k: usize, r: &super::Round) {
 /// beside it once a mechanism is accepted; with none accepted, an undecided refit's beside
 /// it (what the mechanism reached, for `calibrate diagnose` to decide).
 fn targets_table(s: &mut String, d: &Diagnosis) {
-    let undecided = d
-        .rounds
-        .iter()
-        .filter(|r| r.undecided && r.residuals.len() == d.targets_before.len())
-        .filter_map(|r| Some((r.tried.as_ref()?, r.after.as_ref()?.bic, &r.residuals)))
-        .min_by(|a, b| a.1.total_cmp(&b.1));
-    let beside = if !d.accepted.is_empty() {
-        let _ = writeln!(s, "\n### Targets before and after\n");
-        Some(("extended model".to_string(), &d.targets_after))
-    } else {
-        let _ = write!(
-            s,
-            "\n### Targets\n\nNo mechanism accepted: the calibrated base model stands."
-        );
-        match undecided {
-            Some((m, _, res)) => {
-                let _ = writeln!(s, " Beside it, {m} refitted and undecided: what it reached, not yet a model (`calibrate diagnose runs/NAME` decides).\n");
-                Some((format!("{m} refitted (undecided)"), res))
-            }
-            None => {
-                let _ = writeln!(s, "\n");
-                None
-            }
+    let undecided = || {
+        d.rounds
+            .iter()
+            .filter(|r| r.undecided && r.residuals.len() == d.targets_before.len())
+            .filter_map(|r| Some((r.tried.as_ref()?, r.after.as_ref()?.bic, &r.residuals)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+    };
+    let beside = match (d.accepted.is_empty(), undecided()) {
+        (false, _) => {
+            let _ = writeln!(s, "\n### Targets before and after\n");
+            Some(("extended model".to_string(), &d.targets_after))
+        }
+        (true, Some((m, _, res))) => {
+            let _ = writeln!(s, "\n### Targets\n\nNo mechanism accepted: the calibrated base model stands. Beside it, {m} refitted and undecided: what it reached, not yet a model (`calibrate diagnose runs/NAME` decides).\n");
+            Some((format!("{m} refitted (undecided)"), res))
+        }
+        (true, None) => {
+            let _ = writeln!(
+                s,
+                "\n### Targets\n\nNo mechanism accepted: the calibrated base model stands.\n"
+            );
+            None
         }
     };
-    let _ = write!(s, "| target | laboratory | base model | z |");
-    match &beside {
-        Some((name, _)) => {
-            let _ = writeln!(s, " {name} | z |\n|---|---|---|---|---|---|");
-        }
-        None => {
-            let _ = writeln!(s, "\n|---|---|---|---|");
-        }
-    }
+    let _ = match &beside {
+        Some((name, _)) => writeln!(
+            s,
+            "| target | laboratory | base model | z | {name} | z |\n|---|---|---|---|---|---|"
+        ),
+        None => writeln!(
+            s,
+            "| target | laboratory | base model | z |\n|---|---|---|---|"
+        ),
+    };
     for (k, b) in d.targets_before.iter().enumerate() {
         let _ = write!(
             s,
@@ -229,14 +229,10 @@ fn targets_table(s: &mut String, d: &Diagnosis) {
             three_figures(b.achieved),
             b.z
         );
-        match beside.as_ref().and_then(|(_, res)| res.get(k)) {
-            Some(a) => {
-                let _ = writeln!(s, " {} | {:.2} |", three_figures(a.achieved), a.z);
-            }
-            None => {
-                let _ = writeln!(s);
-            }
-        }
+        let _ = match beside.as_ref().and_then(|(_, res)| res.get(k)) {
+            Some(a) => writeln!(s, " {} | {:.2} |", three_figures(a.achieved), a.z),
+            None => writeln!(s),
+        };
     }
 }
 
