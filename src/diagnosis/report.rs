@@ -185,14 +185,13 @@ fn round_section(s: &mut String, k: usize, r: &super::Round) {
 /// beside it once a mechanism is accepted; with none accepted, an undecided refit's beside
 /// it (what the mechanism reached, for `calibrate diagnose` to decide).
 fn targets_table(s: &mut String, d: &Diagnosis) {
-    let undecided = || {
-        d.rounds
-            .iter()
-            .filter(|r| r.undecided && r.residuals.len() == d.targets_before.len())
-            .filter_map(|r| Some((r.tried.as_ref()?, r.after.as_ref()?.bic, &r.residuals)))
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-    };
-    let beside = match (d.accepted.is_empty(), undecided()) {
+    let undecided = d
+        .rounds
+        .iter()
+        .filter(|r| r.undecided && r.residuals.len() == d.targets_before.len())
+        .filter_map(|r| Some((r.tried.as_ref()?, r.after.as_ref()?.bic, &r.residuals)))
+        .min_by(|a, b| a.1.total_cmp(&b.1));
+    let beside = match (d.accepted.is_empty(), undecided) {
         (false, _) => {
             let _ = writeln!(s, "\n### Targets before and after\n");
             Some(("extended model".to_string(), &d.targets_after))
