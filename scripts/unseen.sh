@@ -7,7 +7,10 @@
 #   scripts/unseen.sh [CASE ...]        (default: every case)
 # from the repository root after `cargo build --release` (or CALIBRATE=path/to/binary);
 # GRAIN=mm sets the grain size (default 6: no coarser for the table); REDIAGNOSE=1 keeps a
-# case's recordings and calibration from an earlier run and diagnoses them again. Results in
+# case's recordings and calibration from an earlier run and diagnoses them again;
+# RECALIBRATE=1 keeps the recordings and resumes the calibration from its log (every
+# simulation it holds reused: for a change to the evidence or the diagnosis, not to the
+# simulator), then diagnoses. Results in
 # target/unseen/CASE/, one summary line per case on stdout, the tally of the cases run at
 # the end.
 set -euo pipefail
@@ -69,8 +72,9 @@ for line in "${cases[@]}"; do
   ran+=("$name")
   dir=$root/$name
   start=$(date +%s)
-  if [ -n "${REDIAGNOSE:-}" ] && [ -f "$dir/runs/r/best.json" ]; then
+  if [ -n "${REDIAGNOSE:-}${RECALIBRATE:-}" ] && [ -f "$dir/runs/r/best.json" ]; then
     cd "$dir"
+    [ -n "${RECALIBRATE:-}" ] && "$bin" --resume runs/r --quiet > /dev/null
   else
     rm -rf "$dir" && mkdir -p "$dir" && cd "$dir"
     echo "$truth" > truth.json

@@ -11,8 +11,11 @@ use crate::targets::{tests_of, ParamName, Target};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// Extra specimen seeds the best parameters are re-run on.
-pub const SPREAD_SEEDS: u64 = 2;
+/// Extra specimen seeds the best parameters are re-run on. Six specimens give each spread
+/// five degrees of freedom: with three, one spread in five comes out at less than half its
+/// true value (with six, one in seventeen), and the diagnosis takes that target's packing
+/// scatter for misfit.
+pub const SPREAD_SEEDS: u64 = 5;
 /// Finite-difference step in the unit cube of a parameter's range.
 pub const STEP: f64 = 0.05;
 
