@@ -1,10 +1,10 @@
 //! A round's confirmation: its significant candidates refitted (best score first), each
 //! judged by BIC and the held-out check, and the one that passes and fits best accepted.
 
-use super::budget::{refit_budget, refit_overhead};
+use super::budget::{line_overhead, refit_budget};
 use super::intervals::{magnitude_intervals, profile_rise, Interval};
 use super::rank::{significant, Ranked};
-use super::refit::{refit, Trial};
+use super::refit::{refit, Starts, Trial};
 use super::{
     fall_from_none, three_figures, Candidate, Context, HeldOut, Options, Round, Standing,
     DECISIVE_BIC, FRESH_SEEDS,
@@ -59,7 +59,16 @@ pub(super) fn confirm(
         // (see `refit`): a first confirmation now beats none, and `calibrate diagnose`
         // goes on from the cached simulations. Those run at the mechanism's pace, as its
         // probe in the ranking measured it.
-        if !ctx.in_time(refit_overhead(at.pace * top.pace, at.pace)) {
+        // Under a deadline it walks the Gauss–Newton line one point at a time, keeping to
+        // the pace those points measure: six starts side by side cannot stop midway, and the
+        // probe's pace, at a small magnitude, is no bound on theirs (on LdB closure's starts
+        // ran 1.5 times its probe's, and the held-out check no longer fitted after them).
+        let pace = at.pace * top.pace;
+        let starts = match ctx.budget {
+            None => Starts::Every,
+            Some(_) => Starts::Line { pace },
+        };
+        if !ctx.in_time(line_overhead(pace, at.pace)) {
             let verdict = format!(
                 "time budget spent before {} could be refitted: `calibrate diagnose` on this run confirms it (the simulations so far are cached)",
                 top.mechanism
@@ -76,7 +85,7 @@ pub(super) fn confirm(
             break;
         }
         say(&format!("trying {}", top.words));
-        let refitted = refit(ctx, &at, *m_idx, top_score, full)?;
+        let refitted = refit(ctx, &at, *m_idx, top_score, full, starts)?;
         // A mechanism driven to the top of its range may stand in for more than it can be:
         // said, not rejected (hidden heterogeneity 0.6 was refitted at its top, 0.8).
         let at_top = to_unit(&ctx.targets.parameters[*m_idx], refitted.value) >= AT_TOP;
@@ -234,9 +243,13 @@ fn verdict(t: &Trial, best: Option<(bool, &Trial)>, current: &Standing, full: us
         );
     }
     if t.refit.searched < full {
+        let start = match t.refit.walked {
+            Some(n) => format!("the best of {n} points along its Gauss–Newton line"),
+            None => "its best start".to_string(),
+        };
         let search = match t.refit.searched {
-            0 => format!("its best start, without the search's {full} evaluations"),
-            had => format!("{had} of its search's {full} evaluations"),
+            0 => format!("{start}, without the search's {full} evaluations"),
+            had => format!("{had} of its search's {full} evaluations from {start}"),
         };
         verdict += &format!(
             " (a short refit, what the time budget left: {search}; `calibrate diagnose` on this run refits in full from the cached simulations)"
@@ -292,6 +305,7 @@ mod tests {
             params: Vec::new(),
             residuals: Vec::new(),
             searched: 12,
+            walked: None,
             pace: 1.0,
         };
         Trial {
