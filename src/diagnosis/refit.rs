@@ -234,9 +234,10 @@ fn walk_the_line(
 /// The factor of the step with the least `cost` (None where it stops short of time) of a
 /// walk from the full step: doubling while the cost falls and the mechanism (`unit_step`
 /// times the factor, its range mapped to [0, 1]) is below the top of its range, since closure
-/// acts far from linearly in its magnitude (on LdB twice the first-order step fitted best);
-/// or, where the full step costs more than the round's fit (`base`), halving down to an
-/// eighth until one costs less. None where no point costs less than `base`.
+/// acts far from linearly in its magnitude (v0.7.8 on LdB: twice the first-order step fitted
+/// best); or, where the full step costs more than the round's fit (`base`), halving down to
+/// an eighth until one costs less (v0.7.10 on LdB: half). None where no point costs less than
+/// `base`.
 fn best_factor(base: f64, unit_step: f64, mut cost: impl FnMut(f64) -> Option<f64>) -> Option<f64> {
     let mut best: Option<(f64, f64)> = None;
     let mut f = 1.0;
