@@ -235,25 +235,59 @@ fn walk_the_line(
 /// walk from the full step: doubling while the cost falls and the mechanism (`unit_step`
 /// times the factor, its range mapped to [0, 1]) is below the top of its range, since closure
 /// acts far from linearly in its magnitude (v0.7.8 on LdB: twice the first-order step fitted
-/// best); or, where the full step costs more than the round's fit (`base`), halving down to
-/// an eighth until one costs less (v0.7.10 on LdB: half). None where no point costs less than
-/// `base`.
+/// best); or, where the full step costs more than the round's fit (`base`, at factor 0),
+/// halving down to an eighth until one costs less (v0.7.10 on LdB: half). Then, where the
+/// points bracket the least, once more at the least of the parabola through it and its
+/// neighbours. None where no point costs less than `base`.
 fn best_factor(base: f64, unit_step: f64, mut cost: impl FnMut(f64) -> Option<f64>) -> Option<f64> {
-    let mut best: Option<(f64, f64)> = None;
+    let mut seen = vec![(0.0, base)];
     let mut f = 1.0;
-    while let Some(c) = cost(f) {
-        let better = c < best.map_or(base, |b| b.1);
-        if better {
-            best = Some((f, c));
-        }
+    let bracketed = loop {
+        let Some(c) = cost(f) else { break false };
+        let better = c < least(&seen).1;
+        seen.push((f, c));
         f = match (better, f >= 1.0) {
             (true, true) if f * unit_step < 1.0 => 2.0 * f,
             (false, false) if f > 0.125 => 0.5 * f,
             (false, true) if f == 1.0 => 0.5,
-            _ => break,
+            _ => break true,
         };
+    };
+    if let Some(v) = bracketed.then(|| vertex(&seen)).flatten() {
+        if let Some(c) = cost(v) {
+            seen.push((v, c));
+        }
     }
-    best.map(|b| b.0)
+    let (f, _) = least(&seen);
+    (f > 0.0).then_some(f)
+}
+
+/// The (factor, cost) of least cost.
+fn least(seen: &[(f64, f64)]) -> (f64, f64) {
+    *seen
+        .iter()
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .expect("the round's fit")
+}
+
+/// Where the parabola through the least-cost point of `seen` and its nearest neighbours on
+/// either side is least, where they bracket it and that lies apart from the point (by more
+/// than a twentieth of the bracket).
+fn vertex(seen: &[(f64, f64)]) -> Option<f64> {
+    let (fb, cb) = least(seen);
+    let below = seen
+        .iter()
+        .filter(|p| p.0 < fb)
+        .max_by(|a, b| a.0.total_cmp(&b.0));
+    let above = seen
+        .iter()
+        .filter(|p| p.0 > fb)
+        .min_by(|a, b| a.0.total_cmp(&b.0));
+    let (&(fa, ca), &(fc, cc)) = (below?, above?);
+    let num = (fb - fa).powi(2) * (cb - cc) - (fb - fc).powi(2) * (cb - ca);
+    let den = (fb - fa) * (cb - cc) - (fb - fc) * (cb - ca);
+    let v = fb - 0.5 * num / den;
+    (v.is_finite() && v > fa && v < fc && (v - fb).abs() > 0.05 * (fc - fa)).then_some(v)
 }
 
 #[cfg(test)]
@@ -272,18 +306,25 @@ mod tests {
 
     #[test]
     fn a_walk_doubles_while_the_fit_improves_and_halves_where_the_full_step_overshoots() {
-        // Least cost near 2.6 times the step: 1, 2, 4, and 2 kept.
+        // Least cost at 2.6 times the step: 1, 2, 4, then the parabola's least through them.
         let (seen, best) = walk(10.0, 0.2, |f| (f - 2.6).powi(2));
-        assert_eq!((seen, best), (vec![1.0, 2.0, 4.0], Some(2.0)));
-        // The top of the range stops the doubling: 0.6 × 2 is past it.
+        assert_eq!(seen.len(), 4);
+        assert_eq!(seen[..3], [1.0, 2.0, 4.0]);
+        assert!((seen[3] - 2.6).abs() < 1e-12 && best == Some(seen[3]));
+        // The top of the range stops the doubling, 0.6 × 2 past it, and nothing lies above.
         let (seen, best) = walk(10.0, 0.6, |f| -f);
         assert_eq!((seen, best), (vec![1.0, 2.0], Some(2.0)));
-        // The full step overshoots: halved until one beats the round's fit.
-        let (seen, best) = walk(0.5, 0.2, |f| (f - 0.2).powi(2) * 10.0);
-        assert_eq!((seen, best), (vec![1.0, 0.5, 0.25], Some(0.25)));
+        // The full step overshoots: halved until one beats the round's fit, which brackets
+        // the least with it (at 0.2).
+        let (seen, best) = walk(0.4, 0.2, |f| (f - 0.2).powi(2) * 10.0);
+        assert_eq!(seen[..3], [1.0, 0.5, 0.25]);
+        assert!((seen[3] - 0.2).abs() < 1e-12 && best == Some(seen[3]));
         // Nothing along the line beats it: the round's fit stands.
         let (seen, best) = walk(0.0, 0.2, |f| f);
         assert_eq!((seen, best), (vec![1.0, 0.5, 0.25, 0.125], None));
+        // A parabola whose least lies at the best point asks for nothing more.
+        let (seen, _) = walk(10.0, 0.2, |f| (f - 2.0).powi(2));
+        assert_eq!(seen, [1.0, 2.0, 4.0]);
     }
 
     #[test]
