@@ -55,14 +55,14 @@ pub(super) fn confirm(
         {
             break;
         }
-        // Short of time a refit searches with what its starts and held-out check leave
-        // (see `refit`): a first confirmation now beats none, and `calibrate diagnose`
-        // goes on from the cached simulations. Those run at the mechanism's pace, as its
-        // probe in the ranking measured it.
-        // Under a deadline it walks the Gauss–Newton line one point at a time, keeping to
-        // the pace those points measure: six starts side by side cannot stop midway, and the
-        // probe's pace, at a small magnitude, is no bound on theirs (on LdB closure's starts
-        // ran 1.5 times its probe's, and the held-out check no longer fitted after them).
+        // Short of time a refit searches with what its start and held-out check leave (see
+        // `refit`): a first confirmation now beats none, and `calibrate diagnose` goes on
+        // from the cached simulations. Under a deadline it walks the Gauss–Newton line one
+        // point at a time, keeping to the pace those points measure: six starts side by side
+        // cannot stop midway, and the probe's pace, at a small magnitude, is no bound on
+        // theirs (on LdB closure's starts ran 1.5 times its probe's, and the held-out check
+        // no longer fitted after them). It is started where two points and the check fit at
+        // the probe's pace.
         let pace = at.pace * top.pace;
         let starts = match ctx.budget {
             None => Starts::Every,

@@ -194,7 +194,7 @@ pub(super) fn refit(
     })
 }
 
-/// The Gauss–Newton line a refit short of time walks: from the round's fit `x`, the
+/// The Gauss–Newton line a refit under a deadline walks: from the round's fit `x`, the
 /// mechanism's step `unit_step` (its range mapped to [0, 1]), the extended model's expected
 /// `pace` and the round's model's, `before`.
 struct Line<'a> {
