@@ -42,17 +42,12 @@ pub(super) fn held_out_evals(pace: f64, before: f64) -> usize {
 /// full step and one more along it.
 pub(super) const LINE_STEPS: usize = 2;
 
-/// Evaluations, at the calibration's pace, of the next step along the line at the extended
-/// model's `pace` and the held-out check that must follow it.
-pub(super) fn line_step_overhead(pace: f64, before: f64) -> usize {
-    pace.max(1.0).ceil() as usize + held_out_evals(pace, before)
-}
-
-/// Evaluations, at the calibration's pace, that a refit under a deadline takes besides its
-/// search: [`LINE_STEPS`] along the line at the extended model's `pace` and the held-out
-/// check against the round's model, whose evaluations take `before` times the calibration's.
-pub(super) fn line_overhead(pace: f64, before: f64) -> usize {
-    (LINE_STEPS as f64 * pace.max(1.0)).ceil() as usize + held_out_evals(pace, before)
+/// Evaluations, at the calibration's pace, of `steps` along the line at the extended model's
+/// `pace` and the held-out check that must follow them, against the round's model, whose
+/// evaluations take `before` times the calibration's: a refit under a deadline is started
+/// where [`LINE_STEPS`] fit, and each further step only where it still fits with the check.
+pub(super) fn line_overhead(steps: usize, pace: f64, before: f64) -> usize {
+    (steps as f64 * pace.max(1.0)).ceil() as usize + held_out_evals(pace, before)
 }
 
 /// The search a refit of `free` parameters gets, its starts done, out of the `left`
@@ -76,16 +71,19 @@ mod tests {
     fn a_slower_mechanism_asks_more_of_the_budget_before_its_refit() {
         let f = FRESH_SEEDS as usize;
         assert_eq!(held_out_evals(1.0, 1.0), 2 * f);
-        assert_eq!(line_overhead(1.0, 1.0), LINE_STEPS + 2 * f);
+        assert_eq!(line_overhead(LINE_STEPS, 1.0, 1.0), LINE_STEPS + 2 * f);
         // Twice the base model's wall: the line's steps and the extended half of the check
         // double.
-        assert_eq!(line_overhead(2.0, 1.0), 2 * LINE_STEPS + 3 * f);
+        assert_eq!(line_overhead(LINE_STEPS, 2.0, 1.0), 2 * LINE_STEPS + 3 * f);
         // A second round's, on a model already twice as slow, doubles the other half too.
-        assert_eq!(line_overhead(2.0, 2.0), 2 * LINE_STEPS + 4 * f);
+        assert_eq!(line_overhead(LINE_STEPS, 2.0, 2.0), 2 * LINE_STEPS + 4 * f);
         // A mechanism never counts as cheaper than the base model.
-        assert_eq!(line_overhead(0.5, 1.0), line_overhead(1.0, 1.0));
+        assert_eq!(
+            line_overhead(LINE_STEPS, 0.5, 1.0),
+            line_overhead(LINE_STEPS, 1.0, 1.0)
+        );
         // The next step alone, and the check after it.
-        assert_eq!(line_step_overhead(2.3, 1.0), 3 + 10);
+        assert_eq!(line_overhead(1, 2.3, 1.0), 3 + 10);
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! A round's confirmation: its significant candidates refitted (best score first), each
 //! judged by BIC and the held-out check, and the one that passes and fits best accepted.
 
-use super::budget::{line_overhead, refit_budget};
+use super::budget::{line_overhead, refit_budget, LINE_STEPS};
 use super::intervals::{magnitude_intervals, profile_rise, Interval};
 use super::rank::{significant, Ranked};
 use super::refit::{refit, Starts, Trial};
@@ -68,7 +68,7 @@ pub(super) fn confirm(
             None => Starts::Every,
             Some(_) => Starts::Line { pace },
         };
-        if !ctx.in_time(line_overhead(pace, at.pace)) {
+        if !ctx.in_time(line_overhead(LINE_STEPS, pace, at.pace)) {
             let verdict = format!(
                 "time budget spent before {} could be refitted: `calibrate diagnose` on this run confirms it (the simulations so far are cached)",
                 top.mechanism

@@ -1,7 +1,7 @@
 //! Refitting: the polish of a model before it is scored, and the refit of a candidate with
 //! its mechanism free, checked on specimens neither fit has seen.
 
-use super::budget::{held_out_evals, line_step_overhead, polish_budget, refit_share};
+use super::budget::{held_out_evals, line_overhead, polish_budget, refit_share};
 use super::confirm::RoundAt;
 use super::intervals::Interval;
 use super::{moved_by, score, Context, HeldOut, Options, Standing, FRESH_SEEDS, FRESH_SEED_OFFSET};
@@ -72,7 +72,7 @@ pub(super) struct Refit {
 }
 
 /// How a refit picks the point its search starts from.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug)]
 pub(super) enum Starts {
     /// The best of every start (see [`refit`]), evaluated side by side.
     Every,
@@ -218,7 +218,7 @@ fn walk_the_line(
     let (mut pace, mut walked, mut took) = (line.pace, 0u32, std::time::Duration::ZERO);
     let base = ctx.eval.score(line.x, all).0;
     let best = best_factor(base, line.unit_step, |f| {
-        if !ctx.in_time(line_step_overhead(pace, line.before)) {
+        if !ctx.in_time(line_overhead(1, pace, line.before)) {
             return None;
         }
         let started = Instant::now();
