@@ -13,7 +13,7 @@ use std::str::FromStr;
 /// move a property a test reports at given parameters and seed (the guard is
 /// `tests::a_simulation_the_cache_holds_is_what_the_simulator_gives`); changes to the
 /// optimisers, the diagnosis or the reports leave it, and the caches of earlier runs stay good.
-pub const SIMULATOR_VERSION: &str = "0.7.2";
+pub const SIMULATOR_VERSION: &str = "0.7.3";
 
 /// One coordinate of the parameter point.
 #[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -180,13 +180,13 @@ mod tests {
             .collect();
         let recorded = [
             ("Ti_MPa", 4625955552150195181),
-            ("CD_MPa", 4641069131193925340),
-            ("CI_MPa", 4633407815301621032),
-            ("E_GPa", 4633601112002583058),
-            ("E_plane_GPa", 4634126434699322000),
-            ("UCS_MPa", 4641126434371191276),
-            ("nu", 4597906712006923682),
-            ("nu_plane", 4599440094362585665),
+            ("CD_MPa", 4641070309804050723),
+            ("CI_MPa", 4633398396327667591),
+            ("E_GPa", 4633648400509863987),
+            ("E_plane_GPa", 4634176445283996279),
+            ("UCS_MPa", 4641128672406051507),
+            ("nu", 4597904892104554769),
+            ("nu_plane", 4599438508453694892),
             ("B_plane", 4607112607914425151),
             ("G_GPa", 4627887483420647087),
             ("Ku_GPa", 4632086613261813835),

@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 const PLATEN_STIFFNESS_FACTOR: f64 = 2.0;
 /// Unbalanced-force ratio taken as equilibrium while applying the confinement.
 const EQUILIBRIUM_TOL: f64 = 1e-3;
-/// Steps over which the platens reach their full speed.
+/// Steps over which the platens reach their full speed from rest.
 const RAMP_STEPS: f64 = 500.0;
 /// Confinement: steps of the pressure ramp, the most steps to reach equilibrium, and the
 /// servo's time constant (steps) with the modulus it assumes to convert stress to travel.
@@ -241,19 +241,30 @@ pub fn run_observed(
         peak.stop(loading, &samples, confinement)
     };
     let mut stop = None;
+    let mut tangent = None;
     if let Some(stiffness) = &mut stiffness {
-        preload(&mut solver, stiffness, height, |solver| {
+        tangent = preload(&mut solver, stiffness, height, |solver| {
             let force = platen_force(solver);
             stop = read(solver, &cracks, force);
             stop.is_none()
         });
     }
+    // The time steps go on moving as the pre-load left off, at full speed. From rest the
+    // platens accelerate smoothly: a sudden start sends a stress wave through the sample, and
+    // its ringing, which local damping takes thousands of steps to calm, held the servo
+    // below full speed long after and moved the confined peaks off their quasi-static values.
+    let ramp_steps = match tangent {
+        Some(t) => {
+            solver.start_moving(t.into_iter().map(|d| d * rate));
+            1.0
+        }
+        None => RAMP_STEPS,
+    };
     let mut speed = 1.0;
     let mut force_sum = 0.0;
     let steps = if stop.is_none() { MAX_LOADING_STEPS } else { 0 };
     for k in 1..=steps {
-        // Platens accelerate smoothly: a sudden start sends a stress wave through the sample.
-        let ramp = (k as f64 / RAMP_STEPS).min(1.0);
+        let ramp = (k as f64 / ramp_steps).min(1.0);
         for p in &mut solver.platens {
             p.advance += 0.5 * rate * ramp * speed;
         }
@@ -268,7 +279,7 @@ pub fn run_observed(
         // sample's vibrations, and the peak of a noisy record would be biased upwards.
         let force = force_sum / loading.sample_every as f64;
         force_sum = 0.0;
-        if k as f64 > RAMP_STEPS {
+        if k as f64 > ramp_steps {
             // Low-pass: a speed that jumps with every reading would itself shake the sample.
             let wanted =
                 (loading.equilibrium_ratio / solver.unbalanced_ratio()).clamp(MIN_SPEED, MAX_SPEED);
@@ -293,37 +304,48 @@ pub fn run_observed(
 /// ([`Solver::equilibrate`]); an increment that would crack a contact is halved, down to
 /// [`PRELOAD_HALVINGS`] times, and the time steps take over from the last state at rest,
 /// the first microcrack just ahead of them. `reading` takes the starting state and each
-/// equilibrium state and says whether to go on.
+/// equilibrium state and says whether to go on. Returns how far each degree of freedom moved
+/// per unit of platen closure over the last increment taken (the tangent the time steps go
+/// on along), None where none was.
 fn preload(
     solver: &mut Solver,
     stiffness: &mut Stiffness,
     height: f64,
     mut reading: impl FnMut(&mut Solver) -> bool,
-) {
+) -> Option<Vec<f64>> {
     // The state loading starts from, at rest: the record's origin.
     solver.compute_forces();
     if !reading(solver) {
-        return;
+        return None;
     }
+    let mut tangent = None;
     let mut increment = PRELOAD_STRAIN * height;
     let mut halvings = 0;
     for _ in 0..MAX_PRELOAD_INCREMENTS {
         let before = solver.save();
+        let start = solver.q.clone();
         for p in &mut solver.platens {
             p.advance += 0.5 * increment;
         }
         if !solver.equilibrate(stiffness, PRELOAD_TOL, PRELOAD_ITERATIONS) {
             solver.restore(before);
             if halvings == PRELOAD_HALVINGS {
-                return;
+                return tangent;
             }
             (increment, halvings) = (0.5 * increment, halvings + 1);
             continue;
         }
+        let moved = solver
+            .q
+            .iter()
+            .zip(&start)
+            .map(|(q, q0)| (q - q0) / increment);
+        tangent = Some(moved.collect());
         if !reading(solver) {
-            return;
+            return tangent;
         }
     }
+    tangent
 }
 
 /// The hydrostatic state `p` without time steps: the side pressure at once, the platens
@@ -571,5 +593,51 @@ fn apply_confinement(solver: &mut Solver, p: f64, width: f64, height: f64, max_r
         {
             return;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lab::LabSetup;
+
+    /// The largest unbalanced ratio over `steps` time steps at the full nominal rate, from the
+    /// default specimen (8 mm grains, bonds too strong to crack) after three increments of
+    /// the pre-load, set moving along its tangent or left at rest.
+    fn imbalance_after_preload(moving: bool, steps: u64) -> f64 {
+        let mut setup = LabSetup {
+            grain_size: 8e-3,
+            ..LabSetup::default()
+        };
+        setup.params.contact.tensile_mpa = 1000.0;
+        let (w, h) = (setup.rect_width, setup.rect_height);
+        let rate = Loading::default().strain_per_step * h;
+        let (mut solver, _, stiffness) = mounted(setup.model(setup.rectangle()), w, h, 0.0, rate);
+        let mut readings = 0;
+        let tangent = preload(&mut solver, &mut stiffness.expect("intact"), h, |_| {
+            readings += 1;
+            readings <= 3
+        })
+        .expect("increments taken");
+        if moving {
+            solver.start_moving(tangent.into_iter().map(|d| d * rate));
+        }
+        let mut worst: f64 = 0.0;
+        for _ in 0..steps {
+            for p in &mut solver.platens {
+                p.advance += 0.5 * rate;
+            }
+            solver.step();
+            worst = worst.max(solver.unbalanced_ratio());
+        }
+        worst
+    }
+
+    #[test]
+    fn the_time_steps_go_on_from_the_preload_in_balance() {
+        let moving = imbalance_after_preload(true, 300);
+        let at_rest = imbalance_after_preload(false, 300);
+        assert!(moving < 1e-5, "{moving}");
+        assert!(at_rest > 100.0 * moving, "{at_rest}");
     }
 }

@@ -188,6 +188,22 @@ impl Solver {
         }
     }
 
+    /// Sets the free degrees of freedom moving at `velocity` (per step), from a state at rest
+    /// whose boundaries move on at the matching speed. A step evaluates the forces with the
+    /// boundaries already moved on, so in steady motion the degrees of freedom are one step's
+    /// motion ahead of the rest state that matches the boundaries; they take that step now
+    /// (left behind, they would meet a platen as stiff as steel one step's travel deep: 38 MPa
+    /// of excess stress on the LdB fit, and a ringing as from a start at rest).
+    pub fn start_moving(&mut self, velocity: impl IntoIterator<Item = f64>) {
+        for (i, v) in velocity.into_iter().enumerate() {
+            if !self.fixed[i] {
+                self.v[i] = v;
+                self.q[i] += v;
+            }
+        }
+        self.compute_forces();
+    }
+
     /// One explicit step.
     pub fn step(&mut self) {
         self.forces_at_nodes();
