@@ -90,6 +90,30 @@ fn a_confined_peak_is_the_load_at_failure() {
     );
 }
 
+/// A specimen that fails within a few hundred steps of the pre-load's hand-over (open
+/// microcracks carry it at rest to 177 MPa, and it fails at 225): its peak is the load at
+/// failure, not the fragments' relocked load at the end of the record (418 MPa while a peak
+/// had to lie 2000 steps past the start of the time steps).
+#[test]
+fn a_failure_soon_after_the_preload_is_the_peak() {
+    let mut setup = LabSetup {
+        grain_size: 8e-3,
+        seed: 2,
+        ..LabSetup::default()
+    };
+    let c = &mut setup.params.contact;
+    (c.stiffness_n, c.tensile_mpa) = (2.17843959821, 22.1392488233);
+    setup.params.physics.crack_closure = 5.0;
+    let out = run(TestKind::Ucs, &setup, &[]);
+    let r = &out.records[0];
+    let handover = r.samples.iter().position(|s| s.step > 0).unwrap();
+    let peak = r.peak_sample();
+    assert!(peak.step <= 2000, "{peak:?}");
+    assert!((peak.axial_stress / 1e6 - 225.0).abs() < 5.0, "{peak:?}");
+    assert_eq!(r.stop, StopReason::Dropped);
+    assert!(r.samples[handover].axial_stress > 0.75 * peak.axial_stress);
+}
+
 #[test]
 fn brazilian_and_toughness_are_plausible() {
     let setup = LabSetup::default();

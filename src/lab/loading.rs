@@ -21,7 +21,8 @@ const CONFINEMENT_RAMP_STEPS: f64 = 2000.0;
 const CONFINEMENT_MAX_STEPS: u64 = 50_000;
 const SERVO_STEPS: f64 = 300.0;
 const SERVO_MODULUS: f64 = 50e9;
-/// Steps after the start of loading before a maximum can count as the peak.
+/// Steps after the time steps start from rest before a maximum can count as the peak: the
+/// platens accelerate and the servo settles (from the pre-load's motion they need none).
 const SETTLE_STEPS: f64 = 4.0 * RAMP_STEPS;
 /// Most steps of the loading stage, whatever the strain reached (a disc that fell apart
 /// carries no load and would otherwise creep on at the servo's slowest speed).
@@ -216,14 +217,15 @@ pub fn run_observed(
     let (mut solver, gauges, mut stiffness) = mounted(model, width, height, confinement, rate);
     let mut samples: Vec<Sample> = Vec::new();
     let mut cracks = Cracks::new(&solver);
+    // No maximum of the pre-load counts as a peak: it rises to the first microcrack.
     let mut peak = Peak {
         index: 0,
         stress: 0.0,
         failed: false,
-        settled_after: solver.steps as f64 + SETTLE_STEPS,
+        settled_after: f64::INFINITY,
     };
     // One reading: the sample is pushed, observed and judged; why the test stops, if it does.
-    let mut read = |solver: &mut Solver, cracks: &Cracks, force: f64| {
+    let mut read = |solver: &mut Solver, cracks: &Cracks, force: f64, peak: &mut Peak| {
         let (axial, lateral) = gauges.strains(solver);
         samples.push(Sample {
             step: solver.steps,
@@ -245,7 +247,7 @@ pub fn run_observed(
     if let Some(stiffness) = &mut stiffness {
         tangent = preload(&mut solver, stiffness, height, |solver| {
             let force = platen_force(solver);
-            stop = read(solver, &cracks, force);
+            stop = read(solver, &cracks, force, &mut peak);
             stop.is_none()
         });
     }
@@ -253,13 +255,14 @@ pub fn run_observed(
     // platens accelerate smoothly: a sudden start sends a stress wave through the sample, and
     // its ringing, which local damping takes thousands of steps to calm, held the servo
     // below full speed long after and moved the confined peaks off their quasi-static values.
-    let ramp_steps = match tangent {
+    let (ramp_steps, settle_steps) = match tangent {
         Some(t) => {
             solver.start_moving(t.into_iter().map(|d| d * rate));
-            1.0
+            (1.0, 0.0)
         }
-        None => RAMP_STEPS,
+        None => (RAMP_STEPS, SETTLE_STEPS),
     };
+    peak.settled_after = solver.steps as f64 + settle_steps;
     let mut speed = 1.0;
     let mut force_sum = 0.0;
     let steps = if stop.is_none() { MAX_LOADING_STEPS } else { 0 };
@@ -285,7 +288,7 @@ pub fn run_observed(
                 (loading.equilibrium_ratio / solver.unbalanced_ratio()).clamp(MIN_SPEED, MAX_SPEED);
             speed += SERVO_SMOOTHING * (wanted - speed);
         }
-        stop = read(&mut solver, &cracks, force);
+        stop = read(&mut solver, &cracks, force, &mut peak);
         if stop.is_some() {
             break;
         }
