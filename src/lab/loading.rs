@@ -326,7 +326,6 @@ fn preload(
     let mut halvings = 0;
     for _ in 0..MAX_PRELOAD_INCREMENTS {
         let before = solver.save();
-        let start = solver.q.clone();
         for p in &mut solver.platens {
             p.advance += 0.5 * increment;
         }
@@ -341,7 +340,7 @@ fn preload(
         let moved = solver
             .q
             .iter()
-            .zip(&start)
+            .zip(before.q())
             .map(|(q, q0)| (q - q0) / increment);
         tangent = Some(moved.collect());
         if !reading(solver) {

@@ -104,6 +104,13 @@ pub struct Saved {
     cracks: usize,
 }
 
+impl Saved {
+    /// The degrees of freedom as they were saved.
+    pub fn q(&self) -> &[f64] {
+        &self.q
+    }
+}
+
 /// The dynamic state of a model under its boundary conditions.
 pub struct Solver {
     pub model: Model,
