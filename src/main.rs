@@ -561,6 +561,7 @@ fn report(dir: &std::path::Path, json: bool) -> Result<()> {
             "conflict": best.conflict,
             "attained": best.attained,
             "alone": best.alone,
+            "not_sought": best.not_sought,
             "most_within": best.most_within,
             "least_squares": best.least_squares,
             "diagnosis": diagnosis.as_ref().map(diagnosis::report::contract_json),

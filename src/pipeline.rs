@@ -4,7 +4,7 @@
 
 use crate::calibrate::record::{load_best, Best};
 use crate::calibrate::report::report_md;
-use crate::calibrate::run::{execute, io, load_run};
+use crate::calibrate::run::{execute, io, load_run, seek_alone};
 use crate::diagnosis::{self, Diagnosis, Options, TimeBudget};
 use crate::error::Result;
 use crate::output::write_atomic;
@@ -30,9 +30,11 @@ pub fn calibrate_and_diagnose(dir: &Path, quiet: bool, mut say: impl FnMut(&str)
             max_mechanisms: 2,
             budget: Some(TimeBudget {
                 deadline: std::time::Instant::now() + left,
-                pace: std::time::Duration::from_secs_f64(
-                    best.wall_s / best.evaluations.max(1) as f64,
-                ),
+                pace: std::time::Duration::from_secs_f64(if best.pace_s > 0.0 {
+                    best.pace_s
+                } else {
+                    best.wall_s / best.evaluations.max(1) as f64
+                }),
             }),
         };
         diagnose_run(dir, opts, &mut say)?;
@@ -41,11 +43,19 @@ pub fn calibrate_and_diagnose(dir: &Path, quiet: bool, mut say: impl FnMut(&str)
 }
 
 /// Diagnoses the finished run in `dir`: `diagnosis.json`, the report's diagnosis section and
-/// the before/after figures.
-pub fn diagnose_run(dir: &Path, opts: Options, say: impl FnMut(&str)) -> Result<Diagnosis> {
+/// the before/after figures; then the targets its calibration left to be sought alone, in
+/// the time the budget leaves.
+pub fn diagnose_run(dir: &Path, opts: Options, mut say: impl FnMut(&str)) -> Result<Diagnosis> {
     let (_, targets) = load_run(dir)?;
     let best = load_best(dir)?;
-    let d = diagnosis::diagnose(dir, &targets, &best, opts, say)?;
+    let d = diagnosis::diagnose(dir, &targets, &best, opts, &mut say)?;
+    let best = seek_alone(dir, opts.budget.map(|b| b.deadline))?;
+    if !best.not_sought.is_empty() {
+        say(&format!(
+            "not sought alone in the time budget: {} (`calibrate diagnose` on this run seeks them)",
+            best.not_sought.join(", ")
+        ));
+    }
     let mut report = report_md(&targets, &best);
     report.push_str(&diagnosis::report::markdown(&d));
     write_atomic(&dir.join("report.md"), report.as_bytes())?;

@@ -36,6 +36,7 @@ fn best(dir: &Path) -> serde_json::Value {
     let o = v.as_object_mut().unwrap();
     // What legitimately differs between an interrupted and an uninterrupted run.
     o.remove("wall_s");
+    o.remove("pace_s");
     o.remove("simulations_run");
     v
 }
@@ -227,13 +228,7 @@ fn a_killed_run_resumes_to_the_identical_result() {
 /// A six-evaluation calibration, without diagnosis, of the synthetic file's UCS test alone
 /// with `parameters` and `targets` in place of its own; the scratch directory it ran in.
 fn ucs_only(name: &str, parameters: serde_json::Value, targets: serde_json::Value) -> PathBuf {
-    let cwd = scratch(name);
-    let mut t: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(SYNTHETIC).unwrap()).unwrap();
-    t["parameters"] = parameters;
-    t["tests"] = serde_json::json!({ "ucs": {} });
-    t["targets"] = targets;
-    std::fs::write(cwd.join("t.json"), t.to_string()).unwrap();
+    let cwd = ucs_only_file(name, parameters, targets);
     calibrate_ok(
         &cwd,
         &[
@@ -247,6 +242,18 @@ fn ucs_only(name: &str, parameters: serde_json::Value, targets: serde_json::Valu
             "--quiet",
         ],
     );
+    cwd
+}
+
+/// The targets file of [`ucs_only`], `t.json` in a new scratch directory.
+fn ucs_only_file(name: &str, parameters: serde_json::Value, targets: serde_json::Value) -> PathBuf {
+    let cwd = scratch(name);
+    let mut t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(SYNTHETIC).unwrap()).unwrap();
+    t["parameters"] = parameters;
+    t["tests"] = serde_json::json!({ "ucs": {} });
+    t["targets"] = targets;
+    std::fs::write(cwd.join("t.json"), t.to_string()).unwrap();
     cwd
 }
 
@@ -281,18 +288,24 @@ fn rival_e_targets(
     (e_static, e_dynamic, tol): (f64, f64, f64),
     more: &[serde_json::Value],
 ) -> PathBuf {
+    let (parameters, targets) = rival_e((e_static, e_dynamic, tol), more);
+    ucs_only(name, parameters, targets)
+}
+
+/// The parameters and targets of [`rival_e_targets`].
+fn rival_e(
+    (e_static, e_dynamic, tol): (f64, f64, f64),
+    more: &[serde_json::Value],
+) -> (serde_json::Value, serde_json::Value) {
     let mut targets = vec![
         serde_json::json!({ "name": "E static", "test": "ucs", "property": "E_GPa", "value": e_static, "tol": tol, "unit": "GPa", "source": "model" }),
         serde_json::json!({ "name": "E dynamic", "test": "ucs", "property": "E_GPa", "value": e_dynamic, "tol": tol, "unit": "GPa", "source": "model" }),
     ];
     targets.extend_from_slice(more);
-    ucs_only(
-        name,
-        serde_json::json!([
-            { "name": "contact.stiffness_n", "initial": 8.0, "bounds": [2.0, 20.0], "scale": "log" }
-        ]),
-        serde_json::Value::Array(targets),
-    )
+    let parameters = serde_json::json!([
+        { "name": "contact.stiffness_n", "initial": 8.0, "bounds": [2.0, 20.0], "scale": "log" }
+    ]);
+    (parameters, serde_json::Value::Array(targets))
 }
 
 #[test]
@@ -405,5 +418,80 @@ fn a_target_no_parameter_reaches_is_out_of_reach_and_traded_ones_are_a_trade() {
         ),
         "{report}"
     );
+    std::fs::remove_dir_all(&cwd).ok();
+}
+
+#[test]
+fn under_a_diagnosis_the_targets_never_within_are_sought_alone_after_it_in_the_time_left() {
+    // The reach case above, with the diagnosis on and a budget already spent: the fit is
+    // chosen from the search's record, where neither ν nor E dynamic was ever within; both
+    // are left unsought and the report says why. A later `calibrate diagnose`, without a
+    // budget, seeks them: the fit stays, ν is out of reach, E dynamic comes within alone.
+    let (parameters, targets) = rival_e(
+        (64.8, 68.8, 1.0),
+        &[serde_json::json!(
+            { "name": "nu", "test": "ucs", "property": "nu", "value": 0.1, "tol": 0.02, "unit": "-", "source": "model" }
+        )],
+    );
+    let cwd = ucs_only_file("later", parameters, targets);
+    let args = [
+        "--targets",
+        "t.json",
+        "--run",
+        "r",
+        "--max-evals",
+        "6",
+        "--quiet",
+    ];
+    calibrate_ok(&cwd, &[&args[..], &["--budget-minutes", "0"]].concat());
+    let run = cwd.join("runs/r");
+    let b = best(&run);
+    assert_eq!(
+        b["not_sought"],
+        serde_json::json!(["E dynamic", "nu"]),
+        "{b}"
+    );
+    assert_eq!(b["alone"], serde_json::json!([]), "{b}");
+    let raw: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("best.json")).unwrap()).unwrap();
+    assert!(raw["pace_s"].as_f64().unwrap() > 0.0, "{raw}");
+    let report = std::fs::read_to_string(run.join("report.md")).unwrap();
+    assert!(report.contains("| nu | 6 | 0 | 0 |"), "{report}");
+    assert!(report.contains("not sought (time budget)"), "{report}");
+    assert!(report.contains("## Diagnosis"), "{report}");
+    calibrate_ok(
+        &cwd,
+        &[
+            "diagnose",
+            "runs/r",
+            "--max-mechanisms",
+            "0",
+            "--max-evals",
+            "4",
+        ],
+    );
+    let after = best(&run);
+    assert_eq!(after["params"], b["params"]);
+    assert_eq!(after["not_sought"], serde_json::json!([]), "{after}");
+    let within = |name: &str| {
+        after["alone"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|a| a["name"] == name)
+            .map(|a| a["residual"]["within"].clone())
+    };
+    assert_eq!(within("nu"), Some(false.into()), "{after}");
+    assert_eq!(within("E dynamic"), Some(true.into()), "{after}");
+    let report = std::fs::read_to_string(run.join("report.md")).unwrap();
+    assert!(
+        report.contains("**Out of the base model's reach from this fit: nu.**"),
+        "{report}"
+    );
+    assert!(
+        report.contains("within when sought alone (after the diagnosis, at the cost of the other targets): E dynamic."),
+        "{report}"
+    );
+    assert!(report.contains("## Diagnosis"), "{report}");
     std::fs::remove_dir_all(&cwd).ok();
 }

@@ -54,13 +54,14 @@ fn ok(out: Output) -> Output {
     out
 }
 
-/// best.json without what legitimately differs between runs (wall time, simulations run
-/// by this process rather than found in the log).
+/// best.json without what legitimately differs between runs (wall time and pace,
+/// simulations run by this process rather than found in the log).
 fn best(run: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(run.join("best.json")).expect("best.json written");
     let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
     let o = v.as_object_mut().unwrap();
     o.remove("wall_s");
+    o.remove("pace_s");
     o.remove("simulations_run");
     v
 }

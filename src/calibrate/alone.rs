@@ -19,6 +19,7 @@ use crate::targets::ParamName;
 use crate::targets::{tests_of, Target};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::time::{Duration, Instant};
 
 /// Damped steps the search on one target may take after its (cached) Jacobian, each two
 /// trials side by side.
@@ -36,18 +37,24 @@ pub struct Alone {
     pub at_bounds: Vec<(ParamName, f64)>,
 }
 
-/// Searches for each of `targets` alone from `best` (every parameter's value).
+/// Searches for each of `targets` alone from `best` (every parameter's value), in order; with
+/// `until` (a deadline, and what one search takes) a search is started only where it would
+/// end by the deadline, and the targets after the first that would not are left unsought.
 pub fn alone(
     eval: &Evaluator,
     best: &[f64],
     targets: &[&Target],
+    until: Option<(Instant, Duration)>,
 ) -> Result<Vec<Alone>, argmin::core::Error> {
     let file = eval.targets;
     let free: Vec<usize> = file.free();
     // The start, the Jacobian's columns, then the steps' trials.
     let budget = 1 + free.len() + 2 * STEPS;
+    let in_time =
+        |_: &&&Target| until.is_none_or(|(deadline, one)| Instant::now() + one <= deadline);
     let found: Vec<Alone> = targets
         .iter()
+        .take_while(in_time)
         .map(|&t| {
             let stage = Stage {
                 name: "alone",

@@ -222,6 +222,9 @@ pub struct Fit {
     pub misfit: f64,
     /// Best misfit after each stage.
     pub stages: Vec<(String, f64)>,
+    /// Wall (s) of one evaluation of the last stage, whose evaluations simulate every test
+    /// it fits: the pace a diagnosis after the calibration budgets with.
+    pub pace_s: f64,
 }
 
 /// Vertices a simplex moves side by side, at most half of them: the simulator gets several
@@ -293,7 +296,10 @@ pub fn calibrate(
     let targets = eval.targets;
     let mut best = start;
     let mut summary = Vec::new();
+    let mut pace_s = 0.0;
     for stage in stages {
+        let started = std::time::Instant::now();
+        let evaluated = eval.history.lock().expect("history").len();
         let x0: Vec<f64> = stage
             .params
             .iter()
@@ -321,6 +327,8 @@ pub fn calibrate(
         }
         .full(&x);
         summary.push((stage.name.to_string(), cost));
+        let evaluations = eval.history.lock().expect("history").len() - evaluated;
+        pace_s = started.elapsed().as_secs_f64() / evaluations.max(1) as f64;
         progress(&format!("stage {}: best misfit {cost:.4}", stage.name));
     }
     // The misfit of what the last stage fitted: every target it was given.
@@ -330,5 +338,6 @@ pub fn calibrate(
         params: best,
         misfit,
         stages: summary,
+        pace_s,
     })
 }

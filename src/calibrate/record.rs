@@ -76,6 +76,14 @@ pub struct Best {
     /// reaches it at all within the file's bounds (`alone`).
     #[serde(default)]
     pub alone: Vec<Alone>,
+    /// Targets never within that were not sought alone: a calibration that a diagnosis under
+    /// a time budget follows seeks them after it, in the time it leaves (`run::seek_alone`).
+    #[serde(default)]
+    pub not_sought: Vec<String>,
+    /// Wall (s) of one evaluation of every test, as the search's last stage took them: the
+    /// pace a diagnosis after the calibration budgets with (0: not recorded).
+    #[serde(default)]
+    pub pace_s: f64,
     /// The point of the run with the most fitted targets within (`attained::most_within`).
     #[serde(default)]
     pub most_within: Option<MostWithin>,

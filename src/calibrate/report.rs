@@ -223,7 +223,7 @@ fn not_reached(s: &mut String, best: &Best) {
         "\n## Not reached\n\n{}: outside tolerance at the fit, though no closed-form relation of the model rules them out. The seed-to-seed spread above shows which of them the grain pattern alone can move; below, whether the search could reach them at all; the diagnosis says what the misfit points to.",
         missed.join(", ")
     );
-    reach_table(s, &best.attained, &best.alone);
+    reach_table(s, &best.attained, &best.alone, &best.not_sought);
     most_within_line(s, best);
     if let Some(c) = &best.conflict {
         conflict_findings(s, c);
@@ -313,7 +313,7 @@ fn conflict_check(s: &mut String, best: &Best, c: &conflict::Conflict) {
 
 /// Whether each missed target can be reached at all: the run's record (`attained`), and the
 /// search alone for those it never brought inside (`alone`).
-fn reach_table(s: &mut String, rows: &[Attained], alone: &[Alone]) {
+fn reach_table(s: &mut String, rows: &[Attained], alone: &[Alone], not_sought: &[String]) {
     if rows.is_empty() {
         return;
     }
@@ -323,15 +323,18 @@ fn reach_table(s: &mut String, rows: &[Attained], alone: &[Alone]) {
         alone::STEPS
     );
     for a in rows {
-        let _ = writeln!(s, "{}", reach_row(a, alone));
+        let _ = writeln!(s, "{}", reach_row(a, alone, not_sought));
     }
-    reach_findings(s, rows, alone);
+    reach_findings(s, rows, alone, not_sought);
 }
 
 /// A target's row of the reach table: where it came within, and what sought alone gave.
-fn reach_row(a: &Attained, alone: &[Alone]) -> String {
+fn reach_row(a: &Attained, alone: &[Alone], not_sought: &[String]) -> String {
     let sought = alone.iter().find(|x| x.name == a.name).map_or_else(
-        || "–".to_string(),
+        || match not_sought.contains(&a.name) {
+            true => "not sought (time budget)".to_string(),
+            false => "–".to_string(),
+        },
         |x| {
             if x.at_bounds.is_empty() {
                 format!("{:.2}", x.residual.z)
@@ -358,7 +361,7 @@ fn reach_row(a: &Attained, alone: &[Alone]) -> String {
 }
 
 /// What the reach table says in words: the targets out of reach, traded, or free.
-fn reach_findings(s: &mut String, rows: &[Attained], alone: &[Alone]) {
+fn reach_findings(s: &mut String, rows: &[Attained], alone: &[Alone], not_sought: &[String]) {
     let names = |pick: &dyn Fn(&Attained) -> bool| -> String {
         rows.iter()
             .filter(|a| pick(a))
@@ -366,7 +369,11 @@ fn reach_findings(s: &mut String, rows: &[Attained], alone: &[Alone]) {
             .collect::<Vec<_>>()
             .join(", ")
     };
-    let out = names(&|a| a.within == 0);
+    // Sought after the diagnosis, a search alone is not in the record `rows` counts.
+    let reached = |a: &Attained| alone.iter().any(|x| x.name == a.name && x.residual.within);
+    let out = names(&|a| a.within == 0 && !not_sought.contains(&a.name) && !reached(a));
+    let reached_alone = names(&|a| a.within == 0 && reached(a));
+    let unsought = names(&|a| a.within == 0 && not_sought.contains(&a.name));
     let traded = names(&|a| a.within > 0 && a.keeping == 0);
     let free = names(&|a| a.keeping > 0);
     if !out.is_empty() {
@@ -391,6 +398,18 @@ fn reach_findings(s: &mut String, rows: &[Attained], alone: &[Alone]) {
                 bounds.join(", ")
             );
         }
+    }
+    if !reached_alone.is_empty() {
+        let _ = writeln!(
+            s,
+            "- Never within at a point of the search, but within when sought alone (after the diagnosis, at the cost of the other targets): {reached_alone}."
+        );
+    }
+    if !unsought.is_empty() {
+        let _ = writeln!(
+            s,
+            "- Never within at a point of the search, and not sought alone: the command's time budget went to the diagnosis first (`calibrate diagnose` on this run seeks them): {unsought}."
+        );
     }
     if !traded.is_empty() {
         let _ = writeln!(

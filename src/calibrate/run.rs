@@ -22,6 +22,7 @@ use crate::targets::{tests_of, Target, Targets};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 fn fnv1a(bytes: &[u8]) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
@@ -163,7 +164,14 @@ pub fn execute(dir: &Path, quiet: bool) -> Result<Best> {
     bar.set_message("evidence");
     say("evidence: the sensitivities at the least-squares minimum, and the fit on more specimen seeds");
     let final_stage = plan.last().map_or("all", |s| s.name);
-    let (mut best, props) = evidence_and_fit(&eval, fit, final_stage, aside)?;
+    // Before a diagnosis the targets never within are left to be sought alone after it: the
+    // diagnosis says more of them, and under the command's time budget it goes first.
+    let reach = if manifest.diagnose {
+        Reach::Later
+    } else {
+        Reach::Now
+    };
+    let (mut best, props) = evidence_and_fit(&eval, fit, final_stage, aside, reach)?;
     best.evaluations = evaluations;
     if let Some(c) = best.convergence.as_ref().filter(|c| c.still_falling) {
         say(&format!(
@@ -213,15 +221,26 @@ fn resume_log(log: &Path) -> Result<Vec<TestRecord>> {
     Ok(previous)
 }
 
+/// When the targets the search never brought within are sought alone.
+#[derive(Clone, Copy, PartialEq)]
+enum Reach {
+    /// Before the fit is chosen: a point where one comes within may be the fit.
+    Now,
+    /// After the diagnosis ([`seek_alone`]); the fit is chosen from the search's record.
+    Later,
+}
+
 /// After the search: the evidence at the least-squares minimum (sensitivities, whether the
-/// search ended at one, conflicts, the reach of each target), the choice of the fit, and the
-/// run's record of it with the properties of every test there. `final_stage`: the search's
-/// last. Its evaluation count and wall time are the caller's.
+/// search ended at one, conflicts, the reach of each target unless `reach` leaves it for
+/// later), the choice of the fit, and the run's record of it with the properties of every
+/// test there. `final_stage`: the search's last. Its evaluation count and wall time are the
+/// caller's.
 fn evidence_and_fit(
     eval: &Evaluator,
     fit: Fit,
     final_stage: &str,
     aside: Vec<OutOfReach>,
+    reach: Reach,
 ) -> Result<(Best, TestProperties)> {
     let targets = eval.targets;
     let sensitivity = evidence::sensitivity(eval, &fit.params);
@@ -243,7 +262,18 @@ fn evidence_and_fit(
         )
     };
     let conflict = conflict::analyse(eval, &fit.params, &sensitivity, &minimum, &aside);
-    let (alone, record) = reach_check(eval, &fit.params, &minimum, &aside)?;
+    let (alone, not_sought, record) = match reach {
+        Reach::Now => {
+            let (alone, record) = reach_check(eval, &fit.params, &minimum, &aside)?;
+            (alone, Vec::new(), record)
+        }
+        Reach::Later => {
+            let record = Record::of(eval, &fitted_targets(targets, &aside));
+            let never = never_within(targets, &record, &minimum, &aside);
+            let names = never.iter().map(|t| t.name.clone()).collect();
+            (Vec::new(), names, record)
+        }
+    };
     let fitted = |res: &[Residual]| -> Vec<Residual> {
         res.iter()
             .filter(|r| !is_set_aside(&aside, &r.name))
@@ -286,6 +316,8 @@ fn evidence_and_fit(
         conflict,
         attained,
         alone,
+        not_sought,
+        pace_s: fit.pace_s,
         most_within,
         least_squares,
         convergence: Some(convergence),
@@ -309,6 +341,31 @@ fn missed<'t>(
         .collect()
 }
 
+/// The targets the fit is judged on: all but those set aside.
+fn fitted_targets<'t>(targets: &'t Targets, aside: &[OutOfReach]) -> Vec<&'t Target> {
+    targets
+        .targets
+        .iter()
+        .filter(|t| !is_set_aside(aside, &t.name))
+        .collect()
+}
+
+/// The fitted targets outside tolerance by `residuals` that `record` never had within.
+fn never_within<'t>(
+    targets: &'t Targets,
+    record: &Record,
+    residuals: &[Residual],
+    aside: &[OutOfReach],
+) -> Vec<&'t Target> {
+    let missed = missed(targets, residuals, aside);
+    missed
+        .iter()
+        .zip(attained(record, &missed))
+        .filter(|(_, a)| a.within == 0)
+        .map(|(t, _)| *t)
+        .collect()
+}
+
 /// Each target outside tolerance at the least-squares minimum `best` (every parameter's
 /// value; `residuals` of every target there) that the run's record never brought inside,
 /// sought alone; and the record then, with those searches in it.
@@ -318,21 +375,45 @@ fn reach_check<'t>(
     residuals: &[Residual],
     aside: &[OutOfReach],
 ) -> Result<(Vec<Alone>, Record<'t>)> {
-    let fitted: Vec<&Target> = eval
-        .targets
-        .targets
-        .iter()
-        .filter(|t| !is_set_aside(aside, &t.name))
-        .collect();
-    let missed = missed(eval.targets, residuals, aside);
-    let never: Vec<&Target> = missed
-        .iter()
-        .zip(attained(&Record::of(eval, &fitted), &missed))
-        .filter(|(_, a)| a.within == 0)
-        .map(|(t, _)| *t)
-        .collect();
-    let alone = alone::alone(eval, best, &never).map_err(|e| Error::Internal(e.to_string()))?;
+    let fitted = fitted_targets(eval.targets, aside);
+    let never = never_within(eval.targets, &Record::of(eval, &fitted), residuals, aside);
+    let alone =
+        alone::alone(eval, best, &never, None).map_err(|e| Error::Internal(e.to_string()))?;
     Ok((alone, Record::of(eval, &fitted)))
+}
+
+/// The reach check a calibration left for after its diagnosis: each target of
+/// `best.not_sought` sought alone from the least-squares minimum while `deadline` leaves time
+/// for one more search (its steps and one evaluation of every test, at the calibration's
+/// pace). The fit and the record's tables (`attained`) stay as the calibration left them.
+pub fn seek_alone(dir: &Path, deadline: Option<Instant>) -> Result<Best> {
+    let (_, targets) = load_run(dir)?;
+    let mut best = super::record::load_best(dir)?;
+    if best.not_sought.is_empty() {
+        return Ok(best);
+    }
+    let log = log_path(dir);
+    let eval = Evaluator::new(&targets, Some(&log), resume_log(&log)?)?;
+    let at: Vec<f64> = best.minimum().0.iter().map(|p| p.1).collect();
+    let never: Vec<&Target> = targets
+        .targets
+        .iter()
+        .filter(|t| best.not_sought.contains(&t.name))
+        .collect();
+    let one_search = Duration::from_secs_f64(best.pace_s * (alone::STEPS + 1) as f64);
+    let until = deadline.map(|d| (d, one_search));
+    let alone =
+        alone::alone(&eval, &at, &never, until).map_err(|e| Error::Internal(e.to_string()))?;
+    best.not_sought
+        .retain(|n| alone.iter().all(|a| &a.name != n));
+    best.alone = alone;
+    best.simulations_run += eval.simulations_run();
+    let json = serde_json::to_string_pretty(&best).map_err(|e| Error::Internal(e.to_string()))?;
+    write_atomic(&dir.join("best.json"), json.as_bytes())?;
+    if let Some(e) = eval.checkpoint_error() {
+        return Err(e);
+    }
+    Ok(best)
 }
 
 /// Evaluations done of the budget, the stage, its best misfit, elapsed and ETA; hidden with
