@@ -229,21 +229,20 @@ fn a_killed_run_resumes_to_the_identical_result() {
 /// with `parameters` and `targets` in place of its own; the scratch directory it ran in.
 fn ucs_only(name: &str, parameters: serde_json::Value, targets: serde_json::Value) -> PathBuf {
     let cwd = ucs_only_file(name, parameters, targets);
-    calibrate_ok(
-        &cwd,
-        &[
-            "--targets",
-            "t.json",
-            "--run",
-            "r",
-            "--max-evals",
-            "6",
-            "--no-diagnose",
-            "--quiet",
-        ],
-    );
+    calibrate_ok(&cwd, &[&UCS_ONLY_RUN[..], &["--no-diagnose"]].concat());
     cwd
 }
+
+/// The calibration of [`ucs_only`]'s `t.json`: six evaluations into `runs/r`.
+const UCS_ONLY_RUN: [&str; 7] = [
+    "--targets",
+    "t.json",
+    "--run",
+    "r",
+    "--max-evals",
+    "6",
+    "--quiet",
+];
 
 /// The targets file of [`ucs_only`], `t.json` in a new scratch directory.
 fn ucs_only_file(name: &str, parameters: serde_json::Value, targets: serde_json::Value) -> PathBuf {
@@ -434,16 +433,10 @@ fn under_a_diagnosis_the_targets_never_within_are_sought_alone_after_it_in_the_t
         )],
     );
     let cwd = ucs_only_file("later", parameters, targets);
-    let args = [
-        "--targets",
-        "t.json",
-        "--run",
-        "r",
-        "--max-evals",
-        "6",
-        "--quiet",
-    ];
-    calibrate_ok(&cwd, &[&args[..], &["--budget-minutes", "0"]].concat());
+    calibrate_ok(
+        &cwd,
+        &[&UCS_ONLY_RUN[..], &["--budget-minutes", "0"]].concat(),
+    );
     let run = cwd.join("runs/r");
     let b = best(&run);
     assert_eq!(
