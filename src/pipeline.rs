@@ -30,11 +30,7 @@ pub fn calibrate_and_diagnose(dir: &Path, quiet: bool, mut say: impl FnMut(&str)
             max_mechanisms: 2,
             budget: Some(TimeBudget {
                 deadline: std::time::Instant::now() + left,
-                pace: std::time::Duration::from_secs_f64(if best.pace_s > 0.0 {
-                    best.pace_s
-                } else {
-                    best.wall_s / best.evaluations.max(1) as f64
-                }),
+                pace: std::time::Duration::from_secs_f64(best.pace_s),
             }),
         };
         diagnose_run(dir, opts, &mut say)?;
@@ -49,7 +45,7 @@ pub fn diagnose_run(dir: &Path, opts: Options, mut say: impl FnMut(&str)) -> Res
     let (_, targets) = load_run(dir)?;
     let best = load_best(dir)?;
     let d = diagnosis::diagnose(dir, &targets, &best, opts, &mut say)?;
-    let best = seek_alone(dir, opts.budget.map(|b| b.deadline))?;
+    let best = seek_alone(dir, &targets, best, opts.budget.map(|b| b.deadline))?;
     if !best.not_sought.is_empty() {
         say(&format!(
             "not sought alone in the time budget: {} (`calibrate diagnose` on this run seeks them)",

@@ -2,7 +2,7 @@
 //! each contact type, every target, the evidence (spread, sensitivities), and for targets
 //! left outside tolerance whether they can be reached at all and whether together.
 
-use super::alone::{self, Alone};
+use super::alone;
 use super::attained::Attained;
 use super::conflict;
 use super::evidence::Sensitivity;
@@ -223,7 +223,7 @@ fn not_reached(s: &mut String, best: &Best) {
         "\n## Not reached\n\n{}: outside tolerance at the fit, though no closed-form relation of the model rules them out. The seed-to-seed spread above shows which of them the grain pattern alone can move; below, whether the search could reach them at all; the diagnosis says what the misfit points to.",
         missed.join(", ")
     );
-    reach_table(s, &best.attained, &best.alone, &best.not_sought);
+    reach_table(s, best);
     most_within_line(s, best);
     if let Some(c) = &best.conflict {
         conflict_findings(s, c);
@@ -312,8 +312,9 @@ fn conflict_check(s: &mut String, best: &Best, c: &conflict::Conflict) {
 }
 
 /// Whether each missed target can be reached at all: the run's record (`attained`), and the
-/// search alone for those it never brought inside (`alone`).
-fn reach_table(s: &mut String, rows: &[Attained], alone: &[Alone], not_sought: &[String]) {
+/// search alone for those it never brought inside (`alone`, or `not_sought`).
+fn reach_table(s: &mut String, best: &Best) {
+    let rows = &best.attained;
     if rows.is_empty() {
         return;
     }
@@ -323,15 +324,15 @@ fn reach_table(s: &mut String, rows: &[Attained], alone: &[Alone], not_sought: &
         alone::STEPS
     );
     for a in rows {
-        let _ = writeln!(s, "{}", reach_row(a, alone, not_sought));
+        let _ = writeln!(s, "{}", reach_row(a, best));
     }
-    reach_findings(s, rows, alone, not_sought);
+    reach_findings(s, best);
 }
 
 /// A target's row of the reach table: where it came within, and what sought alone gave.
-fn reach_row(a: &Attained, alone: &[Alone], not_sought: &[String]) -> String {
-    let sought = alone.iter().find(|x| x.name == a.name).map_or_else(
-        || match not_sought.contains(&a.name) {
+fn reach_row(a: &Attained, best: &Best) -> String {
+    let sought = best.alone.iter().find(|x| x.name == a.name).map_or_else(
+        || match best.not_sought.contains(&a.name) {
             true => "not sought (time budget)".to_string(),
             false => "–".to_string(),
         },
@@ -361,7 +362,8 @@ fn reach_row(a: &Attained, alone: &[Alone], not_sought: &[String]) -> String {
 }
 
 /// What the reach table says in words: the targets out of reach, traded, or free.
-fn reach_findings(s: &mut String, rows: &[Attained], alone: &[Alone], not_sought: &[String]) {
+fn reach_findings(s: &mut String, best: &Best) {
+    let (rows, alone, not_sought) = (&best.attained, &best.alone, &best.not_sought);
     let names = |pick: &dyn Fn(&Attained) -> bool| -> String {
         rows.iter()
             .filter(|a| pick(a))

@@ -222,7 +222,7 @@ fn resume_log(log: &Path) -> Result<Vec<TestRecord>> {
 }
 
 /// When the targets the search never brought within are sought alone.
-#[derive(Clone, Copy, PartialEq)]
+#[derive(Clone, Copy)]
 enum Reach {
     /// Before the fit is chosen: a point where one comes within may be the fit.
     Now,
@@ -386,14 +386,18 @@ fn reach_check<'t>(
 /// `best.not_sought` sought alone from the least-squares minimum while `deadline` leaves time
 /// for one more search (its steps and one evaluation of every test, at the calibration's
 /// pace). The fit and the record's tables (`attained`) stay as the calibration left them.
-pub fn seek_alone(dir: &Path, deadline: Option<Instant>) -> Result<Best> {
-    let (_, targets) = load_run(dir)?;
-    let mut best = super::record::load_best(dir)?;
+/// `targets` and `best`: the run's in `dir`.
+pub fn seek_alone(
+    dir: &Path,
+    targets: &Targets,
+    mut best: Best,
+    deadline: Option<Instant>,
+) -> Result<Best> {
     if best.not_sought.is_empty() {
         return Ok(best);
     }
     let log = log_path(dir);
-    let eval = Evaluator::new(&targets, Some(&log), resume_log(&log)?)?;
+    let eval = Evaluator::new(targets, Some(&log), resume_log(&log)?)?;
     let at: Vec<f64> = best.minimum().0.iter().map(|p| p.1).collect();
     let never: Vec<&Target> = targets
         .targets
