@@ -251,6 +251,8 @@ pub struct PreparedLaw {
     i_over_giic: f64,
     /// The largest opening shear dilation gives, tan ψ · [`DILATION_SLIP`].
     dilation_limit: f64,
+    /// No open microcracks: an undamaged point takes [`Self::undamaged`]'s path.
+    plain: bool,
 }
 
 impl From<ContactLaw> for PreparedLaw {
@@ -266,6 +268,7 @@ impl From<ContactLaw> for PreparedLaw {
             e_over_ks: E / law.ks,
             i_over_giic: SOFTENING_INTEGRAL / law.giic,
             dilation_limit: law.tan_psi * DILATION_SLIP,
+            plain: law.crack_compliance <= 0.0,
         }
     }
 }
@@ -274,6 +277,17 @@ impl PreparedLaw {
     /// Tractions (σ tension positive, τ) at opening `u` and slip `s`, updating the history.
     #[inline]
     pub fn traction(&self, st: &mut PointState, u: f64, s: f64) -> (f64, f64) {
+        if self.plain && st.damage == 0.0 && st.dilation == 0.0 {
+            if let Some(t) = self.undamaged(u, s) {
+                return t;
+            }
+        }
+        self.full_traction(st, u, s)
+    }
+
+    /// [`Self::traction`] by the whole law, whatever the point's history.
+    #[inline]
+    fn full_traction(&self, st: &mut PointState, u: f64, s: f64) -> (f64, f64) {
         let l = &self.law;
         // Both normal branches see the opening less what shear dilation made.
         let un = u - st.dilation;
@@ -349,6 +363,34 @@ impl PreparedLaw {
         (sigma, tau.copysign(s))
     }
 
+    /// [`Self::traction`] of an undamaged point of a law without open microcracks (no
+    /// dilation, no stiffening, χ = 1), or `None` past either peak, where damage starts.
+    /// The same operations as the full law's on the values it would have, so the same
+    /// tractions to the bit, without its divisions by one and of zero.
+    #[inline]
+    fn undamaged(&self, u: f64, s: f64) -> Option<(f64, f64)> {
+        let l = &self.law;
+        let sc = l.kn * (-u).max(0.0);
+        let sigma = if u > 0.0 {
+            if u > self.up {
+                return None;
+            }
+            let (x, e) = pre_peak_parts(u * self.inv_up);
+            l.tc * (x * e)
+        } else {
+            -sc
+        };
+        let fsh = l.shear_strength(-sigma);
+        let sp = self.e_over_ks * fsh;
+        let a = s.abs();
+        if a > sp {
+            return None;
+        }
+        let fres = sc * l.tan_phi_res;
+        let tau_env = fres + (fsh - fres);
+        Some((sigma, (tau_env * pre_peak(a / sp)).copysign(s)))
+    }
+
     /// Tension of the bond at its opening `bond` > 0 at the damage of `st`.
     #[inline]
     fn tension(&self, st: &PointState, bond: f64) -> f64 {
@@ -412,6 +454,43 @@ mod tests {
             .map(|k| softening((k as f64 + 0.5) / n as f64) / n as f64)
             .sum();
         assert!((area - SOFTENING_INTEGRAL).abs() < 1e-7, "{area}");
+    }
+
+    /// Wherever the undamaged path is taken (below both peaks, under a Coulomb and a
+    /// bilinear envelope) its tractions are the whole law's to the bit; past a peak it
+    /// leaves the point to the whole law, which damages it.
+    #[test]
+    fn the_undamaged_path_is_the_whole_law_to_the_bit_below_the_peaks() {
+        let coulomb = MicroParams::default().law(0, 0.0032);
+        let mut bilinear = coulomb;
+        bilinear.sigma_transition = 30e6;
+        bilinear.tan_phi_2nd = 0.25 * coulomb.tan_phi;
+        for law in [PreparedLaw::from(coulomb), PreparedLaw::from(bilinear)] {
+            let (mut taken, mut left) = (0, 0);
+            for i in -60..=12 {
+                let u = law.up * i as f64 / 10.0;
+                let sigma = law.full_traction(&mut PointState::default(), u, 0.0).0;
+                let sp = law.e_over_ks * law.law.shear_strength(-sigma);
+                for j in -15..=15 {
+                    let s = sp * j as f64 / 10.0;
+                    let whole = law.full_traction(&mut PointState::default(), u, s);
+                    match law.undamaged(u, s) {
+                        Some(t) => {
+                            let bits = |t: (f64, f64)| (t.0.to_bits(), t.1.to_bits());
+                            assert_eq!(bits(t), bits(whole), "u {u}, s {s}");
+                            taken += 1;
+                        }
+                        None => {
+                            let mut st = PointState::default();
+                            law.full_traction(&mut st, u, s);
+                            assert!(st.damage > 0.0, "u {u}, s {s}");
+                            left += 1;
+                        }
+                    }
+                }
+            }
+            assert!(taken > 1000 && left > 100, "{taken} {left}");
+        }
     }
 
     #[test]
