@@ -370,10 +370,12 @@ impl Model {
     }
 
     /// Every point's opening, slip and tractions for displacements `q`, its history updated.
+    /// In passes over the points' arrays: where each point is, what the law makes of it,
+    /// then the points that broke through start to slide. No point's tractions depend on
+    /// another's, so the order is the loop's.
     fn update_tractions(&mut self, q: &[f64], cracks: &mut Vec<CrackEvent>) {
         for k in 0..self.points.contact.len() {
-            let broken = self.points.state[k].damage >= 1.0;
-            let (u, s) = if broken {
+            let (u, s) = if self.points.state[k].damage >= 1.0 {
                 self.slide(k, q)
             } else {
                 let p = &self.points;
@@ -381,19 +383,31 @@ impl Model {
                 let n = p.normal[k];
                 (jump.dot(n), jump.dot(n.perp()))
             };
-            let p = &mut self.points;
-            let law = &self.prepared[p.law[k] as usize];
-            let state = &mut p.state[k];
-            let mode = state.mode;
-            let (sigma, tau) = law.traction(state, u, s);
+            self.points.opening[k] = u;
+            self.points.slip[k] = s;
+        }
+        let mut broke_through = Vec::new();
+        let p = &mut self.points;
+        let laws = &self.prepared;
+        let contacts = &mut self.contacts;
+        let each = p
+            .state
+            .iter_mut()
+            .zip(&p.law)
+            .zip(&p.contact)
+            .zip(p.opening.iter().zip(&p.slip))
+            .zip(p.sigma.iter_mut().zip(p.tau.iter_mut()));
+        for (k, ((((state, &law), &c), (&u, &s)), (sigma, tau))) in each.enumerate() {
+            let (mode, broken) = (state.mode, state.damage >= 1.0);
+            (*sigma, *tau) = laws[law as usize].traction(state, u, s);
             let (cracked, broke) = (state.mode != mode, !broken && state.damage >= 1.0);
             // Only a point that cracks or breaks this step looks at its contact: a contact
             // cracks with its first point, and a point that breaks through settles its mode.
             if cracked || broke {
-                let c = p.contact[k] as usize;
-                let previous = self.contacts[c].mode;
+                let c = c as usize;
+                let previous = contacts[c].mode;
                 if (cracked && previous == CrackMode::Intact) || (broke && previous != state.mode) {
-                    self.contacts[c].mode = state.mode;
+                    contacts[c].mode = state.mode;
                     cracks.push(CrackEvent {
                         contact: c,
                         mode: state.mode,
@@ -401,13 +415,12 @@ impl Model {
                     });
                 }
             }
-            p.opening[k] = u;
-            p.slip[k] = s;
-            p.sigma[k] = sigma;
-            p.tau[k] = tau;
             if broke {
-                self.start_sliding(k, u, q);
+                broke_through.push(k);
             }
+        }
+        for k in broke_through {
+            self.start_sliding(k, self.points.opening[k], q);
         }
     }
 
