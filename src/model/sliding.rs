@@ -55,7 +55,18 @@ pub fn meet(
         let d = p1 - p0;
         ((xa - p0).dot(d) / d.dot(d), n0, n1)
     };
-    let (mut t, mut f) = (foot(*face as usize), *face as usize);
+    // The facing point lies on its face: its line is the one measured above.
+    let f = *face as usize;
+    let first = if faces[f] == [facing.n0, facing.n1] {
+        (
+            (xa - y0).dot(along) / along.dot(along),
+            facing.n0,
+            facing.n1,
+        )
+    } else {
+        foot(f)
+    };
+    let (mut t, mut f) = (first, f);
     // Slide along b's boundary while a's point faces the next face; grains are convex, so
     // where it faces neither, it is past a corner.
     for _ in 0..m {
