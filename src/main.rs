@@ -737,7 +737,7 @@ fn bench(targets: Option<&std::path::Path>, threads: Option<usize>, json: bool) 
         Some(path) => {
             let targets = Targets::from_file(path)?;
             let pool = thread_pool(threads)?;
-            Some(pool.install(|| gbm_calibrate::targets::simulate::evaluation_cost(&targets)))
+            Some(pool.install(|| gbm_calibrate::calibrate::job::evaluation_cost(&targets)))
         }
         None => None,
     };

@@ -3,8 +3,7 @@
 //! run loses at most the evaluation in flight), and run side by side (`farm`).
 
 use super::cache_key::CacheKey;
-use super::job::{Job, TestRecord, Tests};
-use crate::farm;
+use super::job::{run_tests, Job, TestRecord};
 use crate::lab::TestKind;
 use crate::targets::misfit::{residual, Residual, TestProperties};
 use crate::targets::{tests_of, Target, Targets};
@@ -140,24 +139,7 @@ impl<'a> Evaluator<'a> {
                 part: None,
             })
             .collect();
-        // Each test as its independent parts, all side by side, then whole again.
-        let split: Vec<Vec<Job>> = wholes
-            .iter()
-            .map(|j| j.clone().split(self.targets))
-            .collect();
-        let jobs: Vec<Job> = split.iter().flatten().cloned().collect();
-        let mut records = farm::run::<Tests>(self.targets, &jobs).into_iter();
-        let fresh: Vec<TestRecord> = wholes
-            .iter()
-            .zip(&split)
-            .map(|(whole, parts)| {
-                let mut rs: Vec<TestRecord> = records.by_ref().take(parts.len()).collect();
-                match parts.len() {
-                    1 => rs.remove(0),
-                    _ => whole.join(self.targets, rs),
-                }
-            })
-            .collect();
+        let fresh = run_tests(self.targets, &wholes);
         {
             let mut cache = self.cache.lock().expect("cache lock");
             self.runs.fetch_add(fresh.len(), Ordering::Relaxed);

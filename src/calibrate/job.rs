@@ -3,7 +3,7 @@
 //! independent of one another, so a batch of them may run anywhere (`farm`).
 
 use super::cache_key::CacheKey;
-use crate::farm::Work;
+use crate::farm::{self, Work};
 use crate::lab::{LabSetup, TestKind};
 use crate::targets::curves::CurvePoint;
 use crate::targets::simulate::{join_parts, parts, run_part, run_test};
@@ -138,9 +138,99 @@ impl Job {
         }
     }
 
+    /// Where the job comes in a batch run longest first, as far as its test tells (the farm
+    /// starts a batch's jobs in order): the permeability test (a biaxial test with a flow
+    /// solve at every stage), then the biaxial ones (the higher σ3, the longer to the peak),
+    /// the UCS test, the discs, the hydrostatic tests (nothing breaks).
+    fn start_rank(&self, targets: &Targets) -> (u8, std::cmp::Reverse<u64>) {
+        let sigma3 = targets
+            .tests
+            .get(&self.test)
+            .map(|t| t.conditions().sigma3)
+            .unwrap_or_default();
+        let confinement = match (self.test, self.part) {
+            (TestKind::Envelope, Some(k)) => crate::lab::biaxial::envelope_series(&sigma3)
+                .get(k)
+                .copied()
+                .unwrap_or(0.0),
+            _ => sigma3.first().copied().unwrap_or(0.0),
+        };
+        let kind = match self.test {
+            TestKind::Permeability => 0,
+            TestKind::Biaxial | TestKind::Envelope => 1,
+            TestKind::Ucs => 2,
+            TestKind::Brazilian | TestKind::CscbdI | TestKind::CscbdII => 3,
+            TestKind::Undrained
+            | TestKind::Drained
+            | TestKind::Unjacketed
+            | TestKind::Poroelastic => 4,
+        };
+        // σ3 ≥ 0 is validated, so its bits order as its values.
+        (kind, std::cmp::Reverse(confinement.max(0.0).to_bits()))
+    }
+
     /// The job's cache key in parameter space `space`.
     pub fn key(&self, space: &[Parameter]) -> CacheKey {
         CacheKey::new(space, &self.params, self.test, self.seed)
+    }
+}
+
+/// The records of the whole tests `wholes`, each run as its independent parts, all side by
+/// side longest first, then joined; in `wholes`' order.
+pub fn run_tests(targets: &Targets, wholes: &[Job]) -> Vec<TestRecord> {
+    let split: Vec<Vec<Job>> = wholes.iter().map(|j| j.clone().split(targets)).collect();
+    let mut jobs: Vec<(usize, Job)> = split.iter().flatten().cloned().enumerate().collect();
+    jobs.sort_by_key(|(i, j)| (j.start_rank(targets), *i));
+    let ordered: Vec<Job> = jobs.iter().map(|(_, j)| j.clone()).collect();
+    let mut answers: Vec<(usize, TestRecord)> = jobs
+        .iter()
+        .map(|(i, _)| *i)
+        .zip(farm::run::<Tests>(targets, &ordered))
+        .collect();
+    answers.sort_by_key(|(i, _)| *i);
+    let mut records = answers.into_iter().map(|(_, r)| r);
+    wholes
+        .iter()
+        .zip(&split)
+        .map(|(whole, parts)| {
+            let mut rs: Vec<TestRecord> = records.by_ref().take(parts.len()).collect();
+            match parts.len() {
+                1 => rs.remove(0),
+                _ => whole.join(targets, rs),
+            }
+        })
+        .collect()
+}
+
+/// Wall time of one full evaluation of a targets file: every test at the file's initial
+/// parameters, as the calibration runs them ([`run_tests`], on the current thread pool).
+#[derive(Clone, Debug, Serialize)]
+pub struct EvaluationCost {
+    pub threads: usize,
+    pub wall_s: f64,
+    /// Each test's own wall time, its parts' added up (they overlap).
+    pub tests: BTreeMap<TestKind, f64>,
+}
+
+pub fn evaluation_cost(targets: &Targets) -> EvaluationCost {
+    let params: Vec<f64> = targets.parameters.iter().map(|p| p.initial).collect();
+    let wholes: Vec<Job> = targets
+        .tests
+        .keys()
+        .map(|&test| Job {
+            params: params.clone(),
+            test,
+            seed: targets.seed,
+            part: None,
+        })
+        .collect();
+    let start = std::time::Instant::now();
+    // A failed test costs what it took; its reason is the evaluator's business.
+    let records = run_tests(targets, &wholes);
+    EvaluationCost {
+        threads: rayon::current_num_threads(),
+        wall_s: start.elapsed().as_secs_f64(),
+        tests: records.iter().map(|r| (r.test, r.wall_s)).collect(),
     }
 }
 
@@ -189,6 +279,41 @@ mod tests {
         assert!(whole.failure.is_none() && whole.properties.contains_key("q"));
         assert_eq!(joined.properties, whole.properties);
         assert_eq!(joined.key, whole.key);
+    }
+
+    /// A batch starts with the permeability test, then the envelope from its highest σ3
+    /// down, and ends with the hydrostatic tests.
+    #[test]
+    fn a_batch_runs_its_longest_jobs_first() {
+        let targets = Targets::from_file(std::path::Path::new("targets/ldb.json")).unwrap();
+        let jobs: Vec<Job> = targets
+            .tests
+            .keys()
+            .flat_map(|&test| {
+                Job {
+                    params: vec![],
+                    test,
+                    seed: 1,
+                    part: None,
+                }
+                .split(&targets)
+            })
+            .collect();
+        let mut order = jobs.clone();
+        order.sort_by_key(|j| j.start_rank(&targets));
+        let named: Vec<(TestKind, Option<usize>)> =
+            order.iter().map(|j| (j.test, j.part)).collect();
+        assert_eq!(named[0], (TestKind::Permeability, None));
+        assert_eq!(
+            &named[1..4],
+            &[
+                (TestKind::Envelope, Some(2)),
+                (TestKind::Envelope, Some(1)),
+                (TestKind::Envelope, Some(0))
+            ]
+        );
+        assert_eq!(named[4], (TestKind::Ucs, None));
+        assert_eq!(named.last(), Some(&(TestKind::Poroelastic, None)));
     }
 
     #[test]

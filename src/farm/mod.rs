@@ -9,9 +9,10 @@
 #[cfg(feature = "mpi")]
 pub mod mpi;
 
-use rayon::prelude::*;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::OnceLock;
 
 /// A kind of job: what the jobs of a batch share (sent to a rank once), the job itself and
 /// its answer, all as they travel between ranks.
@@ -29,7 +30,9 @@ pub trait Work {
     fn describe(job: &Self::Job) -> String;
 }
 
-/// The answers to `jobs` on `file`, in the jobs' order.
+/// The answers to `jobs` on `file`, in the jobs' order. The jobs start in that order, each
+/// on the first free thread (or rank): a caller that puts the longest first gets the
+/// shortest batch.
 pub fn run<W: Work + 'static>(file: &W::File, jobs: &[W::Job]) -> Vec<W::Answer> {
     if jobs.is_empty() {
         return Vec::new();
@@ -38,7 +41,33 @@ pub fn run<W: Work + 'static>(file: &W::File, jobs: &[W::Job]) -> Vec<W::Answer>
     if let Some(ranks) = mpi::ranks() {
         return ranks.run::<W>(file, jobs);
     }
-    jobs.par_iter().map(|j| W::run(file, j)).collect()
+    in_order::<W>(file, jobs)
+}
+
+/// [`run`] on this process's threads. Not a parallel iterator: that halves the batch
+/// between threads, so one thread may get the two longest jobs while another idles.
+fn in_order<W: Work>(file: &W::File, jobs: &[W::Job]) -> Vec<W::Answer> {
+    let next = AtomicUsize::new(0);
+    let answers: Vec<OnceLock<W::Answer>> = jobs.iter().map(|_| OnceLock::new()).collect();
+    let worker = || loop {
+        let i = next.fetch_add(1, Ordering::Relaxed);
+        let Some(job) = jobs.get(i) else { break };
+        // Each index is taken once, so its cell is empty.
+        let _ = answers[i].set(W::run(file, job));
+    };
+    rayon::scope(|s| {
+        for _ in 1..rayon::current_num_threads().min(jobs.len()) {
+            s.spawn(|_| worker());
+        }
+        worker();
+    });
+    answers
+        .into_iter()
+        .map(|a| {
+            a.into_inner()
+                .expect("every job of a finished batch has its answer")
+        })
+        .collect()
 }
 
 /// A serving rank's answer to a job of kind `W` as it travels: the file and the job as rank 0
@@ -56,4 +85,57 @@ pub fn ranks() -> usize {
         return r.size;
     }
     1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::atomic::AtomicU64;
+
+    /// Each job's answer is its place among the starts of the batch.
+    struct Starts;
+
+    static STARTED: AtomicU64 = AtomicU64::new(0);
+
+    impl Work for Starts {
+        const KIND: u8 = 255;
+        type File = ();
+        type Job = u64;
+        type Answer = u64;
+        fn write_file(_: &()) -> Vec<u8> {
+            Vec::new()
+        }
+        fn read_file(_: &[u8]) -> Result<(), serde_json::Error> {
+            Ok(())
+        }
+        fn run(_: &(), job: &u64) -> u64 {
+            let ticket = STARTED.fetch_add(1, Ordering::SeqCst);
+            // A job holds its thread for its own number of milliseconds.
+            std::thread::sleep(std::time::Duration::from_millis(*job));
+            ticket
+        }
+        fn describe(job: &u64) -> String {
+            format!("job {job}")
+        }
+    }
+
+    /// On two threads the jobs start in the batch's order: the short ones one after another
+    /// while the long first one runs (a parallel iterator would start the second half's first
+    /// job second).
+    #[test]
+    fn a_batch_starts_in_its_order_on_every_thread_count() {
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let jobs: Vec<u64> = [80, 1, 1, 1, 1, 1, 1, 1].into();
+            let first = STARTED.load(Ordering::SeqCst);
+            let tickets = pool.install(|| run::<Starts>(&(), &jobs));
+            let mut order: Vec<u64> = tickets.iter().map(|t| t - first).collect();
+            // The first two start together.
+            order[..2].sort();
+            assert_eq!(order, (0..8).collect::<Vec<u64>>(), "{threads} threads");
+        }
+    }
 }

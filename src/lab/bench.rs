@@ -1,5 +1,5 @@
 //! Throughput of the simulator on the default UCS test, for `calibrate bench` and `cargo bench`
-//! (one full evaluation of a targets file: [`crate::targets::simulate::evaluation_cost`]).
+//! (one full evaluation of a targets file: [`crate::calibrate::job::evaluation_cost`]).
 
 use super::{ucs, LabSetup};
 use serde::Serialize;

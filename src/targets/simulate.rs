@@ -4,10 +4,7 @@
 
 use super::{curves, Targets};
 use crate::lab::{self, LabSetup, Outcome, TestKind};
-use rayon::prelude::*;
-use serde::Serialize;
 use std::collections::BTreeMap;
-use std::time::Instant;
 
 /// Runs the file's test `test` for `setup`: its properties, or why there are none (invalid
 /// parameters, or a simulation that failed — reported, never a crash of the caller).
@@ -99,35 +96,4 @@ pub fn join_parts(
         .map(|p| p.get(PART_PEAK).copied().unwrap_or(f64::NAN))
         .collect();
     lab::biaxial::envelope_properties(&series, &peaks)
-}
-
-/// Wall time of one full evaluation of a targets file: every test at the file's initial
-/// parameters, side by side on the current thread pool, as the calibration runs them.
-#[derive(Clone, Debug, Serialize)]
-pub struct EvaluationCost {
-    pub threads: usize,
-    pub wall_s: f64,
-    /// Each test's own wall time (they overlap).
-    pub tests: BTreeMap<TestKind, f64>,
-}
-
-pub fn evaluation_cost(targets: &Targets) -> EvaluationCost {
-    let initial: Vec<f64> = targets.parameters.iter().map(|p| p.initial).collect();
-    let setup = super::space::setup_for(targets, &initial);
-    let start = Instant::now();
-    let tests = targets
-        .tests
-        .par_iter()
-        .map(|(name, _)| {
-            let t = Instant::now();
-            // A failed test costs what it took; its reason is the evaluator's business.
-            let _ = run_test(targets, &setup, *name);
-            (*name, t.elapsed().as_secs_f64())
-        })
-        .collect();
-    EvaluationCost {
-        threads: rayon::current_num_threads(),
-        wall_s: start.elapsed().as_secs_f64(),
-        tests,
-    }
 }
