@@ -17,7 +17,6 @@ use crate::targets::misfit::Residual;
 use crate::targets::space::to_unit;
 use crate::targets::ParamName;
 use crate::targets::{tests_of, Target};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::time::{Duration, Instant};
 
@@ -81,14 +80,19 @@ pub fn alone(
             })
         })
         .collect::<Result<_, argmin::core::Error>>()?;
-    // Every test where a target came inside, those points side by side.
+    // Every test where a target came inside, those points side by side, then served (the
+    // fit is chosen from the points served).
     let all = tests_of(&file.targets);
-    found
-        .par_iter()
+    let points: Vec<Vec<f64>> = found
+        .iter()
         .filter(|a| a.residual.within)
-        .for_each(|a| {
-            let p: Vec<f64> = a.params.iter().map(|(_, v)| *v).collect();
-            eval.properties(&p, &all);
-        });
+        .map(|a| a.params.iter().map(|(_, v)| *v).collect())
+        .collect();
+    let seed = file.seed;
+    let requests: Vec<_> = points.iter().map(|p| (&p[..], &all[..], seed)).collect();
+    eval.simulate(&requests);
+    for p in &points {
+        eval.properties(p, &all);
+    }
     Ok(found)
 }

@@ -8,7 +8,6 @@ use crate::lab::TestKind;
 use crate::targets::misfit::{residual, Residual, TestProperties};
 use crate::targets::{tests_of, Target, Targets};
 use indicatif::ProgressBar;
-use rayon::prelude::*;
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -119,39 +118,8 @@ impl<'a> Evaluator<'a> {
 
     /// [`Evaluator::properties`] on the specimens of another `seed`.
     pub fn properties_on(&self, params: &[f64], tests: &[TestKind], seed: u64) -> TestProperties {
+        self.simulate(&[(params, tests, seed)]);
         let params = &canonical(params);
-        let missing: Vec<TestKind> = {
-            let cache = self.cache.lock().expect("cache lock");
-            tests
-                .iter()
-                .filter(|t| {
-                    !cache.contains_key(&CacheKey::new(&self.targets.parameters, params, **t, seed))
-                })
-                .copied()
-                .collect()
-        };
-        let wholes: Vec<Job> = missing
-            .into_iter()
-            .map(|test| Job {
-                params: params.clone(),
-                test,
-                seed,
-                part: None,
-            })
-            .collect();
-        let fresh = run_tests(self.targets, &wholes);
-        {
-            let mut cache = self.cache.lock().expect("cache lock");
-            self.runs.fetch_add(fresh.len(), Ordering::Relaxed);
-            for r in fresh {
-                if let Some(log) = &self.log {
-                    // One line per result, synced: the log is the run's checkpoint.
-                    let line = serde_json::to_string(&r).expect("records serialise");
-                    log.lock().expect("log lock").append(&line);
-                }
-                cache.insert(r.key.clone(), r);
-            }
-        }
         let cache = self.cache.lock().expect("cache lock");
         let mut served = self.served.lock().expect("served lock");
         tests
@@ -163,6 +131,43 @@ impl<'a> Evaluator<'a> {
                 (t, props)
             })
             .collect()
+    }
+
+    /// Simulates what the cache lacks of each request's tests at its parameters on its
+    /// seed, all in one batch (longest first), and caches and logs the results in the
+    /// requests' order.
+    pub fn simulate(&self, requests: &[(&[f64], &[TestKind], u64)]) {
+        let wholes: Vec<Job> = {
+            let cache = self.cache.lock().expect("cache lock");
+            let mut asked = HashSet::new();
+            requests
+                .iter()
+                .flat_map(|&(params, tests, seed)| {
+                    let params = canonical(params);
+                    tests.iter().map(move |&test| Job {
+                        params: params.clone(),
+                        test,
+                        seed,
+                        part: None,
+                    })
+                })
+                .filter(|j| {
+                    let key = j.key(&self.targets.parameters);
+                    !cache.contains_key(&key) && asked.insert(key)
+                })
+                .collect()
+        };
+        let fresh = run_tests(self.targets, &wholes);
+        let mut cache = self.cache.lock().expect("cache lock");
+        self.runs.fetch_add(fresh.len(), Ordering::Relaxed);
+        for r in fresh {
+            if let Some(log) = &self.log {
+                // One line per result, synced: the log is the run's checkpoint.
+                let line = serde_json::to_string(&r).expect("records serialise");
+                log.lock().expect("log lock").append(&line);
+            }
+            cache.insert(r.key.clone(), r);
+        }
     }
 
     /// Simulations this process has run (cache misses).
@@ -233,9 +238,13 @@ impl<'a> Evaluator<'a> {
     /// Misfits at several points, evaluated side by side and recorded in the points' order
     /// (so the history does not depend on the thread count).
     pub fn misfits(&self, points: &[Vec<f64>], targets: &[&Target], stage: &str) -> Vec<f64> {
-        let scores: Vec<(f64, usize)> = points.par_iter().map(|p| self.score(p, targets)).collect();
-        scores
-            .into_iter()
+        let tests = tests_of(targets.iter().copied());
+        let seed = self.targets.seed;
+        let requests: Vec<_> = points.iter().map(|p| (&p[..], &tests[..], seed)).collect();
+        self.simulate(&requests);
+        points
+            .iter()
+            .map(|p| self.score(p, targets))
             .map(|(m, within)| {
                 self.record(stage, m, within, targets.len());
                 m
@@ -321,6 +330,38 @@ mod tests {
         let e = eval.checkpoint_error().expect("the failure is kept");
         assert!(e.to_string().starts_with("/dev/full: "), "{e}");
         assert!(eval.checkpoint_error().is_none(), "reported once");
+    }
+
+    /// One batch: a point asked twice is simulated once, and the log holds the results in
+    /// the requests' order on two threads as on one.
+    #[test]
+    fn a_batch_simulates_each_point_once_and_logs_in_the_requests_order() {
+        let targets = Targets::from_file(Path::new("tests/data/synthetic-ucs.json")).unwrap();
+        let base: Vec<f64> = targets.parameters.iter().map(|p| p.initial).collect();
+        let points: Vec<Vec<f64>> = [1.0, 0.9, 1.1, 0.9]
+            .iter()
+            .map(|f| base.iter().map(|v| v * f).collect())
+            .collect();
+        let tests = [TestKind::Brazilian];
+        let dir = std::env::temp_dir().join(format!("gbm-batch-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for threads in [1, 2] {
+            let path = dir.join(format!("{threads}.jsonl"));
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let eval = Evaluator::new(&targets, Some(&path), vec![]).unwrap();
+            let requests: Vec<_> = points.iter().map(|p| (&p[..], &tests[..], 1)).collect();
+            pool.install(|| eval.simulate(&requests));
+            assert_eq!(eval.simulations_run(), 3);
+            let params: Vec<Vec<f64>> = read_log(&path).0.into_iter().map(|r| r.params).collect();
+            assert_eq!(
+                params,
+                points[..3].iter().map(|p| canonical(p)).collect::<Vec<_>>()
+            );
+        }
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]

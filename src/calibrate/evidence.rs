@@ -8,7 +8,6 @@ use crate::output::json::non_finite;
 use crate::targets::misfit::{residual, Residual, TestProperties};
 use crate::targets::space::{from_unit, to_unit};
 use crate::targets::{tests_of, ParamName, Target};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Extra specimen seeds the best parameters are re-run on. Six specimens give each spread
@@ -83,9 +82,12 @@ pub fn spread(eval: &Evaluator, params: &[f64]) -> Vec<Spread> {
     let targets = &eval.targets.targets;
     let tests = tests_of(targets);
     let base = eval.targets.seed;
-    let props: Vec<TestProperties> = (0..=SPREAD_SEEDS)
-        .into_par_iter()
-        .map(|k| eval.properties_on(params, &tests, base + k))
+    let seeds: Vec<u64> = (0..=SPREAD_SEEDS).map(|k| base + k).collect();
+    let requests: Vec<_> = seeds.iter().map(|&s| (params, &tests[..], s)).collect();
+    eval.simulate(&requests);
+    let props: Vec<TestProperties> = seeds
+        .iter()
+        .map(|&s| eval.properties_on(params, &tests, s))
         .collect();
     targets
         .iter()
@@ -138,13 +140,9 @@ pub fn jacobian_of(
 ) -> (Vec<Vec<f64>>, Vec<Moved>) {
     let file = eval.targets;
     let tests = tests_of(targets.iter().copied());
-    let base_props = eval.properties(params, &tests);
-    let res = |props: &TestProperties| -> Vec<Residual> {
-        targets.iter().map(|t| residual(t, props)).collect()
-    };
-    let z0: Vec<f64> = res(&base_props).iter().map(|r| r.z).collect();
-    let (cols, moved): (Vec<Vec<f64>>, Vec<Moved>) = columns
-        .par_iter()
+    // Each column's moved point and the tests its parameter can change.
+    let columns: Vec<(Vec<f64>, f64, Vec<TestKind>)> = columns
+        .iter()
         .zip(steps)
         .map(|(&i, &step)| {
             let p = &file.parameters[i];
@@ -152,11 +150,28 @@ pub fn jacobian_of(
             let h = if u + step > 1.0 { -step } else { step };
             let mut moved = params.to_vec();
             moved[i] = from_unit(p, u + h);
-            let touched: Vec<TestKind> = tests
+            let touched = tests
                 .iter()
                 .copied()
                 .filter(|t| affects(p.name, *t))
                 .collect();
+            (moved, h, touched)
+        })
+        .collect();
+    // The base point and every column in one batch.
+    let seed = file.seed;
+    let requests: Vec<(&[f64], &[TestKind], u64)> = std::iter::once((params, &tests[..], seed))
+        .chain(columns.iter().map(|(m, _, t)| (&m[..], &t[..], seed)))
+        .collect();
+    eval.simulate(&requests);
+    let base_props = eval.properties(params, &tests);
+    let res = |props: &TestProperties| -> Vec<Residual> {
+        targets.iter().map(|t| residual(t, props)).collect()
+    };
+    let z0: Vec<f64> = res(&base_props).iter().map(|r| r.z).collect();
+    let (cols, moved): (Vec<Vec<f64>>, Vec<Moved>) = columns
+        .into_iter()
+        .map(|(moved, h, touched)| {
             let mut props = base_props.clone();
             props.extend(eval.properties(&moved, &touched));
             let at = res(&props);

@@ -8,7 +8,6 @@ use crate::model::physics::MechanismId;
 use crate::targets::misfit::FAILED_Z;
 use crate::targets::space::{from_unit, to_unit};
 use crate::targets::Targets;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// An accepted mechanism's magnitude with its 95 % interval. Two parts, added in quadrature:
@@ -261,8 +260,9 @@ fn simulated_rise(
 fn specimen_spread(ctx: &Context, x: &[f64], jac: &[Vec<f64>]) -> Vec<f64> {
     let own = ctx.scales.e(&ctx.residuals(x));
     let first = ctx.targets.seed + FRESH_SEED_OFFSET;
-    let others: Vec<Vec<f64>> = (first..first + FRESH_SEEDS)
-        .into_par_iter()
+    let seeds = first..first + FRESH_SEEDS;
+    ctx.simulate(&seeds.clone().map(|s| (x, s)).collect::<Vec<_>>());
+    let others: Vec<Vec<f64>> = seeds
         .map(|seed| ctx.scales.e(&ctx.residuals_on(x, seed)))
         .collect();
     spread_of_refits(jac, &own, &others)

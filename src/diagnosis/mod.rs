@@ -31,7 +31,6 @@ use crate::targets::{tests_of, ParamName, Parameter, Scale, Target, Targets};
 use budget::{polish_and_rank_evals, polish_budget, RANK_EVALS};
 use intervals::{magnitude_intervals, Interval};
 use locate::Mismatch;
-use rayon::prelude::*;
 use refit::{polish, Trial};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -390,6 +389,13 @@ impl Context<'_> {
         self.residuals_on(x, self.targets.seed)
     }
 
+    /// Simulates every test at each point (parameters, seed) the cache lacks, in one batch.
+    fn simulate(&self, points: &[(&[f64], u64)]) {
+        let tests = tests_of(&self.targets.targets);
+        let requests: Vec<_> = points.iter().map(|&(x, s)| (x, &tests[..], s)).collect();
+        self.eval.simulate(&requests);
+    }
+
     /// Every target's residual at `x` on the specimens of `seed`.
     fn residuals_on(&self, x: &[f64], seed: u64) -> Vec<Residual> {
         let props = self
@@ -430,8 +436,10 @@ impl Context<'_> {
         first: u64,
         name: ParamName,
     ) -> Vec<(f64, f64)> {
-        let res: Vec<[Vec<Residual>; 2]> = (first..first + FRESH_SEEDS)
-            .into_par_iter()
+        let seeds = first..first + FRESH_SEEDS;
+        let points: Vec<_> = seeds.clone().flat_map(|s| [(a, s), (b, s)]).collect();
+        self.simulate(&points);
+        let res: Vec<[Vec<Residual>; 2]> = seeds
             .map(|seed| [self.residuals_on(a, seed), self.residuals_on(b, seed)])
             .collect();
         self.scales

@@ -12,7 +12,6 @@ use crate::model::physics::MechanismId;
 use crate::targets::misfit::{Residual, FAILED_Z};
 use crate::targets::space::{from_unit, to_unit};
 use crate::targets::{tests_of, Target};
-use rayon::prelude::*;
 
 /// A candidate of the ranking: its parameter's index, what it says, and its score.
 pub(super) type Ranked = (usize, Candidate, score::Score);
@@ -223,8 +222,16 @@ fn check_limits(ctx: &Context, x: &[f64], e: &[f64], candidates: &mut [Ranked], 
     for _ in 0..LIMIT_STEPS {
         // A step into a failed simulation is one no calibration would take: the search
         // stops where it was.
+        let seed = ctx.targets.seed;
+        ctx.simulate(
+            &moved
+                .iter()
+                .flatten()
+                .map(|y| (&y[..], seed))
+                .collect::<Vec<_>>(),
+        );
         let there: Vec<Option<Vec<f64>>> = moved
-            .par_iter()
+            .iter()
             .map(|y| {
                 let res = ctx.eval.residuals(y.as_ref()?, &all);
                 let failed = res.iter().any(|r| r.z.abs() >= FAILED_Z);
