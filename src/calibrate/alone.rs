@@ -80,8 +80,8 @@ pub fn alone(
             })
         })
         .collect::<Result<_, argmin::core::Error>>()?;
-    // Every test where a target came inside, those points side by side, then served (the
-    // fit is chosen from the points served).
+    // Every test where a target came inside, those points side by side and served: the
+    // fit is chosen from the points served.
     let all = tests_of(&file.targets);
     let points: Vec<Vec<f64>> = found
         .iter()
@@ -90,9 +90,6 @@ pub fn alone(
         .collect();
     let seed = file.seed;
     let requests: Vec<_> = points.iter().map(|p| (&p[..], &all[..], seed)).collect();
-    eval.simulate(&requests);
-    for p in &points {
-        eval.properties(p, &all);
-    }
+    eval.properties_of(&requests);
     Ok(found)
 }

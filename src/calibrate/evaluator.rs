@@ -118,25 +118,35 @@ impl<'a> Evaluator<'a> {
 
     /// [`Evaluator::properties`] on the specimens of another `seed`.
     pub fn properties_on(&self, params: &[f64], tests: &[TestKind], seed: u64) -> TestProperties {
-        self.simulate(&[(params, tests, seed)]);
-        let params = &canonical(params);
+        self.properties_of(&[(params, tests, seed)]).remove(0)
+    }
+
+    /// The properties of each request's tests at its parameters on its seed, simulating
+    /// what the cache lacks of all of them in one batch (longest first).
+    pub fn properties_of(&self, requests: &[(&[f64], &[TestKind], u64)]) -> Vec<TestProperties> {
+        self.simulate(requests);
         let cache = self.cache.lock().expect("cache lock");
         let mut served = self.served.lock().expect("served lock");
-        tests
+        requests
             .iter()
-            .map(|&t| {
-                let k = CacheKey::new(&self.targets.parameters, params, t, seed);
-                let props = cache[&k].properties.clone();
-                served.insert(k);
-                (t, props)
+            .map(|&(params, tests, seed)| {
+                let params = &canonical(params);
+                tests
+                    .iter()
+                    .map(|&t| {
+                        let k = CacheKey::new(&self.targets.parameters, params, t, seed);
+                        let props = cache[&k].properties.clone();
+                        served.insert(k);
+                        (t, props)
+                    })
+                    .collect()
             })
             .collect()
     }
 
     /// Simulates what the cache lacks of each request's tests at its parameters on its
-    /// seed, all in one batch (longest first), and caches and logs the results in the
-    /// requests' order.
-    pub fn simulate(&self, requests: &[(&[f64], &[TestKind], u64)]) {
+    /// seed, all in one batch, and caches and logs the results in the requests' order.
+    fn simulate(&self, requests: &[(&[f64], &[TestKind], u64)]) {
         let wholes: Vec<Job> = {
             let cache = self.cache.lock().expect("cache lock");
             let mut asked = HashSet::new();
@@ -216,9 +226,7 @@ impl<'a> Evaluator<'a> {
     /// Misfit of `targets` (a subset of the file's) at `params`, always finite, and how many
     /// of them are within tolerance. Not recorded in the history.
     pub fn score(&self, params: &[f64], targets: &[&Target]) -> (f64, usize) {
-        let res = self.residuals(params, targets);
-        let within = res.iter().filter(|r| r.within).count();
-        (crate::targets::misfit::misfit(&res), within)
+        scored(&self.residuals(params, targets))
     }
 
     /// The residuals of `targets` (a subset of the file's) at `params`. Not recorded.
@@ -241,10 +249,16 @@ impl<'a> Evaluator<'a> {
         let tests = tests_of(targets.iter().copied());
         let seed = self.targets.seed;
         let requests: Vec<_> = points.iter().map(|p| (&p[..], &tests[..], seed)).collect();
-        self.simulate(&requests);
-        points
+        self.properties_of(&requests)
             .iter()
-            .map(|p| self.score(p, targets))
+            .map(|props| {
+                scored(
+                    &targets
+                        .iter()
+                        .map(|t| residual(t, props))
+                        .collect::<Vec<_>>(),
+                )
+            })
             .map(|(m, within)| {
                 self.record(stage, m, within, targets.len());
                 m
@@ -267,6 +281,12 @@ impl<'a> Evaluator<'a> {
         }
         self.progress.inc(1);
     }
+}
+
+/// The misfit of residuals `res` and how many of them are within tolerance.
+fn scored(res: &[Residual]) -> (f64, usize) {
+    let within = res.iter().filter(|r| r.within).count();
+    (crate::targets::misfit::misfit(res), within)
 }
 
 /// Reads an evaluation log, keeping every complete line: a line cut short by a kill is
@@ -353,7 +373,7 @@ mod tests {
                 .unwrap();
             let eval = Evaluator::new(&targets, Some(&path), vec![]).unwrap();
             let requests: Vec<_> = points.iter().map(|p| (&p[..], &tests[..], 1)).collect();
-            pool.install(|| eval.simulate(&requests));
+            pool.install(|| eval.properties_of(&requests));
             assert_eq!(eval.simulations_run(), 3);
             let params: Vec<Vec<f64>> = read_log(&path).0.into_iter().map(|r| r.params).collect();
             assert_eq!(

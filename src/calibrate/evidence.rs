@@ -84,11 +84,7 @@ pub fn spread(eval: &Evaluator, params: &[f64]) -> Vec<Spread> {
     let base = eval.targets.seed;
     let seeds: Vec<u64> = (0..=SPREAD_SEEDS).map(|k| base + k).collect();
     let requests: Vec<_> = seeds.iter().map(|&s| (params, &tests[..], s)).collect();
-    eval.simulate(&requests);
-    let props: Vec<TestProperties> = seeds
-        .iter()
-        .map(|&s| eval.properties_on(params, &tests, s))
-        .collect();
+    let props = eval.properties_of(&requests);
     targets
         .iter()
         .map(|t| {
@@ -163,17 +159,18 @@ pub fn jacobian_of(
     let requests: Vec<(&[f64], &[TestKind], u64)> = std::iter::once((params, &tests[..], seed))
         .chain(columns.iter().map(|(m, _, t)| (&m[..], &t[..], seed)))
         .collect();
-    eval.simulate(&requests);
-    let base_props = eval.properties(params, &tests);
+    let mut served = eval.properties_of(&requests).into_iter();
+    let base_props = served.next().expect("the base point is served");
     let res = |props: &TestProperties| -> Vec<Residual> {
         targets.iter().map(|t| residual(t, props)).collect()
     };
     let z0: Vec<f64> = res(&base_props).iter().map(|r| r.z).collect();
     let (cols, moved): (Vec<Vec<f64>>, Vec<Moved>) = columns
         .into_iter()
-        .map(|(moved, h, touched)| {
+        .zip(served)
+        .map(|((moved, h, _), touched)| {
             let mut props = base_props.clone();
-            props.extend(eval.properties(&moved, &touched));
+            props.extend(touched);
             let at = res(&props);
             let col = at.iter().zip(&z0).map(|(r, z0)| (r.z - z0) / h).collect();
             (col, (moved, at))

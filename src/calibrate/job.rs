@@ -180,7 +180,7 @@ impl Job {
 pub fn run_tests(targets: &Targets, wholes: &[Job]) -> Vec<TestRecord> {
     let split: Vec<Vec<Job>> = wholes.iter().map(|j| j.clone().split(targets)).collect();
     let mut jobs: Vec<(usize, Job)> = split.iter().flatten().cloned().enumerate().collect();
-    jobs.sort_by_key(|(i, j)| (j.start_rank(targets), *i));
+    jobs.sort_by_cached_key(|(i, j)| (j.start_rank(targets), *i));
     let ordered: Vec<Job> = jobs.iter().map(|(_, j)| j.clone()).collect();
     let mut answers: Vec<(usize, TestRecord)> = jobs
         .iter()

@@ -260,10 +260,11 @@ fn simulated_rise(
 fn specimen_spread(ctx: &Context, x: &[f64], jac: &[Vec<f64>]) -> Vec<f64> {
     let own = ctx.scales.e(&ctx.residuals(x));
     let first = ctx.targets.seed + FRESH_SEED_OFFSET;
-    let seeds = first..first + FRESH_SEEDS;
-    ctx.simulate(&seeds.clone().map(|s| (x, s)).collect::<Vec<_>>());
-    let others: Vec<Vec<f64>> = seeds
-        .map(|seed| ctx.scales.e(&ctx.residuals_on(x, seed)))
+    let points: Vec<_> = (first..first + FRESH_SEEDS).map(|s| (x, s)).collect();
+    let others: Vec<Vec<f64>> = ctx
+        .residuals_of(&points)
+        .iter()
+        .map(|res| ctx.scales.e(res))
         .collect();
     spread_of_refits(jac, &own, &others)
 }

@@ -389,22 +389,25 @@ impl Context<'_> {
         self.residuals_on(x, self.targets.seed)
     }
 
-    /// Simulates every test at each point (parameters, seed) the cache lacks, in one batch.
-    fn simulate(&self, points: &[(&[f64], u64)]) {
-        let tests = tests_of(&self.targets.targets);
-        let requests: Vec<_> = points.iter().map(|&(x, s)| (x, &tests[..], s)).collect();
-        self.eval.simulate(&requests);
-    }
-
     /// Every target's residual at `x` on the specimens of `seed`.
     fn residuals_on(&self, x: &[f64], seed: u64) -> Vec<Residual> {
-        let props = self
-            .eval
-            .properties_on(x, &tests_of(&self.targets.targets), seed);
-        self.targets
-            .targets
+        self.residuals_of(&[(x, seed)]).remove(0)
+    }
+
+    /// [`Context::residuals_on`] at each point (parameters, seed), simulated in one batch.
+    fn residuals_of(&self, points: &[(&[f64], u64)]) -> Vec<Vec<Residual>> {
+        let tests = tests_of(&self.targets.targets);
+        let requests: Vec<_> = points.iter().map(|&(x, s)| (x, &tests[..], s)).collect();
+        self.eval
+            .properties_of(&requests)
             .iter()
-            .map(|t| residual(t, &props))
+            .map(|props| {
+                self.targets
+                    .targets
+                    .iter()
+                    .map(|t| residual(t, props))
+                    .collect()
+            })
             .collect()
     }
 
@@ -436,12 +439,12 @@ impl Context<'_> {
         first: u64,
         name: ParamName,
     ) -> Vec<(f64, f64)> {
-        let seeds = first..first + FRESH_SEEDS;
-        let points: Vec<_> = seeds.clone().flat_map(|s| [(a, s), (b, s)]).collect();
-        self.simulate(&points);
-        let res: Vec<[Vec<Residual>; 2]> = seeds
-            .map(|seed| [self.residuals_on(a, seed), self.residuals_on(b, seed)])
+        let points: Vec<_> = (first..first + FRESH_SEEDS)
+            .flat_map(|s| [(a, s), (b, s)])
             .collect();
+        let mut each = self.residuals_of(&points).into_iter();
+        let res: Vec<[Vec<Residual>; 2]> =
+            std::iter::from_fn(|| Some([each.next()?, each.next()?])).collect();
         self.scales
             .unseen_pairs(&res, |j| affects(name, self.targets.targets[j].test))
     }

@@ -210,7 +210,6 @@ fn check_limits(ctx: &Context, x: &[f64], e: &[f64], candidates: &mut [Ranked], 
         .iter()
         .map(|miss| score::absorbed(fit.jac, fit.room, miss))
         .collect();
-    let all: Vec<&Target> = ctx.targets.targets.iter().collect();
     let mut held: Vec<f64> = absorbing.iter().map(|a| a.0).collect();
     let mut moved: Vec<Option<Vec<f64>>> = absorbing
         .iter()
@@ -223,17 +222,13 @@ fn check_limits(ctx: &Context, x: &[f64], e: &[f64], candidates: &mut [Ranked], 
         // A step into a failed simulation is one no calibration would take: the search
         // stops where it was.
         let seed = ctx.targets.seed;
-        ctx.simulate(
-            &moved
-                .iter()
-                .flatten()
-                .map(|y| (&y[..], seed))
-                .collect::<Vec<_>>(),
-        );
+        let points: Vec<_> = moved.iter().flatten().map(|y| (&y[..], seed)).collect();
+        let mut simulated = ctx.residuals_of(&points).into_iter();
         let there: Vec<Option<Vec<f64>>> = moved
             .iter()
             .map(|y| {
-                let res = ctx.eval.residuals(y.as_ref()?, &all);
+                y.as_ref()?;
+                let res = simulated.next()?;
                 let failed = res.iter().any(|r| r.z.abs() >= FAILED_Z);
                 (!failed).then(|| ctx.scales.e(&res))
             })

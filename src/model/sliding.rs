@@ -56,8 +56,8 @@ pub fn meet(
         ((xa - p0).dot(d) / d.dot(d), n0, n1)
     };
     // The facing point lies on its face: its line is the one measured above.
-    let f = *face as usize;
-    let first = if faces[f] == [facing.n0, facing.n1] {
+    let mut f = *face as usize;
+    let mut t = if faces[f] == [facing.n0, facing.n1] {
         (
             (xa - y0).dot(along) / along.dot(along),
             facing.n0,
@@ -66,7 +66,6 @@ pub fn meet(
     } else {
         foot(f)
     };
-    let (mut t, mut f) = (first, f);
     // Slide along b's boundary while a's point faces the next face; grains are convex, so
     // where it faces neither, it is past a corner.
     for _ in 0..m {
